@@ -1,0 +1,8 @@
+//! `startrack info` (to be written).
+
+#[derive(clap::Args, Debug)]
+pub struct Args {}
+
+pub fn run(_args: Args) -> anyhow::Result<()> {
+    anyhow::bail!("`startrack info` is not implemented yet")
+}

@@ -1,0 +1,8 @@
+//! `startrack simulate` (to be written).
+
+#[derive(clap::Args, Debug)]
+pub struct Args {}
+
+pub fn run(_args: Args) -> anyhow::Result<()> {
+    anyhow::bail!("`startrack simulate` is not implemented yet")
+}

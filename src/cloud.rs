@@ -1,0 +1,56 @@
+//! Point clouds and frames: the data every stage passes along.
+//!
+//! A [`PointCloud`] stores points as `f32` triples in the frame of the sensor that produced them, with
+//! an optional per-point label (the simulator marks robot points with 1). A [`Frame`] is a cloud with
+//! its time stamp.
+
+/// A cloud of 3D points in one frame, optionally labelled point by point.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PointCloud {
+    /// Finite points, in metres.
+    pub points: Vec<[f32; 3]>,
+    /// One label per point when present (`labels.len() == points.len()`); 1 = robot in simulator output.
+    pub labels: Option<Vec<u8>>,
+    /// `(width, height)` of the source when it was organized (height > 1), before invalid points were
+    /// dropped; `None` for an unorganized source.
+    pub organized: Option<(u32, u32)>,
+}
+
+impl PointCloud {
+    /// An unorganized, unlabelled cloud of these points.
+    pub fn from_points(points: Vec<[f32; 3]>) -> Self {
+        Self {
+            points,
+            labels: None,
+            organized: None,
+        }
+    }
+
+    /// The number of points.
+    pub fn len(&self) -> usize {
+        self.points.len()
+    }
+
+    /// True when the cloud holds no point.
+    pub fn is_empty(&self) -> bool {
+        self.points.is_empty()
+    }
+
+    /// Empties the cloud, keeping its allocations for reuse.
+    pub fn clear(&mut self) {
+        self.points.clear();
+        if let Some(labels) = &mut self.labels {
+            labels.clear();
+        }
+        self.organized = None;
+    }
+}
+
+/// One sensor frame: a cloud and the time it was taken.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Frame {
+    /// Time stamp in seconds (the recording's clock; the simulator starts at 0).
+    pub stamp_s: f64,
+    /// The points, in the sensor frame.
+    pub cloud: PointCloud,
+}

@@ -1,0 +1,41 @@
+//! The heuristic detector of paper Algorithm 1: ground plane once per recording, then per frame crop,
+//! ground removal, DBSCAN, a PCA box per cluster, and the lowest-cost cluster against the robot prior.
+
+pub mod features;
+
+use nalgebra::{Matrix3, Vector3};
+
+/// A PCA-aligned box, in the sensor frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OrientedBox {
+    /// Box centre (the middle of the extents along each axis, not the centroid).
+    pub center: Vector3<f64>,
+    /// Unit axes as columns, matching `edges_m`.
+    pub axes: Matrix3<f64>,
+    /// Edge lengths l1 ≥ l2 ≥ l3, in metres.
+    pub edges_m: [f64; 3],
+}
+
+/// One DBSCAN cluster scored against the prior.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Candidate {
+    pub obb: OrientedBox,
+    /// Number of points in the cluster.
+    pub points: usize,
+    pub features: [f64; 7],
+    /// J = Σ w_i |f_i − f_p,i|.
+    pub cost: f64,
+    /// The box centre in the floor frame.
+    pub center_floor: Vector3<f64>,
+}
+
+/// The robot found in one frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Detection {
+    /// The robot cluster's points, in the sensor frame.
+    pub points: Vec<[f32; 3]>,
+    /// The robot cluster's box, features and cost.
+    pub robot: Candidate,
+    /// The other clusters, sorted by cost (for debugging).
+    pub others: Vec<Candidate>,
+}

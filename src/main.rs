@@ -1,0 +1,51 @@
+//! The `startrack` command-line tool: a thin layer of argument parsing over the library.
+
+mod cli;
+
+use clap::{Parser, Subcommand};
+
+/// Find and track a mobile robot in 3D point clouds from a LiDAR or a depth camera.
+#[derive(Parser)]
+#[command(name = "startrack", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// The paper's experiment end to end on the built-in simulated scene; prints the comparison table.
+    Demo(cli::demo::Args),
+    /// Simulate a sensor observing the robot drive a trajectory; writes frames and ground truth.
+    Simulate(cli::simulate::Args),
+    /// Detect the robot in every frame of a recording -> DIR/detections.csv.
+    Detect(cli::detect::Args),
+    /// Detect and track the robot -> detections.csv, tracks.csv, summary.json.
+    Track(cli::track::Args),
+    /// Run the GP-EOT tracker alone on 2D contour points (frame,stamp_s,x_m,y_m).
+    Filter(cli::filter::Args),
+    /// Evaluate tracks and detections against ground truth.
+    Eval(cli::eval::Args),
+    /// Print a sensor preset as TOML, to copy and edit.
+    Config(cli::config::Args),
+    /// Show what a recording holds (frames, topics, fields).
+    Info(cli::info::Args),
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Demo(a) => cli::demo::run(a),
+        Command::Simulate(a) => cli::simulate::run(a),
+        Command::Detect(a) => cli::detect::run(a),
+        Command::Track(a) => cli::track::run(a),
+        Command::Filter(a) => cli::filter::run(a),
+        Command::Eval(a) => cli::eval::run(a),
+        Command::Config(a) => cli::config::run(a),
+        Command::Info(a) => cli::info::run(a),
+    };
+    if let Err(e) = result {
+        eprintln!("startrack: error: {e:#}");
+        std::process::exit(1);
+    }
+}

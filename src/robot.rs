@@ -1,0 +1,492 @@
+//! The robot description: collision primitives from a URDF, the detection prior they give, and the
+//! footprint used for ground truth.
+//!
+//! The union of the collision primitives (boxes, cylinders, spheres, with their origins and the fixed
+//! joints between links) is the robot's shape, in its base frame: x forward, z up, floor at z = 0, body
+//! centre at the origin. Meshes are listed in [`RobotModel::meshes`], never silently dropped. The shipped
+//! TurtleBot 4 model (`assets/turtlebot4.urdf`) is mesh-free.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+
+use crate::detect::features::box_features;
+
+/// The shipped TurtleBot 4 URDF text.
+pub const TURTLEBOT4_URDF: &str = include_str!("../assets/turtlebot4.urdf");
+
+/// A collision primitive's geometry, in its own frame (URDF conventions: boxes centred, cylinders along
+/// local z and centred).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Shape {
+    /// Edge lengths along local x, y, z.
+    Box {
+        size_m: Vector3<f64>,
+    },
+    /// Radius and length along local z.
+    Cylinder {
+        radius_m: f64,
+        length_m: f64,
+    },
+    Sphere {
+        radius_m: f64,
+    },
+}
+
+/// One collision primitive placed in the robot's base frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Collision {
+    /// The URDF collision name, or `link[index]`.
+    pub name: String,
+    pub shape: Shape,
+    /// `base_from_primitive`.
+    pub pose: Isometry3<f64>,
+}
+
+/// A robot's shape: the union of its collision primitives.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RobotModel {
+    pub name: String,
+    pub collisions: Vec<Collision>,
+    /// Mesh collisions that were not turned into primitives (`link: filename`).
+    pub meshes: Vec<String>,
+}
+
+/// A URDF that cannot be used, naming the file and the element.
+#[derive(Debug, thiserror::Error)]
+pub enum RobotError {
+    #[error("reading URDF {path}: {source}")]
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("URDF {path}: {message}")]
+    Invalid { path: PathBuf, message: String },
+}
+
+impl RobotModel {
+    /// The shipped TurtleBot 4 model.
+    pub fn turtlebot4() -> Self {
+        Self::from_urdf_str(TURTLEBOT4_URDF, Path::new("assets/turtlebot4.urdf"))
+            .expect("the shipped TurtleBot 4 URDF is valid")
+    }
+
+    /// Reads a URDF file.
+    pub fn from_urdf_file(path: &Path) -> Result<Self, RobotError> {
+        let text = std::fs::read_to_string(path).map_err(|source| RobotError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_urdf_str(&text, path)
+    }
+
+    /// Parses URDF text; `path` names it in errors.
+    pub fn from_urdf_str(text: &str, path: &Path) -> Result<Self, RobotError> {
+        let err = |message: String| RobotError::Invalid {
+            path: path.to_path_buf(),
+            message,
+        };
+        let doc = roxmltree::Document::parse(text).map_err(|e| err(format!("not XML: {e}")))?;
+        let robot = doc.root_element();
+        if robot.tag_name().name() != "robot" {
+            return Err(err(format!(
+                "root element is <{}>, expected <robot>",
+                robot.tag_name().name()
+            )));
+        }
+        let name = robot.attribute("name").unwrap_or("robot").to_string();
+
+        // link -> (parent link, parent_from_child)
+        let mut parent_of: HashMap<String, (String, Isometry3<f64>)> = HashMap::new();
+        for joint in robot.children().filter(|n| n.has_tag_name("joint")) {
+            let jname = joint.attribute("name").unwrap_or("?");
+            let link_attr = |tag: &str| {
+                joint
+                    .children()
+                    .find(|n| n.has_tag_name(tag))
+                    .and_then(|n| n.attribute("link"))
+                    .map(str::to_string)
+                    .ok_or_else(|| err(format!("joint `{jname}` has no <{tag} link=...>")))
+            };
+            let parent = link_attr("parent")?;
+            let child = link_attr("child")?;
+            let origin = parse_origin(joint, path)?;
+            if parent_of.insert(child.clone(), (parent, origin)).is_some() {
+                return Err(err(format!("link `{child}` is the child of two joints")));
+            }
+        }
+
+        let mut collisions = Vec::new();
+        let mut meshes = Vec::new();
+        for link in robot.children().filter(|n| n.has_tag_name("link")) {
+            let lname = link.attribute("name").unwrap_or("?").to_string();
+            let base_from_link = link_pose(&lname, &parent_of, path)?;
+            for (index, col) in link
+                .children()
+                .filter(|n| n.has_tag_name("collision"))
+                .enumerate()
+            {
+                let cname = col
+                    .attribute("name")
+                    .map(str::to_string)
+                    .unwrap_or_else(|| format!("{lname}[{index}]"));
+                let geometry = col
+                    .children()
+                    .find(|n| n.has_tag_name("geometry"))
+                    .and_then(|g| g.children().find(|n| n.is_element()))
+                    .ok_or_else(|| err(format!("collision `{cname}` has no <geometry>")))?;
+                let num = |attr: &str| -> Result<f64, RobotError> {
+                    let v = geometry.attribute(attr).ok_or_else(|| {
+                        err(format!(
+                            "collision `{cname}`: <{}> has no `{attr}`",
+                            geometry.tag_name().name()
+                        ))
+                    })?;
+                    parse_positive(v).ok_or_else(|| {
+                        err(format!(
+                            "collision `{cname}`: `{attr}` = `{v}` is not a positive number"
+                        ))
+                    })
+                };
+                let shape = match geometry.tag_name().name() {
+                    "box" => {
+                        let v = geometry.attribute("size").ok_or_else(|| {
+                            err(format!("collision `{cname}`: <box> has no `size`"))
+                        })?;
+                        let s = parse_triple(v)
+                            .filter(|s| s.iter().all(|x| *x > 0.0))
+                            .ok_or_else(|| err(format!("collision `{cname}`: box size `{v}` is not three positive numbers")))?;
+                        Shape::Box {
+                            size_m: Vector3::from(s),
+                        }
+                    }
+                    "cylinder" => Shape::Cylinder {
+                        radius_m: num("radius")?,
+                        length_m: num("length")?,
+                    },
+                    "sphere" => Shape::Sphere {
+                        radius_m: num("radius")?,
+                    },
+                    "mesh" => {
+                        meshes.push(format!(
+                            "{lname}: {}",
+                            geometry.attribute("filename").unwrap_or("?")
+                        ));
+                        continue;
+                    }
+                    other => {
+                        return Err(err(format!(
+                            "collision `{cname}`: unknown geometry <{other}>"
+                        )));
+                    }
+                };
+                let pose = base_from_link * parse_origin(col, path)?;
+                collisions.push(Collision {
+                    name: cname,
+                    shape,
+                    pose,
+                });
+            }
+        }
+        if collisions.is_empty() {
+            return Err(err(format!(
+                "no box, cylinder or sphere collision{}",
+                if meshes.is_empty() {
+                    String::new()
+                } else {
+                    format!(" (only meshes: {})", meshes.join(", "))
+                }
+            )));
+        }
+        Ok(Self {
+            name,
+            collisions,
+            meshes,
+        })
+    }
+
+    /// The axis-aligned bounds `(min, max)` of the union of primitives, in the base frame.
+    pub fn bounds(&self) -> (Vector3<f64>, Vector3<f64>) {
+        let mut lo = Vector3::repeat(f64::INFINITY);
+        let mut hi = Vector3::repeat(f64::NEG_INFINITY);
+        for c in &self.collisions {
+            let (clo, chi) = primitive_bounds(c);
+            lo = lo.inf(&clo);
+            hi = hi.sup(&chi);
+        }
+        (lo, hi)
+    }
+
+    /// The box edges of the union, sorted l1 ≥ l2 ≥ l3.
+    pub fn box_edges(&self) -> [f64; 3] {
+        let (lo, hi) = self.bounds();
+        let mut e = [hi.x - lo.x, hi.y - lo.y, hi.z - lo.z];
+        e.sort_by(|a, b| b.total_cmp(a));
+        e
+    }
+
+    /// The seven prior features of the union's box (paper section 3.1).
+    pub fn prior_features(&self) -> [f64; 7] {
+        box_features(self.box_edges())
+    }
+
+    /// The footprint: the convex hull of the primitives projected onto the floor, counter-clockwise,
+    /// in the base frame. Circles are sampled with `segments` vertices.
+    pub fn footprint(&self, segments: usize) -> Vec<[f64; 2]> {
+        let segments = segments.max(8);
+        let mut pts: Vec<[f64; 2]> = Vec::new();
+        for c in &self.collisions {
+            match c.shape {
+                Shape::Box { size_m } => {
+                    for corner in box_corners(&size_m) {
+                        let p = c.pose * Point3::from(corner);
+                        pts.push([p.x, p.y]);
+                    }
+                }
+                Shape::Cylinder { radius_m, length_m } => {
+                    for end in [-0.5, 0.5] {
+                        for k in 0..segments {
+                            let a = std::f64::consts::TAU * k as f64 / segments as f64;
+                            let p = c.pose
+                                * Point3::new(
+                                    radius_m * a.cos(),
+                                    radius_m * a.sin(),
+                                    end * length_m,
+                                );
+                            pts.push([p.x, p.y]);
+                        }
+                    }
+                }
+                Shape::Sphere { radius_m } => {
+                    let o = c.pose.translation.vector;
+                    for k in 0..segments {
+                        let a = std::f64::consts::TAU * k as f64 / segments as f64;
+                        pts.push([o.x + radius_m * a.cos(), o.y + radius_m * a.sin()]);
+                    }
+                }
+            }
+        }
+        convex_hull(pts)
+    }
+
+    /// The largest distance of the footprint from the body centre.
+    pub fn footprint_radius_m(&self) -> f64 {
+        self.footprint(64)
+            .iter()
+            .map(|p| p[0].hypot(p[1]))
+            .fold(0.0, f64::max)
+    }
+}
+
+fn box_corners(size: &Vector3<f64>) -> [Vector3<f64>; 8] {
+    let h = size / 2.0;
+    let mut out = [Vector3::zeros(); 8];
+    for (i, c) in out.iter_mut().enumerate() {
+        *c = Vector3::new(
+            if i & 1 == 0 { -h.x } else { h.x },
+            if i & 2 == 0 { -h.y } else { h.y },
+            if i & 4 == 0 { -h.z } else { h.z },
+        );
+    }
+    out
+}
+
+fn primitive_bounds(c: &Collision) -> (Vector3<f64>, Vector3<f64>) {
+    let centre = c.pose.translation.vector;
+    let r = c.pose.rotation.to_rotation_matrix();
+    let half = match c.shape {
+        Shape::Box { size_m } => {
+            let h = size_m / 2.0;
+            r.matrix().abs() * h
+        }
+        Shape::Cylinder { radius_m, length_m } => {
+            // Extent along world axis i: |R_i2| L/2 + r sqrt(1 − R_i2²).
+            let axis = r.matrix().column(2);
+            Vector3::from_fn(|i, _| {
+                let a = axis[i].abs().min(1.0);
+                a * length_m / 2.0 + radius_m * (1.0 - a * a).sqrt()
+            })
+        }
+        Shape::Sphere { radius_m } => Vector3::repeat(radius_m),
+    };
+    (centre - half, centre + half)
+}
+
+fn link_pose(
+    link: &str,
+    parent_of: &HashMap<String, (String, Isometry3<f64>)>,
+    path: &Path,
+) -> Result<Isometry3<f64>, RobotError> {
+    let mut pose = Isometry3::identity();
+    let mut current = link;
+    for _ in 0..=parent_of.len() {
+        match parent_of.get(current) {
+            None => return Ok(pose),
+            Some((parent, parent_from_child)) => {
+                pose = parent_from_child * pose;
+                current = parent;
+            }
+        }
+    }
+    Err(RobotError::Invalid {
+        path: path.to_path_buf(),
+        message: format!("the joints above link `{link}` form a cycle"),
+    })
+}
+
+fn parse_origin(node: roxmltree::Node, path: &Path) -> Result<Isometry3<f64>, RobotError> {
+    let Some(origin) = node.children().find(|n| n.has_tag_name("origin")) else {
+        return Ok(Isometry3::identity());
+    };
+    let triple = |attr: &str| -> Result<[f64; 3], RobotError> {
+        match origin.attribute(attr) {
+            None => Ok([0.0; 3]),
+            Some(v) => parse_triple(v).ok_or_else(|| RobotError::Invalid {
+                path: path.to_path_buf(),
+                message: format!(
+                    "<origin {attr}=\"{v}\"> in <{} name=\"{}\"> is not three numbers",
+                    node.tag_name().name(),
+                    node.attribute("name").unwrap_or("?")
+                ),
+            }),
+        }
+    };
+    let xyz = triple("xyz")?;
+    let rpy = triple("rpy")?;
+    // URDF rpy: fixed-axis roll about x, then pitch about y, then yaw about z.
+    Ok(Isometry3::from_parts(
+        Translation3::new(xyz[0], xyz[1], xyz[2]),
+        UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2]),
+    ))
+}
+
+fn parse_triple(v: &str) -> Option<[f64; 3]> {
+    let mut it = v.split_whitespace().map(|s| s.parse::<f64>().ok());
+    let t = [it.next()??, it.next()??, it.next()??];
+    if it.next().is_some() || !t.iter().all(|x| x.is_finite()) {
+        return None;
+    }
+    Some(t)
+}
+
+fn parse_positive(v: &str) -> Option<f64> {
+    v.trim()
+        .parse::<f64>()
+        .ok()
+        .filter(|x| x.is_finite() && *x > 0.0)
+}
+
+/// Andrew's monotone chain; counter-clockwise, no repeated end point.
+fn convex_hull(mut pts: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
+    pts.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
+    pts.dedup();
+    if pts.len() < 3 {
+        return pts;
+    }
+    let cross = |o: &[f64; 2], a: &[f64; 2], b: &[f64; 2]| {
+        (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+    };
+    let mut hull: Vec<[f64; 2]> = Vec::with_capacity(pts.len() * 2);
+    for pass in 0..2 {
+        let start = hull.len();
+        let iter: Box<dyn Iterator<Item = &[f64; 2]>> = if pass == 0 {
+            Box::new(pts.iter())
+        } else {
+            Box::new(pts.iter().rev())
+        };
+        for p in iter {
+            while hull.len() >= start + 2
+                && cross(&hull[hull.len() - 2], &hull[hull.len() - 1], p) <= 0.0
+            {
+                hull.pop();
+            }
+            hull.push(*p);
+        }
+        hull.pop();
+    }
+    hull
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn turtlebot4_dimensions_match_the_spec() {
+        let tb = RobotModel::turtlebot4();
+        assert!(tb.meshes.is_empty());
+        assert_eq!(tb.collisions.len(), 2 + 1 + 1 + 4 + 1);
+        let (lo, hi) = tb.bounds();
+        assert!((hi.x - lo.x - 0.342).abs() < 1e-9);
+        assert!((hi.y - lo.y - 0.342).abs() < 1e-9);
+        assert!((lo.z - 0.005).abs() < 1e-9 && (hi.z - 0.349).abs() < 1e-9);
+        // The RPLIDAR sits on the joint origin (-0.04, 0, 0.174).
+        let lidar = tb.collisions.iter().find(|c| c.name == "rplidar").unwrap();
+        assert!((lidar.pose.translation.vector - Vector3::new(-0.04, 0.0, 0.174)).norm() < 1e-12);
+        assert!((tb.footprint_radius_m() - 0.171).abs() < 1e-9);
+    }
+
+    #[test]
+    fn footprint_is_a_ccw_convex_circle() {
+        let fp = RobotModel::turtlebot4().footprint(64);
+        assert!(fp.len() >= 32);
+        let area: f64 = (0..fp.len())
+            .map(|i| {
+                let (a, b) = (fp[i], fp[(i + 1) % fp.len()]);
+                a[0] * b[1] - a[1] * b[0]
+            })
+            .sum::<f64>()
+            / 2.0;
+        let circle = std::f64::consts::PI * 0.171 * 0.171;
+        assert!(
+            area > 0.0 && (area - circle).abs() / circle < 0.01,
+            "{area}"
+        );
+    }
+
+    #[test]
+    fn rotated_primitives_and_meshes() {
+        let urdf = r#"<robot name="r">
+          <link name="a">
+            <collision><origin xyz="1 0 0" rpy="0 1.5707963267948966 0"/>
+              <geometry><cylinder radius="0.1" length="1"/></geometry></collision>
+            <collision><geometry><mesh filename="package://x/y.stl"/></geometry></collision>
+            <collision><origin xyz="0 0 2"/><geometry><sphere radius="0.5"/></geometry></collision>
+          </link></robot>"#;
+        let m = RobotModel::from_urdf_str(urdf, Path::new("r.urdf")).unwrap();
+        assert_eq!(m.meshes, vec!["a: package://x/y.stl".to_string()]);
+        let (lo, hi) = m.bounds();
+        // Cylinder along x from 0.5 to 1.5; sphere x ±0.5.
+        assert!(
+            (lo.x + 0.5).abs() < 1e-9 && (hi.x - 1.5).abs() < 1e-9,
+            "{lo} {hi}"
+        );
+        assert!((hi.z - 2.5).abs() < 1e-9 && (lo.z + 0.1).abs() < 1e-9);
+    }
+
+    #[test]
+    fn bad_urdfs_are_named_errors() {
+        let p = Path::new("bad.urdf");
+        for (text, needle) in [
+            ("<robot", "not XML"),
+            ("<link/>", "expected <robot>"),
+            ("<robot><link name=\"a\"/></robot>", "no box"),
+            (
+                "<robot><link name=\"a\"><collision><geometry><box size=\"1 2\"/></geometry></collision></link></robot>",
+                "box size",
+            ),
+            (
+                "<robot><link name=\"a\"><collision><geometry><cylinder radius=\"-1\" length=\"1\"/></geometry></collision></link></robot>",
+                "radius",
+            ),
+            (
+                "<robot><joint name=\"j\"><parent link=\"a\"/><child link=\"b\"/></joint><joint name=\"k\"><parent link=\"b\"/><child link=\"a\"/></joint><link name=\"a\"><collision><geometry><sphere radius=\"1\"/></geometry></collision></link></robot>",
+                "cycle",
+            ),
+        ] {
+            let e = RobotModel::from_urdf_str(text, p).unwrap_err().to_string();
+            assert!(e.contains("bad.urdf") && e.contains(needle), "{e}");
+        }
+    }
+}
