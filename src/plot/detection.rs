@@ -1,0 +1,133 @@
+//! The detection figure, after the paper's `fig:two_detection` (and its raw clouds `fig:lidarpcd`,
+//! `fig:camerapcd`): one frame's points in the floor frame, background grey and the detected robot
+//! points blue, in two panels — from above (x forward, y left) and as seen from the sensor (lateral,
+//! right = −y, against height z) — both at equal scale, in metres. Points are subsampled by a fixed
+//! stride to at most `max_background_points` / `max_robot_points` per panel, to keep the SVG small.
+
+use std::path::Path;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use super::{Bounds, FONT, PlotError, draw_error, subsample};
+
+const BACKGROUND: RGBColor = RGBColor(150, 150, 150);
+
+/// What [`plot_detection`] draws.
+#[derive(Debug, Clone, Copy)]
+pub struct DetectionFigure<'a> {
+    /// The caption, e.g. "D435i, frame 120".
+    pub title: &'a str,
+    /// Points not detected as the robot, floor frame.
+    pub background_m: &'a [[f32; 3]],
+    /// The detected robot points, floor frame.
+    pub robot_m: &'a [[f32; 3]],
+    /// Most background points drawn per panel (8000 keeps the file under 2 MB).
+    pub max_background_points: usize,
+    /// Most robot points drawn per panel (3000).
+    pub max_robot_points: usize,
+}
+
+impl<'a> DetectionFigure<'a> {
+    /// A figure with the default point caps.
+    pub fn new(title: &'a str, background_m: &'a [[f32; 3]], robot_m: &'a [[f32; 3]]) -> Self {
+        Self {
+            title,
+            background_m,
+            robot_m,
+            max_background_points: 8000,
+            max_robot_points: 3000,
+        }
+    }
+}
+
+/// Writes the detection figure as SVG (1400 × 650 px) to `path`.
+pub fn plot_detection(path: &Path, fig: &DetectionFigure) -> Result<(), PlotError> {
+    let err = draw_error(path);
+    let root = SVGBackend::new(path, (1400, 650)).into_drawing_area();
+    root.fill(&WHITE).map_err(&err)?;
+    let area = root.titled(fig.title, (FONT, 24)).map_err(&err)?;
+    let panels = area.split_evenly((1, 2));
+    let top = |p: &[f32; 3]| (f64::from(p[0]), f64::from(p[1]));
+    let front = |p: &[f32; 3]| (-f64::from(p[1]), f64::from(p[2]));
+    panel(
+        &panels[0],
+        fig,
+        "from above",
+        ("x (m), forward", "y (m), left"),
+        top,
+    )
+    .map_err(&err)?;
+    panel(
+        &panels[1],
+        fig,
+        "from the sensor",
+        ("−y (m), right of the sensor", "z (m), height above the floor"),
+        front,
+    )
+    .map_err(&err)?;
+    root.present().map_err(&err)?;
+    Ok(())
+}
+
+fn panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    fig: &DetectionFigure,
+    caption: &str,
+    (x_desc, y_desc): (&str, &str),
+    project: impl Fn(&[f32; 3]) -> (f64, f64),
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    let background: Vec<(f64, f64)> = subsample(fig.background_m, fig.max_background_points)
+        .map(&project)
+        .filter(|p| p.0.is_finite() && p.1.is_finite())
+        .collect();
+    let robot: Vec<(f64, f64)> = subsample(fig.robot_m, fig.max_robot_points)
+        .map(&project)
+        .filter(|p| p.0.is_finite() && p.1.is_finite())
+        .collect();
+    let mut bounds = Bounds::new();
+    for &(x, y) in background.iter().chain(&robot) {
+        bounds.add([x, y]);
+    }
+    let (margin, x_label, y_label, caption_px) = (15u32, 50u32, 60u32, 30u32);
+    let (aw, ah) = area.dim_in_pixel();
+    let plot_px = (
+        aw.saturating_sub(2 * margin + y_label),
+        ah.saturating_sub(2 * margin + x_label + caption_px),
+    );
+    let (xr, yr) = bounds.ranges(0.1, 0.5, Some(plot_px));
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, (FONT, 20))
+        .margin(margin)
+        .x_label_area_size(x_label)
+        .y_label_area_size(y_label)
+        .build_cartesian_2d(xr, yr)?;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .label_style((FONT, 15))
+        .axis_desc_style((FONT, 17))
+        .light_line_style(WHITE)
+        .draw()?;
+    chart
+        .draw_series(
+            background
+                .iter()
+                .map(|&p| Circle::new(p, 1, BACKGROUND.filled())),
+        )?
+        .label(format!("background ({} points)", fig.background_m.len()))
+        .legend(|(x, y)| Circle::new((x + 10, y), 3, BACKGROUND.filled()));
+    chart
+        .draw_series(robot.iter().map(|&p| Circle::new(p, 2, BLUE.filled())))?
+        .label(format!("detected robot ({} points)", fig.robot_m.len()))
+        .legend(|(x, y)| Circle::new((x + 10, y), 3, BLUE.filled()));
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font((FONT, 15))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()?;
+    Ok(())
+}

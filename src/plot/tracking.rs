@@ -1,0 +1,222 @@
+//! The tracking figure, after the paper's `fig:four_images`: in the floor frame (x forward, y left, equal
+//! scale, metres), the estimated centre's path (light blue line), the estimated shape (dashed blue) and
+//! centre (blue dot) at four representative frames with that frame's contour measurements (black
+//! circles); beyond the paper, the true path (grey) and the true footprint at those frames (green).
+
+use std::path::Path;
+
+use plotters::prelude::*;
+
+use super::{Bounds, FONT, PlotError, draw_error};
+use crate::eval::shape::{self, ContourInterpolation};
+use crate::eval::{TrackRow, TruthRow};
+use crate::robot::RobotModel;
+
+const LIGHT_BLUE: RGBColor = RGBColor(110, 180, 240);
+const GREY: RGBColor = RGBColor(130, 130, 130);
+const GREEN: RGBColor = RGBColor(0, 150, 60);
+
+/// One frame's measurements (the tracker's contour points), floor frame.
+#[derive(Debug, Clone, Copy)]
+pub struct FramePoints<'a> {
+    pub frame: usize,
+    pub points_m: &'a [[f64; 2]],
+}
+
+/// What [`plot_tracking`] draws.
+#[derive(Debug, Clone, Copy)]
+pub struct TrackingFigure<'a> {
+    /// The caption, e.g. "Cube 1, turn".
+    pub title: &'a str,
+    /// May be empty (no truth drawn).
+    pub truth: &'a [TruthRow],
+    pub tracks: &'a [TrackRow],
+    /// Measurements by frame; only the shown frames' are drawn.
+    pub measurements: &'a [FramePoints<'a>],
+    /// The true footprint's source.
+    pub robot: &'a RobotModel,
+    /// Frames to show; empty: [`representative_frames`]`(tracks, 4)`.
+    pub show_frames: &'a [usize],
+    /// Contour interpolation between the radii.
+    pub contour: ContourInterpolation,
+}
+
+/// `count` frames spread evenly over the frames with a track and a position, at the middles of equal
+/// parts of that list (sorted by frame).
+pub fn representative_frames(tracks: &[TrackRow], count: usize) -> Vec<usize> {
+    let mut tracked: Vec<usize> = tracks
+        .iter()
+        .filter(|t| t.status.has_track() && t.x_m.is_some() && t.y_m.is_some())
+        .map(|t| t.frame)
+        .collect();
+    tracked.sort_unstable();
+    if tracked.is_empty() || count == 0 {
+        return Vec::new();
+    }
+    let mut out: Vec<usize> = (0..count)
+        .map(|k| {
+            let i = ((k as f64 + 0.5) / count as f64 * tracked.len() as f64) as usize;
+            tracked[i.min(tracked.len() - 1)]
+        })
+        .collect();
+    out.dedup();
+    out
+}
+
+/// Writes the tracking figure as SVG (900 × 800 px) to `path`.
+pub fn plot_tracking(path: &Path, fig: &TrackingFigure) -> Result<(), PlotError> {
+    let err = draw_error(path);
+    let shown: Vec<usize> = if fig.show_frames.is_empty() {
+        representative_frames(fig.tracks, 4)
+    } else {
+        fig.show_frames.to_vec()
+    };
+    let centre = |t: &TrackRow| Some([t.x_m?, t.y_m?]).filter(|_| t.status.has_track());
+    let est_path: Vec<(f64, f64)> = fig
+        .tracks
+        .iter()
+        .filter_map(centre)
+        .map(|p| (p[0], p[1]))
+        .collect();
+    let true_path: Vec<(f64, f64)> = fig.truth.iter().map(|t| (t.x_m, t.y_m)).collect();
+    let footprint = fig.robot.footprint(64);
+
+    // The shown frames' shapes, closed for drawing.
+    let mut shapes: Vec<Vec<(f64, f64)>> = Vec::new();
+    let mut centres: Vec<(f64, f64)> = Vec::new();
+    let mut true_shapes: Vec<Vec<(f64, f64)>> = Vec::new();
+    let mut points: Vec<(f64, f64)> = Vec::new();
+    for &frame in &shown {
+        if let Some(t) = fig.tracks.iter().find(|t| t.frame == frame)
+            && let Some(c) = centre(t)
+        {
+            centres.push((c[0], c[1]));
+            if let Some(psi) = t.psi_rad
+                && let Some(poly) = shape::contour_polygon(c, psi, &t.radii_m, fig.contour, 180)
+            {
+                shapes.push(closed(&poly));
+            }
+        }
+        if let Some(t) = fig.truth.iter().find(|t| t.frame == frame) {
+            true_shapes.push(closed(&shape::posed_polygon(
+                &footprint,
+                [t.x_m, t.y_m],
+                t.heading_rad,
+            )));
+        }
+        for m in fig.measurements.iter().filter(|m| m.frame == frame) {
+            points.extend(m.points_m.iter().map(|p| (p[0], p[1])));
+        }
+    }
+
+    let mut bounds = Bounds::new();
+    for &(x, y) in est_path
+        .iter()
+        .chain(&true_path)
+        .chain(&points)
+        .chain(shapes.iter().flatten())
+        .chain(true_shapes.iter().flatten())
+    {
+        bounds.add([x, y]);
+    }
+
+    let (w, h) = (900u32, 800u32);
+    let root = SVGBackend::new(path, (w, h)).into_drawing_area();
+    root.fill(&WHITE).map_err(&err)?;
+    let area = root
+        .titled(fig.title, (FONT, 24))
+        .map_err(&err)?;
+    let (margin, x_label, y_label) = (20u32, 50u32, 65u32);
+    let (aw, ah) = area.dim_in_pixel();
+    let plot_px = (
+        aw.saturating_sub(2 * margin + y_label),
+        ah.saturating_sub(2 * margin + x_label),
+    );
+    let (xr, yr) = bounds.ranges(0.15, 0.5, Some(plot_px));
+    let mut chart = ChartBuilder::on(&area)
+        .margin(margin)
+        .x_label_area_size(x_label)
+        .y_label_area_size(y_label)
+        .build_cartesian_2d(xr, yr)
+        .map_err(&err)?;
+    chart
+        .configure_mesh()
+        .x_desc("x (m), floor frame")
+        .y_desc("y (m)")
+        .label_style((FONT, 16))
+        .axis_desc_style((FONT, 18))
+        .light_line_style(WHITE)
+        .draw()
+        .map_err(&err)?;
+
+    if !true_path.is_empty() {
+        chart
+            .draw_series(LineSeries::new(true_path, GREY.stroke_width(2)))
+            .map_err(&err)?
+            .label("true path")
+            .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], GREY.stroke_width(2)));
+    }
+    for (i, s) in true_shapes.into_iter().enumerate() {
+        let series = chart
+            .draw_series(LineSeries::new(s, GREEN.stroke_width(1)))
+            .map_err(&err)?;
+        if i == 0 {
+            series
+                .label("true footprint")
+                .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], GREEN.stroke_width(1)));
+        }
+    }
+    if !est_path.is_empty() {
+        chart
+            .draw_series(LineSeries::new(est_path, LIGHT_BLUE.stroke_width(2)))
+            .map_err(&err)?
+            .label("estimated centre path")
+            .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], LIGHT_BLUE.stroke_width(2)));
+    }
+    for (i, s) in shapes.into_iter().enumerate() {
+        let series = chart
+            .draw_series(DashedLineSeries::new(s, 6, 4, BLUE.stroke_width(2)))
+            .map_err(&err)?;
+        if i == 0 {
+            series.label("estimated shape").legend(|(x, y)| {
+                PathElement::new([(x, y), (x + 8, y)], BLUE.stroke_width(2))
+            });
+        }
+    }
+    if !points.is_empty() {
+        chart
+            .draw_series(
+                points
+                    .iter()
+                    .map(|&p| Circle::new(p, 3, BLACK.stroke_width(1))),
+            )
+            .map_err(&err)?
+            .label("measurements")
+            .legend(|(x, y)| Circle::new((x + 10, y), 3, BLACK.stroke_width(1)));
+    }
+    if !centres.is_empty() {
+        chart
+            .draw_series(centres.iter().map(|&p| Circle::new(p, 5, BLUE.filled())))
+            .map_err(&err)?
+            .label("estimated centre")
+            .legend(|(x, y)| Circle::new((x + 10, y), 5, BLUE.filled()));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font((FONT, 16))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(&err)?;
+    root.present().map_err(&err)?;
+    Ok(())
+}
+
+fn closed(poly: &[[f64; 2]]) -> Vec<(f64, f64)> {
+    let mut out: Vec<(f64, f64)> = poly.iter().map(|p| (p[0], p[1])).collect();
+    if let Some(&first) = out.first() {
+        out.push(first);
+    }
+    out
+}
