@@ -230,11 +230,7 @@ pub fn read_tracks_from<R: Read>(reader: R, path: &Path) -> Result<Vec<TrackRow>
             "coasting" => TrackStatus::Coasting,
             "none" => TrackStatus::None,
             other => {
-                return Err(rec.invalid(
-                    c[2],
-                    other,
-                    "expected `tracking`, `coasting` or `none`",
-                ));
+                return Err(rec.invalid(c[2], other, "expected `tracking`, `coasting` or `none`"));
             }
         };
         let mut radii: Vec<Option<f64>> = Vec::with_capacity(radius_columns.len());
@@ -285,7 +281,8 @@ pub fn read_detections_from<R: Read>(
 ) -> Result<Vec<DetectionRow>, EvalError> {
     let mut table = Table::new(reader, path)?;
     let c = [
-        "frame", "stamp_s", "detected", "cost", "points", "x_m", "y_m", "z_m", "l1_m", "l2_m", "l3_m",
+        "frame", "stamp_s", "detected", "cost", "points", "x_m", "y_m", "z_m", "l1_m", "l2_m",
+        "l3_m",
     ]
     .map(|name| table.column(name));
     let c = transpose(c)?;
@@ -355,9 +352,14 @@ pub fn parse_summary(text: &str, path: &Path) -> Result<Summary, EvalError> {
             .ok_or_else(|| invalid("`latency_ms` is not an object".into()))?;
         for (stage, stats) in stages {
             let get = |key: &str| {
-                stats.get(key).and_then(serde_json::Value::as_f64).ok_or_else(|| {
-                    invalid(format!("`latency_ms.{stage}.{key}` is missing or not a number"))
-                })
+                stats
+                    .get(key)
+                    .and_then(serde_json::Value::as_f64)
+                    .ok_or_else(|| {
+                        invalid(format!(
+                            "`latency_ms.{stage}.{key}` is missing or not a number"
+                        ))
+                    })
             };
             summary.latency_ms.insert(
                 stage.clone(),
@@ -415,7 +417,11 @@ impl<R: Read> Table<R> {
             .iter()
             .enumerate()
             .filter_map(|(col, h)| {
-                let i = h.strip_prefix('r')?.strip_suffix("_m")?.parse::<usize>().ok()?;
+                let i = h
+                    .strip_prefix('r')?
+                    .strip_suffix("_m")?
+                    .parse::<usize>()
+                    .ok()?;
                 Some((i, col))
             })
             .collect();
@@ -462,10 +468,7 @@ fn csv_error(path: &Path, source: csv::Error) -> EvalError {
 fn transpose<const N: usize>(
     columns: [Result<Column, EvalError>; N],
 ) -> Result<[Column; N], EvalError> {
-    let mut out = [Column {
-        index: 0,
-        name: "",
-    }; N];
+    let mut out = [Column { index: 0, name: "" }; N];
     for (slot, c) in out.iter_mut().zip(columns) {
         *slot = c?;
     }
@@ -599,6 +602,9 @@ mod tests {
         )
         .unwrap_err()
         .to_string();
-        assert!(e.contains("s.json") && e.contains("latency_ms.detect.median"), "{e}");
+        assert!(
+            e.contains("s.json") && e.contains("latency_ms.detect.median"),
+            "{e}"
+        );
     }
 }

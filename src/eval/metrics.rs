@@ -26,9 +26,9 @@ use std::f64::consts::{PI, TAU};
 
 use serde::Serialize;
 
+use super::EvalError;
 use super::load::{DetectionRow, LatencyStats, Summary, TrackRow, TrackStatus, TruthRow};
 use super::shape::{self, ContourInterpolation};
-use super::EvalError;
 use crate::robot::RobotModel;
 
 /// Evaluation settings; `Default` gives the values of issue 5.
@@ -172,13 +172,19 @@ pub fn evaluate_series(
     let series = frame_errors(truth, tracks, robot, options)?;
     metrics.frames_without_track_row = truth.len() - {
         let by_frame = index_by_frame(tracks, |t| t.frame, "tracks")?;
-        truth.iter().filter(|t| by_frame.contains_key(&t.frame)).count()
+        truth
+            .iter()
+            .filter(|t| by_frame.contains_key(&t.frame))
+            .count()
     };
     metrics.track_frames = series.iter().filter(|e| e.status.has_track()).count();
     metrics.position_rmse_m = rms(series.iter().filter_map(|e| e.position_error_m));
     metrics.velocity_rmse_mps = rms(series.iter().filter_map(|e| e.velocity_error_mps));
     metrics.heading_rmse_rad = rms(series.iter().filter_map(|e| e.heading_error_rad));
-    metrics.heading_frames = series.iter().filter(|e| e.heading_error_rad.is_some()).count();
+    metrics.heading_frames = series
+        .iter()
+        .filter(|e| e.heading_error_rad.is_some())
+        .count();
     metrics.mean_iou = mean(series.iter().filter_map(|e| e.iou));
     metrics.radial_rmse_m = rms(series.iter().filter_map(|e| e.radial_rmse_m));
     metrics.mean_nees = mean(series.iter().filter_map(|e| e.nees));
@@ -277,7 +283,8 @@ fn frame_error(
             .iter()
             .enumerate()
             .map(|(i, est)| {
-                shape::radius_along(footprint, TAU * i as f64 / n as f64).map(|tr| (est - tr).powi(2))
+                shape::radius_along(footprint, TAU * i as f64 / n as f64)
+                    .map(|tr| (est - tr).powi(2))
             })
             .sum();
         e.radial_rmse_m = sq.map(|s| (s / n as f64).sqrt());
@@ -293,7 +300,11 @@ fn detection_metrics(
     m: &mut Metrics,
 ) -> Result<(), EvalError> {
     let det_by_frame = index_by_frame(detections, |d| d.frame, "detections")?;
-    check_frames_in_truth(detections.iter().map(|d| d.frame), truth_by_frame, "detections")?;
+    check_frames_in_truth(
+        detections.iter().map(|d| d.frame),
+        truth_by_frame,
+        "detections",
+    )?;
     let within_gate = |d: &DetectionRow| -> bool {
         let t = &truth[truth_by_frame[&d.frame]];
         match (d.x_m, d.y_m) {

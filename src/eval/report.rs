@@ -196,8 +196,14 @@ mod tests {
         ]);
         let lines: Vec<&str> = t.lines().collect();
         assert_eq!(lines.len(), 4, "{t}");
-        assert!(lines[2].contains("cube1") && lines[2].contains("99.5 % (98 %)"), "{t}");
-        assert!(lines[2].contains("2.3 cm") && lines[2].contains("0.812"), "{t}");
+        assert!(
+            lines[2].contains("cube1") && lines[2].contains("99.5 % (98 %)"),
+            "{t}"
+        );
+        assert!(
+            lines[2].contains("2.3 cm") && lines[2].contains("0.812"),
+            "{t}"
+        );
         assert!(lines[3].contains("– (91 %)"), "{t}");
         // Columns line up.
         let bars = |l: &str| l.match_indices('|').map(|(i, _)| i).collect::<Vec<_>>();

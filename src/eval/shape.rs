@@ -173,7 +173,11 @@ pub fn polygon_area_m2(p: &[[f64; 2]]) -> f64 {
 
 fn to_geo(p: &[[f64; 2]]) -> Polygon<f64> {
     Polygon::new(
-        LineString::from(p.iter().map(|q| Coord { x: q[0], y: q[1] }).collect::<Vec<_>>()),
+        LineString::from(
+            p.iter()
+                .map(|q| Coord { x: q[0], y: q[1] })
+                .collect::<Vec<_>>(),
+        ),
         vec![],
     )
 }
@@ -227,7 +231,10 @@ mod tests {
 
     #[test]
     fn constant_radii_interpolate_to_a_circle() {
-        for method in [ContourInterpolation::default(), ContourInterpolation::PeriodicCubic] {
+        for method in [
+            ContourInterpolation::default(),
+            ContourInterpolation::PeriodicCubic,
+        ] {
             let r = interpolate_radii(&[0.17; 10], method, 360).unwrap();
             assert!(r.iter().all(|x| (x - 0.17).abs() < 1e-9), "{method:?}");
         }
@@ -259,7 +266,10 @@ mod tests {
         let got = iou(&circle([0.0, 0.0], r, 720), &circle([d, 0.0], r, 720));
         assert!((got - expected).abs() < 1e-4, "{got} vs {expected}");
         assert!((iou(&circle([0.0, 0.0], r, 64), &circle([0.0, 0.0], r, 64)) - 1.0).abs() < 1e-9);
-        assert_eq!(iou(&circle([0.0, 0.0], r, 64), &circle([1.0, 0.0], r, 64)), 0.0);
+        assert_eq!(
+            iou(&circle([0.0, 0.0], r, 64), &circle([1.0, 0.0], r, 64)),
+            0.0
+        );
     }
 
     #[test]

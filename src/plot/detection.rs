@@ -1,9 +1,11 @@
 //! The detection figure, after the paper's `fig:two_detection` (and its raw clouds `fig:lidarpcd`,
 //! `fig:camerapcd`): one frame's points in the floor frame, background grey and the detected robot
 //! points blue, in two panels — from above (x forward, y left) and as seen from the sensor (lateral,
-//! right = −y, against height z) — both at equal scale, in metres. Points are subsampled by a fixed
-//! stride to at most `max_background_points` / `max_robot_points` per panel, to keep the SVG small.
+//! right = −y, against height z) — both at equal scale, in metres. To keep the SVG small (< 2 MB), points
+//! that fall in the same 2-pixel cell of a panel are drawn once (no visible change), then a fixed stride
+//! caps them at `max_background_points` / `max_robot_points` per panel.
 
+use std::collections::HashSet;
 use std::path::Path;
 
 use plotters::coord::Shift;
@@ -22,9 +24,9 @@ pub struct DetectionFigure<'a> {
     pub background_m: &'a [[f32; 3]],
     /// The detected robot points, floor frame.
     pub robot_m: &'a [[f32; 3]],
-    /// Most background points drawn per panel (8000 keeps the file under 2 MB).
+    /// Most background points drawn per panel (default 7000: with the robot's, the file stays under 2 MB).
     pub max_background_points: usize,
-    /// Most robot points drawn per panel (3000).
+    /// Most robot points drawn per panel (default 2000).
     pub max_robot_points: usize,
 }
 
@@ -35,8 +37,8 @@ impl<'a> DetectionFigure<'a> {
             title,
             background_m,
             robot_m,
-            max_background_points: 8000,
-            max_robot_points: 3000,
+            max_background_points: 7000,
+            max_robot_points: 2000,
         }
     }
 }
@@ -62,7 +64,10 @@ pub fn plot_detection(path: &Path, fig: &DetectionFigure) -> Result<(), PlotErro
         &panels[1],
         fig,
         "from the sensor",
-        ("−y (m), right of the sensor", "z (m), height above the floor"),
+        (
+            "−y (m), right of the sensor",
+            "z (m), height above the floor",
+        ),
         front,
     )
     .map_err(&err)?;
@@ -77,14 +82,14 @@ fn panel<DB: DrawingBackend>(
     (x_desc, y_desc): (&str, &str),
     project: impl Fn(&[f32; 3]) -> (f64, f64),
 ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
-    let background: Vec<(f64, f64)> = subsample(fig.background_m, fig.max_background_points)
+    let finite = |p: &(f64, f64)| p.0.is_finite() && p.1.is_finite();
+    let background: Vec<(f64, f64)> = fig
+        .background_m
+        .iter()
         .map(&project)
-        .filter(|p| p.0.is_finite() && p.1.is_finite())
+        .filter(finite)
         .collect();
-    let robot: Vec<(f64, f64)> = subsample(fig.robot_m, fig.max_robot_points)
-        .map(&project)
-        .filter(|p| p.0.is_finite() && p.1.is_finite())
-        .collect();
+    let robot: Vec<(f64, f64)> = fig.robot_m.iter().map(&project).filter(finite).collect();
     let mut bounds = Bounds::new();
     for &(x, y) in background.iter().chain(&robot) {
         bounds.add([x, y]);
@@ -96,12 +101,30 @@ fn panel<DB: DrawingBackend>(
         ah.saturating_sub(2 * margin + x_label + caption_px),
     );
     let (xr, yr) = bounds.ranges(0.1, 0.5, Some(plot_px));
+    // Points in one 2-pixel cell look the same drawn once: drop repeats, then cap the count.
+    let m_per_cell = 2.0 * (xr.end - xr.start) / f64::from(plot_px.0.max(1));
+    let thin = |points: &[(f64, f64)], max: usize| -> Vec<(f64, f64)> {
+        let mut seen = HashSet::new();
+        let distinct: Vec<(f64, f64)> = points
+            .iter()
+            .filter(|p| {
+                seen.insert((
+                    ((p.0 - xr.start) / m_per_cell).floor() as i64,
+                    ((p.1 - yr.start) / m_per_cell).floor() as i64,
+                ))
+            })
+            .copied()
+            .collect();
+        subsample(&distinct, max).copied().collect()
+    };
+    let background = thin(&background, fig.max_background_points);
+    let robot = thin(&robot, fig.max_robot_points);
     let mut chart = ChartBuilder::on(area)
         .caption(caption, (FONT, 20))
         .margin(margin)
         .x_label_area_size(x_label)
         .y_label_area_size(y_label)
-        .build_cartesian_2d(xr, yr)?;
+        .build_cartesian_2d(xr.clone(), yr.clone())?;
     chart
         .configure_mesh()
         .x_desc(x_desc)

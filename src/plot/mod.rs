@@ -53,9 +53,9 @@ impl Bounds {
 
     fn add(&mut self, p: [f64; 2]) {
         if p[0].is_finite() && p[1].is_finite() {
-            for k in 0..2 {
-                self.lo[k] = self.lo[k].min(p[k]);
-                self.hi[k] = self.hi[k].max(p[k]);
+            for (k, v) in p.into_iter().enumerate() {
+                self.lo[k] = self.lo[k].min(v);
+                self.hi[k] = self.hi[k].max(v);
             }
         }
     }

@@ -123,9 +123,7 @@ pub fn plot_tracking(path: &Path, fig: &TrackingFigure) -> Result<(), PlotError>
     let (w, h) = (900u32, 800u32);
     let root = SVGBackend::new(path, (w, h)).into_drawing_area();
     root.fill(&WHITE).map_err(&err)?;
-    let area = root
-        .titled(fig.title, (FONT, 24))
-        .map_err(&err)?;
+    let area = root.titled(fig.title, (FONT, 24)).map_err(&err)?;
     let (margin, x_label, y_label) = (20u32, 50u32, 65u32);
     let (aw, ah) = area.dim_in_pixel();
     let plot_px = (
@@ -178,9 +176,9 @@ pub fn plot_tracking(path: &Path, fig: &TrackingFigure) -> Result<(), PlotError>
             .draw_series(DashedLineSeries::new(s, 6, 4, BLUE.stroke_width(2)))
             .map_err(&err)?;
         if i == 0 {
-            series.label("estimated shape").legend(|(x, y)| {
-                PathElement::new([(x, y), (x + 8, y)], BLUE.stroke_width(2))
-            });
+            series
+                .label("estimated shape")
+                .legend(|(x, y)| PathElement::new([(x, y), (x + 8, y)], BLUE.stroke_width(2)));
         }
     }
     if !points.is_empty() {
