@@ -576,6 +576,44 @@ fn eval_command_end_to_end() {
     assert!(iou_disc < iou_tb - 0.1, "{iou_disc} vs {iou_tb}");
     assert!(json["detection_rate"].is_null());
 
+    // --robot wins over scenario.toml; a scenario naming a missing URDF is an error naming both.
+    std::fs::write(p("tb4.urdf"), startrack::robot::TURTLEBOT4_URDF).unwrap();
+    let out = startrack(&[
+        "eval",
+        "--truth",
+        &p("truth.csv"),
+        "--tracks",
+        &p("tracks.csv"),
+        "--robot",
+        &p("tb4.urdf"),
+        "--json",
+        &p("m3.json"),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(p("m3.json")).unwrap()).unwrap();
+    assert!((json["mean_iou"].as_f64().unwrap() - iou_tb).abs() < 1e-12);
+    std::fs::write(p("scenario.toml"), "[robot]\nurdf = \"gone.urdf\"\n").unwrap();
+    let out = startrack(&[
+        "eval",
+        "--truth",
+        &p("truth.csv"),
+        "--tracks",
+        &p("tracks.csv"),
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        stderr.contains("gone.urdf") && stderr.contains("scenario.toml"),
+        "{stderr}"
+    );
+
+    std::fs::remove_file(p("scenario.toml")).unwrap();
+
     // Errors: one line naming the file, non-zero exit.
     std::fs::write(p("bad.csv"), "frame,stamp_s\n0,0\n").unwrap();
     let out = startrack(&[

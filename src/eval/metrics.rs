@@ -28,7 +28,7 @@ use serde::Serialize;
 
 use super::EvalError;
 use super::load::{DetectionRow, LatencyStats, Summary, TrackRow, TrackStatus, TruthRow};
-use super::shape::{self, ContourInterpolation};
+use super::shape::{self, ContourInterpolation, ContourInterpolator};
 use crate::robot::RobotModel;
 
 /// Evaluation settings; `Default` gives the values of issue 5.
@@ -205,13 +205,31 @@ pub fn frame_errors(
     let footprint = robot.footprint(options.footprint_segments);
     let mut order: Vec<&TruthRow> = truth.iter().collect();
     order.sort_by_key(|t| t.frame);
-    Ok(order
-        .into_iter()
-        .map(|t| match tracks_by_frame.get(&t.frame) {
-            Some(&i) => frame_error(t, &tracks[i], &footprint, options),
-            None => frame_error(t, &TrackRow::none(t.frame, t.stamp_s), &footprint, options),
-        })
-        .collect())
+    // One interpolator per number of radii (a run has one).
+    let mut interpolators: HashMap<usize, Option<ContourInterpolator>> = HashMap::new();
+    let mut out = Vec::with_capacity(order.len());
+    for t in order {
+        let none;
+        let row = match tracks_by_frame.get(&t.frame) {
+            Some(&i) => &tracks[i],
+            None => {
+                none = TrackRow::none(t.frame, t.stamp_s);
+                &none
+            }
+        };
+        let interpolator = interpolators
+            .entry(row.radii_m.len())
+            .or_insert_with(|| {
+                ContourInterpolator::new(
+                    options.contour,
+                    row.radii_m.len(),
+                    options.contour_samples,
+                )
+            })
+            .as_ref();
+        out.push(frame_error(t, row, &footprint, interpolator, options));
+    }
+    Ok(out)
 }
 
 /// Wraps an angle to (−π, π].
@@ -234,6 +252,7 @@ fn frame_error(
     t: &TruthRow,
     r: &TrackRow,
     footprint: &[[f64; 2]],
+    interpolator: Option<&ContourInterpolator>,
     options: &EvalOptions,
 ) -> FrameError {
     let mut e = FrameError {
@@ -256,14 +275,8 @@ fn frame_error(
         if let (Some(pxx), Some(pxy), Some(pyy)) = (r.pxx_m2, r.pxy_m2, r.pyy_m2) {
             e.nees = position_nees(err, pxx, pxy, pyy);
         }
-        if let (Some(psi), false) = (r.psi_rad, r.radii_m.is_empty()) {
-            let est = shape::contour_polygon(
-                [x, y],
-                psi,
-                &r.radii_m,
-                options.contour,
-                options.contour_samples,
-            );
+        if let (Some(psi), Some(interpolator)) = (r.psi_rad, interpolator) {
+            let est = interpolator.polygon([x, y], psi, &r.radii_m);
             let true_fp = shape::posed_polygon(footprint, [t.x_m, t.y_m], t.heading_rad);
             e.iou = est.map(|est| shape::iou(&est, &true_fp));
         }

@@ -47,17 +47,102 @@ impl Default for ContourInterpolation {
 
 /// The radii at `samples` body angles `2πj/samples`, interpolated from `radii_m` at `2πi/N`; `None`
 /// when there are no radii, `samples` is 0, a radius is not finite or the GP system is singular.
+/// To interpolate many frames, build a [`ContourInterpolator`] once.
 pub fn interpolate_radii(
     radii_m: &[f64],
     method: ContourInterpolation,
     samples: usize,
 ) -> Option<Vec<f64>> {
-    let n = radii_m.len();
-    if n == 0 || samples == 0 || !radii_m.iter().all(|r| r.is_finite()) {
-        return None;
+    ContourInterpolator::new(method, radii_m.len(), samples)?.radii(radii_m)
+}
+
+/// The estimated contour in the floor frame: `samples` vertices at directions `ψ + 2πj/samples`
+/// around `(x, y)`, counter-clockwise.
+pub fn contour_polygon(
+    center_m: [f64; 2],
+    psi_rad: f64,
+    radii_m: &[f64],
+    method: ContourInterpolation,
+    samples: usize,
+) -> Option<Vec<[f64; 2]>> {
+    ContourInterpolator::new(method, radii_m.len(), samples)?.polygon(center_m, psi_rad, radii_m)
+}
+
+/// Both interpolations are linear in the radii, so one `samples × N` matrix, built once, maps a
+/// frame's N radii to the dense contour.
+#[derive(Debug, Clone)]
+pub struct ContourInterpolator {
+    weights: DMatrix<f64>,
+    /// `(cos, sin)` of the body angles `2πj/samples`.
+    directions: Vec<(f64, f64)>,
+}
+
+impl ContourInterpolator {
+    /// The map for N radii and `samples` dense angles; `None` when either is 0 or the GP system is
+    /// singular.
+    pub fn new(method: ContourInterpolation, n: usize, samples: usize) -> Option<Self> {
+        if n == 0 || samples == 0 {
+            return None;
+        }
+        let mut weights = DMatrix::zeros(samples, n);
+        let mut unit = vec![0.0; n];
+        for k in 0..n {
+            unit.fill(0.0);
+            unit[k] = 1.0;
+            let column = interpolate_linear(&unit, method, samples)?;
+            weights.set_column(k, &DVector::from_vec(column));
+        }
+        let directions = (0..samples)
+            .map(|j| {
+                let (s, c) = (TAU * j as f64 / samples as f64).sin_cos();
+                (c, s)
+            })
+            .collect();
+        Some(Self {
+            weights,
+            directions,
+        })
     }
+
+    /// The dense radii, clamped at 0; `None` when `radii_m` has the wrong length or a non-finite value.
+    pub fn radii(&self, radii_m: &[f64]) -> Option<Vec<f64>> {
+        if radii_m.len() != self.weights.ncols() || !radii_m.iter().all(|r| r.is_finite()) {
+            return None;
+        }
+        let f = DVector::from_column_slice(radii_m);
+        Some((&self.weights * f).iter().map(|r| r.max(0.0)).collect())
+    }
+
+    /// The contour polygon at `(x, y)` with body angle 0 along `ψ` (see [`contour_polygon`]).
+    pub fn polygon(
+        &self,
+        center_m: [f64; 2],
+        psi_rad: f64,
+        radii_m: &[f64],
+    ) -> Option<Vec<[f64; 2]>> {
+        let r = self.radii(radii_m)?;
+        let (s, c) = psi_rad.sin_cos();
+        Some(
+            r.iter()
+                .zip(&self.directions)
+                .map(|(r, (dc, ds))| {
+                    let (ux, uy) = (c * dc - s * ds, s * dc + c * ds);
+                    [center_m[0] + r * ux, center_m[1] + r * uy]
+                })
+                .collect(),
+        )
+    }
+}
+
+/// The interpolation itself, unclamped (linear in `radii_m`).
+fn interpolate_linear(
+    radii_m: &[f64],
+    method: ContourInterpolation,
+    samples: usize,
+) -> Option<Vec<f64>> {
+    let n = radii_m.len();
     let angle = |j: usize| TAU * j as f64 / samples as f64;
-    let out: Vec<f64> = match method {
+    match method {
         ContourInterpolation::Gp {
             sigma_f_m,
             length_rad,
@@ -76,30 +161,35 @@ pub fn interpolate_radii(
             });
             let dev = DVector::from_iterator(n, radii_m.iter().map(|r| r - mean));
             let alpha = k.cholesky()?.solve(&dev);
-            (0..samples)
-                .map(|j| {
-                    let t = angle(j);
-                    mean + (0..n).map(|i| kernel(t, test(i)) * alpha[i]).sum::<f64>()
-                })
-                .collect()
+            Some(
+                (0..samples)
+                    .map(|j| {
+                        let t = angle(j);
+                        mean + (0..n).map(|i| kernel(t, test(i)) * alpha[i]).sum::<f64>()
+                    })
+                    .collect(),
+            )
         }
         ContourInterpolation::PeriodicCubic => {
             let m = periodic_spline_moments(radii_m)?;
             let h = TAU / n as f64;
-            (0..samples)
-                .map(|j| {
-                    let x = angle(j) / h;
-                    let i = (x.floor() as usize).min(n - 1);
-                    let t = x - i as f64;
-                    let (f0, f1) = (radii_m[i], radii_m[(i + 1) % n]);
-                    let (m0, m1) = (m[i], m[(i + 1) % n]);
-                    let u = 1.0 - t;
-                    u * f0 + t * f1 + h * h / 6.0 * ((u * u * u - u) * m0 + (t * t * t - t) * m1)
-                })
-                .collect()
+            Some(
+                (0..samples)
+                    .map(|j| {
+                        let x = angle(j) / h;
+                        let i = (x.floor() as usize).min(n - 1);
+                        let t = x - i as f64;
+                        let (f0, f1) = (radii_m[i], radii_m[(i + 1) % n]);
+                        let (m0, m1) = (m[i], m[(i + 1) % n]);
+                        let u = 1.0 - t;
+                        u * f0
+                            + t * f1
+                            + h * h / 6.0 * ((u * u * u - u) * m0 + (t * t * t - t) * m1)
+                    })
+                    .collect(),
+            )
         }
-    };
-    Some(out.into_iter().map(|r| r.max(0.0)).collect())
+    }
 }
 
 /// Second derivatives of the periodic cubic spline through equally spaced `f`:
@@ -123,27 +213,6 @@ fn periodic_spline_moments(f: &[f64]) -> Option<Vec<f64>> {
     Some(m.iter().copied().collect())
 }
 
-/// The estimated contour in the floor frame: `samples` vertices at directions `ψ + 2πj/samples`
-/// around `(x, y)`, counter-clockwise.
-pub fn contour_polygon(
-    center_m: [f64; 2],
-    psi_rad: f64,
-    radii_m: &[f64],
-    method: ContourInterpolation,
-    samples: usize,
-) -> Option<Vec<[f64; 2]>> {
-    let r = interpolate_radii(radii_m, method, samples)?;
-    Some(
-        r.iter()
-            .enumerate()
-            .map(|(j, r)| {
-                let a = psi_rad + TAU * j as f64 / samples as f64;
-                [center_m[0] + r * a.cos(), center_m[1] + r * a.sin()]
-            })
-            .collect(),
-    )
-}
-
 /// A body-frame polygon (e.g. `RobotModel::footprint`) posed at `(x, y, heading)` in the floor frame.
 pub fn posed_polygon(body: &[[f64; 2]], center_m: [f64; 2], heading_rad: f64) -> Vec<[f64; 2]> {
     let (s, c) = heading_rad.sin_cos();
@@ -162,7 +231,8 @@ pub fn posed_polygon(body: &[[f64; 2]], center_m: [f64; 2], heading_rad: f64) ->
 pub fn iou(a: &[[f64; 2]], b: &[[f64; 2]]) -> f64 {
     let (pa, pb) = (to_geo(a), to_geo(b));
     let inter = pa.intersection(&pb).unsigned_area();
-    let union = pa.union(&pb).unsigned_area();
+    // Inclusion–exclusion: one clipping operation instead of two.
+    let union = pa.unsigned_area() + pb.unsigned_area() - inter;
     if union > 0.0 { inter / union } else { 0.0 }
 }
 
