@@ -8,10 +8,12 @@
 use std::collections::HashSet;
 use std::path::Path;
 
+use nalgebra::Vector3;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::{Bounds, FONT, PlotError, draw_error, subsample};
+use crate::geometry::FloorFrame;
 
 const BACKGROUND: RGBColor = RGBColor(150, 150, 150);
 
@@ -41,6 +43,36 @@ impl<'a> DetectionFigure<'a> {
             max_robot_points: 2000,
         }
     }
+}
+
+/// Splits one frame's sensor-frame cloud into background and robot points, both moved to the floor
+/// frame, for [`DetectionFigure`]: a point is the robot's when it equals, bit for bit, a point of
+/// `robot_sensor` (the detection's cluster, which holds copies of the cloud's points). Returns
+/// `(background_floor, robot_floor)`, in input order.
+pub fn split_to_floor(
+    cloud_sensor: &[[f32; 3]],
+    robot_sensor: &[[f32; 3]],
+    floor: &FloorFrame,
+) -> (Vec<[f32; 3]>, Vec<[f32; 3]>) {
+    let key = |p: &[f32; 3]| p.map(f32::to_bits);
+    let robot: HashSet<[u32; 3]> = robot_sensor.iter().map(key).collect();
+    let to_floor = |p: &[f32; 3]| {
+        let q = floor.to_floor(&Vector3::new(
+            f64::from(p[0]),
+            f64::from(p[1]),
+            f64::from(p[2]),
+        ));
+        [q.x as f32, q.y as f32, q.z as f32]
+    };
+    let (mut background, mut robot_floor) = (Vec::new(), Vec::new());
+    for p in cloud_sensor {
+        if robot.contains(&key(p)) {
+            robot_floor.push(to_floor(p));
+        } else {
+            background.push(to_floor(p));
+        }
+    }
+    (background, robot_floor)
 }
 
 /// Writes the detection figure as SVG (1400 × 650 px) to `path`.
@@ -153,4 +185,29 @@ fn panel<DB: DrawingBackend>(
         .border_style(BLACK)
         .draw()?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Plane;
+
+    #[test]
+    fn split_moves_points_to_the_floor_and_separates_the_robot() {
+        // A Cube-like sensor 2 m above the floor: z up, forward +y.
+        let plane = Plane::from_coefficients([0.0, 0.0, 1.0, 2.0]).unwrap();
+        let floor = FloorFrame::new(&plane, &Vector3::new(0.0, 1.0, 0.0)).unwrap();
+        let cloud = [[0.0, 3.0, -2.0], [1.0, 2.0, -1.8], [0.5, 1.0, -2.0]];
+        let (bg, robot) = split_to_floor(&cloud, &cloud[1..2], &floor);
+        assert_eq!(bg.len(), 2);
+        assert_eq!(robot.len(), 1);
+        // Floor frame: x forward (= sensor y), y left (= −sensor x), z up from the floor.
+        let r = robot[0];
+        assert!(
+            (r[0] - 2.0).abs() < 1e-5 && (r[1] + 1.0).abs() < 1e-5 && (r[2] - 0.2).abs() < 1e-5
+        );
+        assert!(bg.iter().all(|p| p[2].abs() < 1e-5));
+        let (bg, robot) = split_to_floor(&[], &cloud, &floor);
+        assert!(bg.is_empty() && robot.is_empty());
+    }
 }

@@ -14,7 +14,7 @@ pub mod tracking;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 
-pub use detection::{DetectionFigure, plot_detection};
+pub use detection::{DetectionFigure, plot_detection, split_to_floor};
 pub use errors::plot_errors;
 pub use tracking::{FramePoints, TrackingFigure, plot_tracking, representative_frames};
 
