@@ -45,7 +45,24 @@ fn main() {
         Command::Info(a) => cli::info::run(a),
     };
     if let Err(e) = result {
-        eprintln!("startrack: error: {e:#}");
+        eprintln!("startrack: error: {}", error_chain(&e));
         std::process::exit(1);
     }
+}
+
+/// The error and its causes on one line, `a: b: c`, leaving out a cause whose text the message before
+/// it already ends with (library errors show their I/O cause themselves).
+fn error_chain(e: &anyhow::Error) -> String {
+    let mut line = String::new();
+    for cause in e.chain() {
+        let text = cause.to_string();
+        if line.ends_with(&text) {
+            continue;
+        }
+        if !line.is_empty() {
+            line.push_str(": ");
+        }
+        line.push_str(&text);
+    }
+    line
 }
