@@ -1,9 +1,14 @@
 //! Readers and writers: point-cloud files, recordings, and the CSV outputs.
 //!
 //! [`open_input`] turns the INPUT argument of `detect`, `track` and `info` into a [`FrameSource`], a
-//! stream of [`Frame`]s read one at a time. Every error names the file and where in it.
+//! stream of [`Frame`]s read one at a time: a recording (`recordings`), a directory of `.pcd`/`.ply`
+//! frames or one such file ([`frames_dir`], with [`pcd`] and [`ply`] reading the files). Every error
+//! names the file and where in it.
 
+pub mod frames_dir;
+mod lzf;
 pub mod pcd;
+pub mod ply;
 mod recordings;
 
 use std::path::{Path, PathBuf};
@@ -79,14 +84,35 @@ pub trait FrameSource: Iterator<Item = Result<Frame, ReadError>> {
     fn describe(&self) -> Vec<(String, String)>;
 }
 
-/// Opens INPUT: a directory of `.pcd`/`.ply` frames, a directory holding such a `frames/` folder, or a
-/// single recording file.
+/// Opens INPUT: a recording, a directory of `.pcd`/`.ply` frames (sorted by name), a directory holding
+/// such a `frames/` folder, or a single `.pcd`/`.ply` file.
+///
+/// Directories are streamed: each `next()` reads one file. Stamps come from `timestamps.csv`
+/// (`file,stamp_s`) in the frames folder or the directory holding it, else from the frame index /
+/// `options.rate_hz`; a single cloud file is one frame at stamp 0.
+///
+/// ```
+/// # let dir = tempfile::tempdir().unwrap();
+/// let cloud = startrack::PointCloud::from_points(vec![[1.0, 2.0, 3.0]]);
+/// startrack::io::pcd::write_file(&dir.path().join("000.pcd"), &cloud).unwrap();
+/// let options = startrack::io::OpenOptions { rate_hz: 2.0, ..Default::default() };
+/// let frames: Vec<_> = startrack::io::open_input(dir.path(), &options).unwrap().collect();
+/// assert_eq!(frames.len(), 1);
+/// assert_eq!(frames[0].as_ref().unwrap().cloud, cloud);
+/// ```
 pub fn open_input(path: &Path, options: &OpenOptions) -> Result<Box<dyn FrameSource>, ReadError> {
     if let Some(source) = recordings::open(path, options)? {
         return Ok(source);
     }
+    let metadata = std::fs::metadata(path).map_err(|e| ReadError::io(path, e))?;
+    if metadata.is_dir() {
+        return Ok(Box::new(frames_dir::FramesDir::open(path, options)?));
+    }
+    if frames_dir::is_cloud_file(path) {
+        return Ok(Box::new(frames_dir::SingleFile::open(path)?));
+    }
     Err(ReadError::Unsupported {
         path: path.to_path_buf(),
-        what: "input kind not recognised".into(),
+        what: "not a recording this tool reads, a .pcd or .ply file, or a directory of them".into(),
     })
 }

@@ -1,0 +1,413 @@
+//! Frames from cloud files: a directory of `.pcd`/`.ply` frames, or one such file.
+//!
+//! Takes the INPUT path of DESIGN.md ("a directory of `.pcd`/`.ply` frames (sorted by name), or a
+//! directory holding such a `frames/` folder, or a single file") and gives a [`FrameSource`] that reads
+//! one file per frame as it is asked for. Stamps come from a `timestamps.csv` (`file,stamp_s`, `file`
+//! relative to the frames folder) in the frames folder or the directory holding it, else from the frame
+//! index divided by [`OpenOptions::rate_hz`].
+
+use std::collections::HashMap;
+use std::ffi::OsStr;
+use std::path::{Path, PathBuf};
+
+use super::{FrameSource, OpenOptions, ReadError, pcd, ply};
+use crate::cloud::{Frame, PointCloud};
+
+/// The name of the stamp file looked for beside the frames.
+pub const TIMESTAMPS_FILE: &str = "timestamps.csv";
+
+/// A cloud file read whole, with what `startrack info` reports about it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CloudFile {
+    /// The finite points.
+    pub cloud: PointCloud,
+    /// Points dropped because a coordinate was not finite.
+    pub dropped_non_finite: usize,
+    /// `PCD binary_compressed (VERSION 0.7)`, `PLY binary_little_endian`.
+    pub format: String,
+    /// The per-point fields (PCD) or vertex properties (PLY), comma-separated.
+    pub fields: String,
+}
+
+impl CloudFile {
+    /// `key: value` lines for `startrack info`: format, points (finite), fields, organized size.
+    pub fn describe(&self) -> Vec<(String, String)> {
+        let mut lines = vec![
+            ("format".to_string(), self.format.clone()),
+            ("points".to_string(), self.cloud.len().to_string()),
+            (
+                "non-finite points dropped".to_string(),
+                self.dropped_non_finite.to_string(),
+            ),
+            ("fields".to_string(), self.fields.clone()),
+        ];
+        if let Some((w, h)) = self.cloud.organized {
+            lines.push((
+                "organized".to_string(),
+                format!("{w} x {h} (width x height)"),
+            ));
+        }
+        if self.cloud.labels.is_some() {
+            let robot = self
+                .cloud
+                .labels
+                .iter()
+                .flatten()
+                .filter(|&&l| l == 1)
+                .count();
+            lines.push(("points labelled 1 (robot)".to_string(), robot.to_string()));
+        }
+        lines
+    }
+}
+
+/// True when `path` names a `.pcd` or `.ply` file (by extension, any case).
+pub fn is_cloud_file(path: &Path) -> bool {
+    matches!(cloud_kind(path), Some(Kind::Pcd | Kind::Ply))
+}
+
+#[derive(Clone, Copy)]
+enum Kind {
+    Pcd,
+    Ply,
+}
+
+fn cloud_kind(path: &Path) -> Option<Kind> {
+    let ext = path.extension().and_then(OsStr::to_str)?;
+    if ext.eq_ignore_ascii_case("pcd") {
+        Some(Kind::Pcd)
+    } else if ext.eq_ignore_ascii_case("ply") {
+        Some(Kind::Ply)
+    } else {
+        None
+    }
+}
+
+/// Reads a `.pcd` or `.ply` file (chosen by extension).
+pub fn read_cloud_file(path: &Path) -> Result<CloudFile, ReadError> {
+    match cloud_kind(path) {
+        Some(Kind::Pcd) => {
+            let pcd = pcd::read_pcd_file(path)?;
+            Ok(CloudFile {
+                format: format!(
+                    "PCD {} (VERSION {})",
+                    pcd.header.encoding, pcd.header.version
+                ),
+                fields: pcd.header.fields_text(),
+                cloud: pcd.cloud,
+                dropped_non_finite: pcd.dropped_non_finite,
+            })
+        }
+        Some(Kind::Ply) => {
+            let ply = ply::read_ply_file(path)?;
+            let elements: Vec<String> = ply
+                .elements
+                .iter()
+                .map(|(name, n)| format!("{name} {n}"))
+                .collect();
+            Ok(CloudFile {
+                format: format!("PLY {} (elements: {})", ply.format, elements.join(", ")),
+                fields: ply.vertex_properties.join(", "),
+                cloud: ply.cloud,
+                dropped_non_finite: ply.dropped_non_finite,
+            })
+        }
+        None => Err(ReadError::Input {
+            path: path.to_path_buf(),
+            what: "expected a .pcd or .ply file".into(),
+        }),
+    }
+}
+
+/// One cloud file as a source of one frame (stamp 0).
+#[derive(Debug)]
+pub struct SingleFile {
+    path: PathBuf,
+    file: CloudFile,
+    taken: bool,
+}
+
+impl SingleFile {
+    /// Reads the file now, so that [`FrameSource::describe`] can report its points and fields.
+    pub fn open(path: &Path) -> Result<Self, ReadError> {
+        Ok(Self {
+            path: path.to_path_buf(),
+            file: read_cloud_file(path)?,
+            taken: false,
+        })
+    }
+}
+
+impl Iterator for SingleFile {
+    type Item = Result<Frame, ReadError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.taken {
+            return None;
+        }
+        self.taken = true;
+        Some(Ok(Frame {
+            stamp_s: 0.0,
+            cloud: std::mem::take(&mut self.file.cloud),
+        }))
+    }
+}
+
+impl FrameSource for SingleFile {
+    fn describe(&self) -> Vec<(String, String)> {
+        let mut lines = vec![
+            ("path".to_string(), self.path.display().to_string()),
+            ("frames".to_string(), "1".to_string()),
+            (
+                "stamps".to_string(),
+                "none (one file: stamp 0 s)".to_string(),
+            ),
+        ];
+        lines.extend(self.file.describe());
+        lines
+    }
+}
+
+/// A directory of cloud files, read one per frame in name order.
+#[derive(Debug)]
+pub struct FramesDir {
+    /// The folder holding the frames.
+    dir: PathBuf,
+    /// The frames, sorted by file name.
+    files: Vec<PathBuf>,
+    /// One stamp per file.
+    stamps_s: Vec<f64>,
+    /// Where the stamps come from, for `describe`.
+    stamps_from: String,
+    next: usize,
+}
+
+impl FramesDir {
+    /// Opens `path`: a folder of frames, or a folder holding a `frames/` folder of them.
+    ///
+    /// Lists the frames and reads `timestamps.csv` now; the frames themselves are read by `next()`.
+    pub fn open(path: &Path, options: &OpenOptions) -> Result<Self, ReadError> {
+        let nested = path.join("frames");
+        let dir = if nested.is_dir() {
+            nested
+        } else {
+            path.to_path_buf()
+        };
+        let files = list_frames(&dir)?;
+        if files.is_empty() {
+            return Err(ReadError::Input {
+                path: path.to_path_buf(),
+                what: "no .pcd or .ply frames (expected a directory of frames, a directory holding a frames/ folder, a .pcd/.ply file, or a recording)".into(),
+            });
+        }
+        let mut candidates = vec![dir.join(TIMESTAMPS_FILE)];
+        if dir != path {
+            candidates.push(path.join(TIMESTAMPS_FILE));
+        }
+        let (stamps_s, stamps_from) = match candidates.into_iter().find(|c| c.is_file()) {
+            Some(csv) => {
+                let stamps = read_timestamps(&csv, &dir, &files)?;
+                (stamps, format!("{}", csv.display()))
+            }
+            None => {
+                let rate_hz = options.rate_hz;
+                if !(rate_hz.is_finite() && rate_hz > 0.0) {
+                    return Err(ReadError::Input {
+                        path: path.to_path_buf(),
+                        what: format!(
+                            "no {TIMESTAMPS_FILE}, and the frame rate {rate_hz} Hz cannot give stamps"
+                        ),
+                    });
+                }
+                let stamps = (0..files.len()).map(|i| i as f64 / rate_hz).collect();
+                (
+                    stamps,
+                    format!("frame index / {rate_hz} Hz (no {TIMESTAMPS_FILE})"),
+                )
+            }
+        };
+        Ok(Self {
+            dir,
+            files,
+            stamps_s,
+            stamps_from,
+            next: 0,
+        })
+    }
+
+    /// The frame files, sorted by name.
+    pub fn files(&self) -> &[PathBuf] {
+        &self.files
+    }
+
+    /// The stamp of each frame, in seconds.
+    pub fn stamps_s(&self) -> &[f64] {
+        &self.stamps_s
+    }
+}
+
+impl Iterator for FramesDir {
+    type Item = Result<Frame, ReadError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        let i = self.next;
+        let file = self.files.get(i)?;
+        self.next += 1;
+        Some(read_cloud_file(file).map(|f| Frame {
+            stamp_s: self.stamps_s[i],
+            cloud: f.cloud,
+        }))
+    }
+
+    fn size_hint(&self) -> (usize, Option<usize>) {
+        let left = self.files.len() - self.next;
+        (left, Some(left))
+    }
+}
+
+impl FrameSource for FramesDir {
+    fn describe(&self) -> Vec<(String, String)> {
+        let pcd = self
+            .files
+            .iter()
+            .filter(|f| matches!(cloud_kind(f), Some(Kind::Pcd)))
+            .count();
+        let mut lines = vec![
+            (
+                "format".to_string(),
+                format!(
+                    "directory of frames ({pcd} .pcd, {} .ply)",
+                    self.files.len() - pcd
+                ),
+            ),
+            ("path".to_string(), self.dir.display().to_string()),
+            ("frames".to_string(), self.files.len().to_string()),
+            ("stamps".to_string(), self.stamps_from.clone()),
+        ];
+        if let (Some(first), Some(last)) = (self.stamps_s.first(), self.stamps_s.last()) {
+            lines.push((
+                "time span".to_string(),
+                format!("{first:.3} s .. {last:.3} s ({:.3} s)", last - first),
+            ));
+        }
+        if let Some(first) = self.files.first() {
+            let name = first.file_name().map(|n| n.to_string_lossy().into_owned());
+            lines.push(("first frame".to_string(), name.unwrap_or_default()));
+            match read_cloud_file(first) {
+                Ok(file) => {
+                    for (key, value) in file.describe() {
+                        lines.push((format!("first frame {key}"), value));
+                    }
+                }
+                Err(e) => lines.push(("first frame error".to_string(), e.to_string())),
+            }
+        }
+        lines
+    }
+}
+
+/// The `.pcd`/`.ply` files directly in `dir` (not hidden), sorted by file name.
+fn list_frames(dir: &Path) -> Result<Vec<PathBuf>, ReadError> {
+    let entries = std::fs::read_dir(dir).map_err(|e| ReadError::io(dir, e))?;
+    let mut files = Vec::new();
+    for entry in entries {
+        let entry = entry.map_err(|e| ReadError::io(dir, e))?;
+        let path = entry.path();
+        let hidden = entry.file_name().to_string_lossy().starts_with('.');
+        if !hidden && is_cloud_file(&path) && path.is_file() {
+            files.push(path);
+        }
+    }
+    files.sort_by(|a, b| a.file_name().cmp(&b.file_name()));
+    Ok(files)
+}
+
+/// Reads `timestamps.csv` (`file,stamp_s`): one finite stamp per frame file, never going backwards in
+/// name order. Every row must name an existing frame and every frame must have a row.
+fn read_timestamps(csv_path: &Path, dir: &Path, files: &[PathBuf]) -> Result<Vec<f64>, ReadError> {
+    let bad = |at: String, what: String| ReadError::malformed(csv_path, at, what);
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(true)
+        .trim(csv::Trim::All)
+        .from_path(csv_path)
+        .map_err(|e| csv_error(csv_path, e))?;
+    let headers = reader
+        .headers()
+        .map_err(|e| csv_error(csv_path, e))?
+        .clone();
+    let column = |name: &str| {
+        headers.iter().position(|h| h == name).ok_or_else(|| {
+            bad(
+                "line 1".into(),
+                format!("no `{name}` column (expected the header `file,stamp_s`)"),
+            )
+        })
+    };
+    let (file_col, stamp_col) = (column("file")?, column("stamp_s")?);
+    let index: HashMap<&Path, usize> = files
+        .iter()
+        .enumerate()
+        .map(|(i, f)| (f.as_path(), i))
+        .collect();
+    let mut stamps: Vec<Option<(f64, u64)>> = vec![None; files.len()];
+    for record in reader.records() {
+        let record = record.map_err(|e| csv_error(csv_path, e))?;
+        let line = record.position().map_or(0, |p| p.line());
+        let at = || format!("line {line}");
+        let (Some(file), Some(stamp)) = (record.get(file_col), record.get(stamp_col)) else {
+            return Err(bad(at(), "missing the file or stamp_s value".into()));
+        };
+        let stamp_s: f64 = stamp
+            .parse()
+            .ok()
+            .filter(|s: &f64| s.is_finite())
+            .ok_or_else(|| bad(at(), format!("stamp_s `{stamp}` is not a finite number")))?;
+        let full = dir.join(file);
+        let Some(&i) = index.get(full.as_path()) else {
+            return Err(bad(
+                at(),
+                format!(
+                    "file `{file}` is not a .pcd/.ply frame in {}",
+                    dir.display()
+                ),
+            ));
+        };
+        if stamps[i].is_some() {
+            return Err(bad(at(), format!("file `{file}` listed twice")));
+        }
+        stamps[i] = Some((stamp_s, line));
+    }
+    let mut out = Vec::with_capacity(files.len());
+    for (i, stamp) in stamps.into_iter().enumerate() {
+        let name = files[i].file_name().unwrap_or_default().to_string_lossy();
+        let Some((stamp_s, line)) = stamp else {
+            return Err(bad(
+                "end of file".into(),
+                format!("frame `{name}` has no row"),
+            ));
+        };
+        if let Some(&previous) = out.last()
+            && stamp_s < previous
+        {
+            return Err(bad(
+                format!("line {line}"),
+                format!(
+                    "stamp_s {stamp_s} of `{name}` goes backwards (the frame before it, in name order, is at {previous})"
+                ),
+            ));
+        }
+        out.push(stamp_s);
+    }
+    Ok(out)
+}
+
+fn csv_error(path: &Path, e: csv::Error) -> ReadError {
+    let at = e
+        .position()
+        .map_or_else(|| "csv".to_string(), |p| format!("line {}", p.line()));
+    let what = e.to_string();
+    match e.into_kind() {
+        csv::ErrorKind::Io(source) => ReadError::io(path, source),
+        _ => ReadError::malformed(path, at, what),
+    }
+}
