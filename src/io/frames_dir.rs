@@ -411,3 +411,152 @@ fn csv_error(path: &Path, e: csv::Error) -> ReadError {
         _ => ReadError::malformed(path, at, what),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cloud(x: f32) -> PointCloud {
+        PointCloud::from_points(vec![[x, 0.0, 1.0]])
+    }
+
+    /// A folder with frames b.pcd, a.pcd, c.ply (x = 1, 0, 2) and a stray text file.
+    fn frames(dir: &Path) {
+        std::fs::create_dir_all(dir).unwrap();
+        pcd::write_file(&dir.join("b.pcd"), &cloud(1.0)).unwrap();
+        pcd::write_file(&dir.join("a.pcd"), &cloud(0.0)).unwrap();
+        let ply = "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\nend_header\n2 0 1\n";
+        std::fs::write(dir.join("c.ply"), ply).unwrap();
+        std::fs::write(dir.join("notes.txt"), "not a frame").unwrap();
+    }
+
+    fn read_all(source: FramesDir) -> Vec<Frame> {
+        source.map(|f| f.unwrap()).collect()
+    }
+
+    fn error_text(path: &Path) -> String {
+        match FramesDir::open(path, &OpenOptions::default()) {
+            Ok(_) => panic!("expected an error"),
+            Err(e) => e.to_string(),
+        }
+    }
+
+    #[test]
+    fn frames_in_name_order_stamped_by_rate() {
+        let tmp = tempfile::tempdir().unwrap();
+        frames(tmp.path());
+        let options = OpenOptions {
+            rate_hz: 4.0,
+            ..Default::default()
+        };
+        let source = FramesDir::open(tmp.path(), &options).unwrap();
+        let describe = source.describe();
+        assert!(describe.contains(&("frames".into(), "3".into())));
+        assert!(describe.contains(&("first frame points".into(), "1".into())));
+        let frames = read_all(source);
+        let xs: Vec<f32> = frames.iter().map(|f| f.cloud.points[0][0]).collect();
+        assert_eq!(xs, vec![0.0, 1.0, 2.0]);
+        let stamps: Vec<f64> = frames.iter().map(|f| f.stamp_s).collect();
+        assert_eq!(stamps, vec![0.0, 0.25, 0.5]);
+    }
+
+    #[test]
+    fn simulator_layout_with_timestamps_beside_frames() {
+        let tmp = tempfile::tempdir().unwrap();
+        frames(&tmp.path().join("frames"));
+        std::fs::write(
+            tmp.path().join(TIMESTAMPS_FILE),
+            "file,stamp_s\nc.ply,3.5\na.pcd,1.25\n./b.pcd,1.25\n",
+        )
+        .unwrap();
+        let source = FramesDir::open(tmp.path(), &OpenOptions::default()).unwrap();
+        assert!(source.describe()[3].1.ends_with(TIMESTAMPS_FILE));
+        let stamps: Vec<f64> = read_all(source).iter().map(|f| f.stamp_s).collect();
+        assert_eq!(stamps, vec![1.25, 1.25, 3.5]);
+    }
+
+    #[test]
+    fn bad_timestamps_are_errors_naming_file_and_line() {
+        let tmp = tempfile::tempdir().unwrap();
+        frames(tmp.path());
+        let csv = tmp.path().join(TIMESTAMPS_FILE);
+        let cases = [
+            (
+                "file,stamp_s\na.pcd,0\nb.pcd,1\nd.pcd,2\n",
+                "line 4: file `d.pcd` is not",
+            ),
+            (
+                "file,stamp_s\na.pcd,0\nb.pcd,x1\nc.ply,2\n",
+                "line 3: stamp_s `x1`",
+            ),
+            (
+                "file,stamp_s\na.pcd,0\nb.pcd,nan\nc.ply,2\n",
+                "line 3: stamp_s `nan`",
+            ),
+            (
+                "file,stamp_s\na.pcd,0\nb.pcd,2\nc.ply,1\n",
+                "line 4: stamp_s 1 of `c.ply` goes backwards",
+            ),
+            (
+                "file,stamp_s\na.pcd,0\nc.ply,1\n",
+                "frame `b.pcd` has no row",
+            ),
+            (
+                "file,stamp_s\na.pcd,0\na.pcd,0\n",
+                "line 3: file `a.pcd` listed twice",
+            ),
+            ("name,stamp_s\na.pcd,0\n", "no `file` column"),
+            ("file,stamp_s\na.pcd,0,7\n", "line 2"),
+        ];
+        for (text, expected) in cases {
+            std::fs::write(&csv, text).unwrap();
+            let e = error_text(tmp.path());
+            assert!(e.contains(TIMESTAMPS_FILE), "{e}");
+            assert!(e.contains(expected), "`{e}` lacks `{expected}`");
+        }
+    }
+
+    #[test]
+    fn empty_directory_and_bad_rate_are_errors() {
+        let tmp = tempfile::tempdir().unwrap();
+        assert!(error_text(tmp.path()).contains("no .pcd or .ply frames"));
+        frames(tmp.path());
+        let options = OpenOptions {
+            rate_hz: 0.0,
+            ..Default::default()
+        };
+        let e = FramesDir::open(tmp.path(), &options)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("frame rate 0 Hz"), "{e}");
+    }
+
+    #[test]
+    fn a_bad_frame_is_an_error_for_that_frame_only() {
+        let tmp = tempfile::tempdir().unwrap();
+        frames(tmp.path());
+        std::fs::write(tmp.path().join("b.pcd"), "VERSION 0.7\n").unwrap();
+        let results: Vec<_> = FramesDir::open(tmp.path(), &OpenOptions::default())
+            .unwrap()
+            .collect();
+        assert_eq!(results.len(), 3);
+        assert!(results[0].is_ok() && results[2].is_ok());
+        let e = results[1].as_ref().unwrap_err().to_string();
+        assert!(e.contains("b.pcd") && e.contains("DATA"), "{e}");
+    }
+
+    #[test]
+    fn single_file_is_one_frame_at_stamp_zero() {
+        let tmp = tempfile::tempdir().unwrap();
+        frames(tmp.path());
+        let mut source = SingleFile::open(&tmp.path().join("c.ply")).unwrap();
+        let describe = source.describe();
+        assert!(describe.contains(&("points".into(), "1".into())));
+        let frame = source.next().unwrap().unwrap();
+        assert_eq!(frame.cloud.points, vec![[2.0, 0.0, 1.0]]);
+        assert_eq!(frame.stamp_s, 0.0);
+        assert!(source.next().is_none());
+        let e = SingleFile::open(&tmp.path().join("notes.txt")).unwrap_err();
+        assert!(e.to_string().contains("expected a .pcd or .ply file"));
+    }
+}

@@ -365,7 +365,11 @@ impl RawHeader {
                 });
                 return Ok(true);
             }
-            other => return Err(format!("unknown header line `{other}`")),
+            other => {
+                return Err(format!(
+                    "unknown header line `{other}` (is the DATA line missing?)"
+                ));
+            }
         }
         Ok(false)
     }
@@ -774,4 +778,344 @@ pub fn write_file(path: &Path, cloud: &PointCloud) -> Result<(), super::ReadErro
     write_binary(&mut w, cloud)
         .and_then(|()| w.flush())
         .map_err(|e| super::ReadError::io(path, e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn path() -> &'static Path {
+        Path::new("t.pcd")
+    }
+
+    /// A v0.7 header with these FIELDS/SIZE/TYPE/COUNT lines, WIDTH × HEIGHT points and DATA.
+    fn header(
+        fields: &str,
+        size: &str,
+        ty: &str,
+        count: &str,
+        w: u64,
+        h: u64,
+        data: &str,
+    ) -> String {
+        format!(
+            "# .PCD v0.7\nVERSION 0.7\nFIELDS {fields}\nSIZE {size}\nTYPE {ty}\nCOUNT {count}\nWIDTH {w}\nHEIGHT {h}\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {}\nDATA {data}\n",
+            w * h
+        )
+    }
+
+    /// An LZF stream of literal runs only (valid, if not small).
+    fn lzf_literals(data: &[u8]) -> Vec<u8> {
+        let mut out = Vec::new();
+        for chunk in data.chunks(32) {
+            out.push((chunk.len() - 1) as u8);
+            out.extend_from_slice(chunk);
+        }
+        out
+    }
+
+    fn compressed(head: &str, raw: &[u8]) -> Vec<u8> {
+        let lzf = lzf_literals(raw);
+        let mut file = head.as_bytes().to_vec();
+        file.extend_from_slice(&(lzf.len() as u32).to_le_bytes());
+        file.extend_from_slice(&(raw.len() as u32).to_le_bytes());
+        file.extend_from_slice(&lzf);
+        file
+    }
+
+    fn error_text(bytes: &[u8]) -> String {
+        match read_pcd_bytes(bytes, path()) {
+            Ok(pcd) => panic!("expected an error, read {} points", pcd.cloud.len()),
+            Err(e) => e.to_string(),
+        }
+    }
+
+    #[test]
+    fn empty_cloud_in_every_encoding() {
+        for data in ["ascii", "binary", "binary_compressed"] {
+            let text = header("x y z", "4 4 4", "F F F", "1 1 1", 0, 1, data);
+            let pcd = read_pcd_bytes(text.as_bytes(), path()).unwrap();
+            assert!(pcd.cloud.is_empty(), "{data}");
+            assert_eq!(pcd.dropped_non_finite, 0);
+            assert_eq!(pcd.cloud.organized, None);
+        }
+    }
+
+    #[test]
+    fn one_point_ascii_and_binary() {
+        let text = header("x y z", "4 4 4", "F F F", "1 1 1", 1, 1, "ascii") + "1.5 -2 3e-1\n";
+        let pcd = read_pcd_bytes(text.as_bytes(), path()).unwrap();
+        assert_eq!(pcd.cloud.points, vec![[1.5, -2.0, 0.3]]);
+        let mut bin = header("x y z", "4 4 4", "F F F", "1 1 1", 1, 1, "binary").into_bytes();
+        for v in [1.5f32, -2.0, 0.3] {
+            bin.extend_from_slice(&v.to_le_bytes());
+        }
+        let pcd = read_pcd_bytes(&bin, path()).unwrap();
+        assert_eq!(pcd.cloud.points, vec![[1.5, -2.0, 0.3]]);
+        assert_eq!(pcd.header.point_size, 12);
+    }
+
+    #[test]
+    fn all_nan_points_are_dropped_and_counted() {
+        let text = header("x y z", "4 4 4", "F F F", "1 1 1", 2, 2, "ascii")
+            + "nan nan nan\nNaN 0 0\n0 inf 0\n0 0 -inf\n";
+        let pcd = read_pcd_bytes(text.as_bytes(), path()).unwrap();
+        assert!(pcd.cloud.is_empty());
+        assert_eq!(pcd.dropped_non_finite, 4);
+        assert_eq!(pcd.cloud.organized, Some((2, 2)));
+    }
+
+    #[test]
+    fn count_3_field_and_padding_before_xyz() {
+        // normal F4 x3, then a 2-byte pad, then x y z F8, then label U1.
+        let head = header(
+            "normal _ x y z label",
+            "4 1 8 8 8 1",
+            "F U F F F U",
+            "3 2 1 1 1 1",
+            2,
+            1,
+            "binary",
+        );
+        let mut bin = head.into_bytes();
+        for (k, p) in [[1.0f64, 2.0, 3.0], [-4.0, 5.5, 6.25]].iter().enumerate() {
+            for n in [9.0f32, 8.0, 7.0] {
+                bin.extend_from_slice(&n.to_le_bytes());
+            }
+            bin.extend_from_slice(&[0xAA, 0xBB]);
+            for v in p {
+                bin.extend_from_slice(&v.to_le_bytes());
+            }
+            bin.push(k as u8 + 1);
+        }
+        let pcd = read_pcd_bytes(&bin, path()).unwrap();
+        assert_eq!(pcd.header.point_size, 12 + 2 + 24 + 1);
+        assert_eq!(pcd.cloud.points, vec![[1.0, 2.0, 3.0], [-4.0, 5.5, 6.25]]);
+        assert_eq!(pcd.cloud.labels, Some(vec![1, 2]));
+        assert_eq!(pcd.header.fields[0].to_string(), "normal F4x3");
+
+        // The same in ascii: 3 + 2 + 3 + 1 values per line.
+        let text = header(
+            "normal _ x y z label",
+            "4 1 8 8 8 1",
+            "F U F F F U",
+            "3 2 1 1 1 1",
+            2,
+            1,
+            "ascii",
+        ) + "9 8 7 0 0 1 2 3 1\n9 8 7 0 0 -4 5.5 6.25 2\n";
+        let ascii = read_pcd_bytes(text.as_bytes(), path()).unwrap();
+        assert_eq!(ascii.cloud, pcd.cloud);
+    }
+
+    #[test]
+    fn integer_coordinates_and_label_types() {
+        // x I2, y U1, z I8, label I2 (negative saturates to 0, large to 255).
+        let head = header(
+            "x y z label",
+            "2 1 8 2",
+            "I U I I",
+            "1 1 1 1",
+            3,
+            1,
+            "binary",
+        );
+        let mut bin = head.into_bytes();
+        for (x, y, z, l) in [(-3i16, 200u8, -7i64, 1i16), (5, 0, 9, -4), (0, 1, 2, 300)] {
+            bin.extend_from_slice(&x.to_le_bytes());
+            bin.push(y);
+            bin.extend_from_slice(&z.to_le_bytes());
+            bin.extend_from_slice(&l.to_le_bytes());
+        }
+        let pcd = read_pcd_bytes(&bin, path()).unwrap();
+        assert_eq!(
+            pcd.cloud.points,
+            vec![[-3.0, 200.0, -7.0], [5.0, 0.0, 9.0], [0.0, 1.0, 2.0]]
+        );
+        assert_eq!(pcd.cloud.labels, Some(vec![1, 0, 255]));
+    }
+
+    #[test]
+    fn binary_compressed_is_field_after_field() {
+        // Two points, fields x y z label(U4) with a pad `_` U2 between: the LZF block holds all x, all y,
+        // all z, all pads, all labels.
+        let head = header(
+            "x y z _ label",
+            "4 4 4 2 4",
+            "F F F U U",
+            "1 1 1 1 1",
+            1,
+            2,
+            "binary_compressed",
+        );
+        let mut raw = Vec::new();
+        for v in [1.0f32, 4.0, 2.0, f32::NAN, 3.0, 6.0] {
+            raw.extend_from_slice(&v.to_le_bytes());
+        }
+        raw.extend_from_slice(&[0; 4]);
+        for l in [7u32, 1] {
+            raw.extend_from_slice(&l.to_le_bytes());
+        }
+        let pcd = read_pcd_bytes(&compressed(&head, &raw), path()).unwrap();
+        assert_eq!(pcd.cloud.points, vec![[1.0, 2.0, 3.0]]);
+        assert_eq!(pcd.cloud.labels, Some(vec![7]));
+        assert_eq!(pcd.dropped_non_finite, 1);
+        assert_eq!(pcd.cloud.organized, Some((1, 2)));
+    }
+
+    #[test]
+    fn version_05_header_without_size_type_count() {
+        let text =
+            "VERSION .5\nFIELDS x y z\nWIDTH 2\nHEIGHT 1\nPOINTS 2\nDATA ascii\n1 2 3\n4 5 6\n";
+        let pcd = read_pcd_bytes(text.as_bytes(), path()).unwrap();
+        assert_eq!(pcd.cloud.points, vec![[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]);
+        assert_eq!(pcd.header.version, ".5");
+        // v0.7 requires SIZE.
+        let text = "VERSION 0.7\nFIELDS x y z\nTYPE F F F\nWIDTH 1\nHEIGHT 1\nPOINTS 1\nDATA ascii\n1 2 3\n";
+        assert!(error_text(text.as_bytes()).contains("SIZE line missing"));
+    }
+
+    #[test]
+    fn write_then_read_gives_the_same_cloud() {
+        let cloud = PointCloud {
+            points: vec![[0.1, -2.5, 3.0], [1e-7, 4e6, -0.0]],
+            labels: Some(vec![1, 0]),
+            organized: None,
+        };
+        let mut bytes = Vec::new();
+        write_binary(&mut bytes, &cloud).unwrap();
+        let pcd = read_pcd_bytes(&bytes, path()).unwrap();
+        assert_eq!(pcd.cloud, cloud);
+        let unlabelled = PointCloud::from_points(cloud.points.clone());
+        bytes.clear();
+        write_binary(&mut bytes, &unlabelled).unwrap();
+        assert_eq!(read_pcd_bytes(&bytes, path()).unwrap().cloud, unlabelled);
+    }
+
+    #[test]
+    fn bad_headers_are_errors_that_say_what() {
+        let ok = header("x y z", "4 4 4", "F F F", "1 1 1", 1, 1, "ascii") + "1 2 3\n";
+        let cases = [
+            (ok.replace("DATA ascii\n", ""), "is the DATA line missing?"),
+            (ok.replace("DATA ascii\n1 2 3\n", ""), "without a DATA line"),
+            (ok.replace("TYPE F F F", "TYPE F X F"), "TYPE `X`"),
+            (ok.replace("SIZE 4 4 4", "SIZE 4 3 4"), "SIZE 3"),
+            (ok.replace("SIZE 4 4 4", "SIZE 4 4"), "SIZE has 2 entries"),
+            (ok.replace("COUNT 1 1 1", "COUNT 1 0 1"), "COUNT `0`"),
+            (ok.replace("POINTS 1", "POINTS 2"), "POINTS 2 is not"),
+            (
+                ok.replace("FIELDS x y z", "FIELDS x y w"),
+                "field z missing",
+            ),
+            (
+                ok.replace("FIELDS x y z", "FIELDS x x z"),
+                "field x given more",
+            ),
+            (ok.replace("DATA ascii", "DATA zip"), "unknown DATA `zip`"),
+            (ok.replace("VERSION 0.7", "VERSION 0.9"), "VERSION 0.9"),
+            (ok.replace("WIDTH 1", "WIDTH -1"), "WIDTH `-1`"),
+            (
+                ok.replace("WIDTH 1\n", "WIDTH 1\nFOO 2\n"),
+                "unknown header line `FOO`",
+            ),
+            (ok.replace("1 2 3\n", "1 2\n"), "2 values, expected 3"),
+            (ok.replace("1 2 3\n", "1 2 3 4\n"), "4 values, expected 3"),
+            (ok.replace("1 2 3\n", "1 b 3\n"), "`b` is not a number"),
+            (ok.replace("1 2 3\n", ""), "1 points declared, 0 found"),
+            (ok.clone() + "4 5 6\n", "more data lines"),
+        ];
+        for (text, expected) in cases {
+            let e = error_text(text.as_bytes());
+            assert!(e.starts_with("t.pcd: "), "{e}");
+            assert!(e.contains(expected), "`{e}` lacks `{expected}`");
+        }
+        let e = error_text(b"VERSION 0.7\nFIELDS x y z\n\xff\xfe\n");
+        assert!(e.contains("header line 3: not text"), "{e}");
+    }
+
+    #[test]
+    fn claimed_sizes_are_checked_against_the_bytes() {
+        let head = |data| {
+            header(
+                "x y z", "4 4 4", "F F F", "1 1 1", 1_000_000, 1_000_000, data,
+            )
+        };
+        let e = error_text(head("binary").as_bytes());
+        assert!(
+            e.contains("binary data truncated: 1000000000000 points"),
+            "{e}"
+        );
+        let e = error_text(head("ascii").as_bytes());
+        assert!(e.contains("1000000000000 points declared, 0 found"), "{e}");
+        let e = error_text(head("binary_compressed").as_bytes());
+        assert!(e.contains("size prefix is missing"), "{e}");
+        let mut file = head("binary_compressed").into_bytes();
+        file.extend_from_slice(&3u32.to_le_bytes());
+        file.extend_from_slice(&u32::MAX.to_le_bytes());
+        file.extend_from_slice(&[0, 0, 0]);
+        let e = error_text(&file);
+        assert!(e.contains("uncompressed size 4294967295 is not"), "{e}");
+        let e = error_text(
+            header("x y z", "4 4 4", "F F F", "1 1 1", 1u64 << 33, 1, "binary").as_bytes(),
+        );
+        assert!(e.contains("WIDTH 8589934592 is larger"), "{e}");
+    }
+
+    #[test]
+    fn binary_compressed_size_fields_and_corrupt_lzf() {
+        let head = header(
+            "x y z",
+            "4 4 4",
+            "F F F",
+            "1 1 1",
+            100,
+            1,
+            "binary_compressed",
+        );
+        let raw = vec![0u8; 1200];
+        let good = compressed(&head, &raw);
+        assert_eq!(read_pcd_bytes(&good, path()).unwrap().cloud.len(), 100);
+        let at = head.len();
+        // Compressed size larger than the file.
+        let mut f = good.clone();
+        f[at..at + 4].copy_from_slice(&100_000u32.to_le_bytes());
+        assert!(error_text(&f).contains("100000 compressed bytes declared"));
+        // Uncompressed size not matching the header.
+        let mut f = good.clone();
+        f[at + 4..at + 8].copy_from_slice(&1000u32.to_le_bytes());
+        assert!(error_text(&f).contains("uncompressed size 1000 is not 100 points x 12 bytes"));
+        // The last literal run (16 bytes) made to claim 32: past the end of the block.
+        let mut f = good.clone();
+        let last_run = f.len() - 17;
+        assert_eq!(f[last_run], 15);
+        f[last_run] = 31;
+        let e = error_text(&f);
+        assert!(
+            e.contains("corrupt LZF data") && e.contains("past the end"),
+            "{e}"
+        );
+        // A back reference before the start of the output.
+        let mut f = good.clone();
+        f[at + 8] = 0x20;
+        let e = error_text(&f);
+        assert!(
+            e.contains("corrupt LZF data") && e.contains("before the start"),
+            "{e}"
+        );
+        // More than LZF can expand to.
+        let head = header(
+            "x y z",
+            "4 4 4",
+            "F F F",
+            "1 1 1",
+            1000,
+            1,
+            "binary_compressed",
+        );
+        let mut f = head.into_bytes();
+        f.extend_from_slice(&2u32.to_le_bytes());
+        f.extend_from_slice(&12000u32.to_le_bytes());
+        f.extend_from_slice(&[0, 0]);
+        assert!(error_text(&f).contains("cannot come from 2 LZF bytes"));
+    }
 }

@@ -536,3 +536,154 @@ fn offset_of(element: &Element, j: usize) -> usize {
         })
         .sum()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn path() -> &'static Path {
+        Path::new("t.ply")
+    }
+
+    fn error_text(bytes: &[u8]) -> String {
+        match read_ply_bytes(bytes, path()) {
+            Ok(ply) => panic!("expected an error, read {} points", ply.cloud.len()),
+            Err(e) => e.to_string(),
+        }
+    }
+
+    const ASCII: &str = "ply\nformat ascii 1.0\ncomment made by hand\nelement edge 2\nproperty list uchar int pair\nproperty uchar red\nelement vertex 3\nproperty float32 x\nproperty uchar red\nproperty list uchar float hist\nproperty float y\nproperty double z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n2 0 1 255\n3 1 2 4 7\n1 9 2 0.5 0.25 2 2\n-1 0 0 4 5e-1\n0 0 1 7 nan 0\n3 0 1 2\n";
+
+    #[test]
+    fn ascii_skips_other_properties_lists_and_elements() {
+        let ply = read_ply_bytes(ASCII.as_bytes(), path()).unwrap();
+        assert_eq!(ply.cloud.points, vec![[1.0, 2.0, 2.0], [-1.0, 4.0, 0.5]]);
+        assert_eq!(ply.dropped_non_finite, 1);
+        assert_eq!(ply.format, PlyFormat::Ascii);
+        assert_eq!(
+            ply.elements,
+            vec![("edge".into(), 2), ("vertex".into(), 3), ("face".into(), 1)]
+        );
+        assert_eq!(ply.vertex_properties[2], "list uchar float hist");
+    }
+
+    /// The same cloud in binary: an edge element with lists before, a face after.
+    fn binary(big_endian: bool) -> Vec<u8> {
+        let format = if big_endian {
+            "binary_big_endian"
+        } else {
+            "binary_little_endian"
+        };
+        let mut b = format!("ply\nformat {format} 1.0\nelement edge 1\nproperty list uchar int pair\nelement vertex 2\nproperty double x\nproperty short s\nproperty double y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n").into_bytes();
+        let e8 = |v: f64| {
+            if big_endian {
+                v.to_be_bytes()
+            } else {
+                v.to_le_bytes()
+            }
+        };
+        let e4 = |v: f32| {
+            if big_endian {
+                v.to_be_bytes()
+            } else {
+                v.to_le_bytes()
+            }
+        };
+        let i4 = |v: i32| {
+            if big_endian {
+                v.to_be_bytes()
+            } else {
+                v.to_le_bytes()
+            }
+        };
+        b.push(2);
+        b.extend(i4(0));
+        b.extend(i4(1));
+        for (x, y, z) in [(1.5, -2.0, 3.0f32), (0.25, 8.0, -1.0)] {
+            b.extend(e8(x));
+            b.extend([0x12, 0x34]);
+            b.extend(e8(y));
+            b.extend(e4(z));
+        }
+        b.push(3);
+        for i in 0..3 {
+            b.extend(i4(i));
+        }
+        b
+    }
+
+    #[test]
+    fn binary_both_endians() {
+        for big_endian in [false, true] {
+            let ply = read_ply_bytes(&binary(big_endian), path()).unwrap();
+            assert_eq!(ply.cloud.points, vec![[1.5, -2.0, 3.0], [0.25, 8.0, -1.0]]);
+        }
+    }
+
+    #[test]
+    fn truncated_binary_is_an_error_at_every_length() {
+        let full = binary(false);
+        let header_len = full.len() - (1 + 8 + 2 * 22 + 1 + 12);
+        for len in 0..full.len() {
+            let e = error_text(&full[..len]);
+            assert!(e.starts_with("t.ply: "), "{e}");
+            if len > header_len {
+                assert!(
+                    e.contains("truncated") || e.contains("claims"),
+                    "{len}: {e}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn empty_and_one_vertex() {
+        let head = "ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\nproperty float z\nend_header\n";
+        assert!(
+            read_ply_bytes(head.as_bytes(), path())
+                .unwrap()
+                .cloud
+                .is_empty()
+        );
+        let one = head.replace("vertex 0", "vertex 1") + "1 2 3\n";
+        let ply = read_ply_bytes(one.as_bytes(), path()).unwrap();
+        assert_eq!(ply.cloud.points, vec![[1.0, 2.0, 3.0]]);
+    }
+
+    #[test]
+    fn bad_files_are_errors_that_say_what() {
+        let cases = [
+            (ASCII.replace("ply\n", "plx\n"), "not a PLY file"),
+            (ASCII.replace("format ascii 1.0\n", ""), "no `format` line"),
+            (
+                ASCII.replace("ascii 1.0", "ascii 2.0"),
+                "format version 2.0",
+            ),
+            (
+                ASCII.replace("float y", "float w"),
+                "vertex property y missing",
+            ),
+            (
+                ASCII.replace("float y", "quad y"),
+                "unknown property type `quad`",
+            ),
+            (
+                ASCII.replace("element vertex", "element point"),
+                "no `element vertex`",
+            ),
+            (ASCII.replace("end_header\n", ""), "unknown header line"),
+            (ASCII.replace("face 1", "face 2"), "ascii data ends"),
+            (ASCII.replace("-1 0 0 4", "-1 0 0 x"), "`x` is not a number"),
+            (ASCII.replace("2 0 1 255", "-2 0 1 255"), "list length `-2`"),
+        ];
+        for (text, expected) in cases {
+            let e = error_text(text.as_bytes());
+            assert!(e.contains(expected), "`{e}` lacks `{expected}`");
+        }
+        let mut b = binary(false);
+        let at = b.windows(8).position(|w| w == b"vertex 2").unwrap();
+        b.splice(at..at + 8, b"vertex 1000000000000".iter().copied());
+        let e = error_text(&b);
+        assert!(e.contains("claims 1000000000000 items"), "{e}");
+    }
+}
