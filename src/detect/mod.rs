@@ -1,9 +1,27 @@
 //! The heuristic detector of paper Algorithm 1: ground plane once per recording, then per frame crop,
 //! ground removal, DBSCAN, a PCA box per cluster, and the lowest-cost cluster against the robot prior.
+//!
+//! Stages, one file each: [`ground`] (initial band, RANSAC, ground removal), [`voxel`], [`crop`],
+//! [`dbscan`], [`obb`] (PCA box), [`features`] (features and cost), and [`detector`], which strings them
+//! together. [`detect_clouds`] is the entry point for a whole recording.
 
+pub mod crop;
+pub mod dbscan;
+pub mod detector;
 pub mod features;
+pub mod ground;
+pub mod obb;
+pub mod voxel;
 
 use nalgebra::{Matrix3, Vector3};
+
+pub use dbscan::{Dbscan, DbscanError, NOISE};
+pub use detector::{DetectError, DetectStats, Detector, FrameDetection, Prior, PriorSource};
+pub use ground::{GroundError, GroundFit, fit_ground_plane};
+pub use obb::fit_box;
+
+use crate::cloud::PointCloud;
+use crate::config::Config;
 
 /// A PCA-aligned box, in the sensor frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -38,4 +56,23 @@ pub struct Detection {
     pub robot: Candidate,
     /// The other clusters, sorted by cost (for debugging).
     pub others: Vec<Candidate>,
+}
+
+/// Detects the robot in every cloud of a recording: the ground plane is fitted on the first cloud
+/// (paper Algorithm 1, initialisation), then each cloud is searched (detection). An empty input gives
+/// an empty list.
+pub fn detect_clouds<'a>(
+    config: &Config,
+    clouds: impl IntoIterator<Item = &'a PointCloud>,
+) -> Result<Vec<FrameDetection>, DetectError> {
+    let mut detector: Option<Detector> = None;
+    let mut out = Vec::new();
+    for cloud in clouds {
+        let d = match &mut detector {
+            Some(d) => d,
+            None => detector.insert(Detector::new(config, cloud)?),
+        };
+        out.push(d.detect(cloud));
+    }
+    Ok(out)
 }

@@ -1,0 +1,899 @@
+//! DBSCAN (Ester et al. 1996) on a cell grid, as the paper's detector uses it (`m_c = [eps, min_points]`).
+//!
+//! Takes points and `(eps_m, min_points)`; gives a label per point (cluster index, or [`NOISE`]), the
+//! core flags and each cluster's members. Semantics as Open3D and scikit-learn: a point is core when at
+//! least `min_points` points lie within `eps_m` of it, itself included; clusters are the connected
+//! components of core points (edges: core pairs within eps); a non-core point within eps of a core point
+//! is a border point of one such core point's cluster (which one, when several, is unspecified); the rest
+//! is noise.
+//!
+//! The fast route (Gunawan's grid DBSCAN): cells of side eps/√3, so any two points of one cell are within
+//! eps. A cell holding ≥ min_points points is all core without a distance check; other points count
+//! their neighbours from whole cell totals where a neighbour cell lies wholly within eps, checking points
+//! only in the cells the eps-ball cuts, and stop at min_points. Clusters are unions of cells (union-find),
+//! merged when some core pair across two cells is within eps. Cells are found by an open-addressing hash
+//! of their packed index, then sorted so that a grid column's cells are contiguous; all scratch lives in
+//! [`Dbscan`] and is reused from frame to frame.
+
+/// The label of a noise point.
+pub const NOISE: i32 = -1;
+
+/// Bits per axis of a packed cell index.
+const AXIS_BITS: u32 = 21;
+const AXIS_MASK: u64 = (1 << AXIS_BITS) - 1;
+/// Cell indices start at this offset so that the ±2 neighbour stencil never goes below zero.
+const PAD: i64 = 2;
+const EMPTY: u64 = u64::MAX;
+
+/// Why a cloud cannot be clustered.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DbscanError {
+    #[error("DBSCAN: eps_m = {eps_m} must be a positive finite number and min_points at least 1")]
+    Parameters { eps_m: f64, min_points: usize },
+    #[error(
+        "DBSCAN: the cloud spans {extent_m:.1} m, more than {max_m:.1} m = 2^21 grid cells of eps/√3"
+    )]
+    TooLarge { extent_m: f64, max_m: f64 },
+}
+
+/// An open-addressing hash map from packed cell (or column) index to a `u32`, cleared per frame.
+#[derive(Debug, Default)]
+struct CellTable {
+    slots: Vec<(u64, u32)>,
+    used: usize,
+}
+
+impl CellTable {
+    fn reset(&mut self, expected: usize) {
+        let want = (expected.max(512) * 2).next_power_of_two();
+        self.slots.clear();
+        self.slots.resize(want, (EMPTY, 0));
+        self.used = 0;
+    }
+
+    #[inline]
+    fn slot(&self, key: u64) -> usize {
+        let bits = self.slots.len().trailing_zeros();
+        (key.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> (64 - bits)) as usize
+    }
+
+    #[inline]
+    fn get(&self, key: u64) -> Option<u32> {
+        let mask = self.slots.len() - 1;
+        let mut i = self.slot(key);
+        loop {
+            let (k, v) = self.slots[i];
+            if k == key {
+                return Some(v);
+            }
+            if k == EMPTY {
+                return None;
+            }
+            i = (i + 1) & mask;
+        }
+    }
+
+    /// The value of `key`, inserting `new` first when absent; the flag tells whether it was inserted.
+    #[inline]
+    fn get_or_insert(&mut self, key: u64, new: u32) -> (u32, bool) {
+        if 2 * (self.used + 1) > self.slots.len() {
+            self.grow();
+        }
+        let mask = self.slots.len() - 1;
+        let mut i = self.slot(key);
+        loop {
+            let (k, v) = self.slots[i];
+            if k == key {
+                return (v, false);
+            }
+            if k == EMPTY {
+                self.slots[i] = (key, new);
+                self.used += 1;
+                return (new, true);
+            }
+            i = (i + 1) & mask;
+        }
+    }
+
+    fn grow(&mut self) {
+        let old = std::mem::take(&mut self.slots);
+        self.slots.resize(old.len().max(512) * 2, (EMPTY, 0));
+        self.used = 0;
+        for (k, v) in old {
+            if k != EMPTY {
+                self.get_or_insert(k, v);
+            }
+        }
+    }
+}
+
+#[inline]
+fn unpack(key: u64) -> [i64; 3] {
+    [
+        (key >> (2 * AXIS_BITS)) as i64,
+        ((key >> AXIS_BITS) & AXIS_MASK) as i64,
+        (key & AXIS_MASK) as i64,
+    ]
+}
+
+#[inline]
+fn pack(k: [i64; 3]) -> u64 {
+    ((k[0] as u64) << (2 * AXIS_BITS)) | ((k[1] as u64) << AXIS_BITS) | k[2] as u64
+}
+
+#[inline]
+fn dist2(a: &[f32; 3], b: &[f32; 3]) -> f64 {
+    let dx = f64::from(a[0]) - f64::from(b[0]);
+    let dy = f64::from(a[1]) - f64::from(b[1]);
+    let dz = f64::from(a[2]) - f64::from(b[2]);
+    dx * dx + dy * dy + dz * dz
+}
+
+/// A reusable grid DBSCAN: parameters plus all scratch buffers, so clustering frame after frame does
+/// not allocate once the buffers have grown to the largest frame.
+#[derive(Debug)]
+pub struct Dbscan {
+    eps_m: f64,
+    min_points: usize,
+    cell_m: f64,
+    origin: [f64; 3],
+    // Per input point.
+    cell_of: Vec<u32>,
+    labels: Vec<i32>,
+    core: Vec<bool>,
+    // Per cell, by first appearance, then sorted.
+    table: CellTable,
+    columns: CellTable,
+    unsorted_keys: Vec<u64>,
+    unsorted_counts: Vec<u32>,
+    order: Vec<u32>,
+    rank: Vec<u32>,
+    keys: Vec<u64>,
+    start: Vec<u32>,
+    cursor: Vec<u32>,
+    nbr_start: Vec<u32>,
+    nbrs: Vec<u32>,
+    has_core: Vec<bool>,
+    parent: Vec<u32>,
+    cell_cluster: Vec<i32>,
+    // Per point in cell order.
+    sorted: Vec<[f32; 3]>,
+    sorted_index: Vec<u32>,
+    sorted_core: Vec<bool>,
+    // Column offsets (dx, dy) of the stencil, nearest first.
+    stencil: Vec<(i64, i64)>,
+    // Clusters' members (input indices, ascending), CSR.
+    member_start: Vec<u32>,
+    members: Vec<u32>,
+    clusters: usize,
+}
+
+impl Dbscan {
+    /// A clusterer for neighbourhood radius `eps_m` and `min_points` (itself included).
+    pub fn new(eps_m: f64, min_points: usize) -> Result<Self, DbscanError> {
+        if !(eps_m.is_finite() && eps_m > 0.0) || min_points == 0 {
+            return Err(DbscanError::Parameters { eps_m, min_points });
+        }
+        let mut stencil: Vec<(i64, i64)> = (-PAD..=PAD)
+            .flat_map(|dx| (-PAD..=PAD).map(move |dy| (dx, dy)))
+            .collect();
+        stencil.sort_by_key(|&(dx, dy)| dx * dx + dy * dy);
+        Ok(Self {
+            eps_m,
+            min_points,
+            // Slightly below eps/√3 so that rounding can never put two points of one cell beyond eps.
+            cell_m: eps_m / 3f64.sqrt() * (1.0 - 1e-9),
+            origin: [0.0; 3],
+            cell_of: Vec::new(),
+            labels: Vec::new(),
+            core: Vec::new(),
+            table: CellTable::default(),
+            columns: CellTable::default(),
+            unsorted_keys: Vec::new(),
+            unsorted_counts: Vec::new(),
+            order: Vec::new(),
+            rank: Vec::new(),
+            keys: Vec::new(),
+            start: Vec::new(),
+            cursor: Vec::new(),
+            nbr_start: Vec::new(),
+            nbrs: Vec::new(),
+            has_core: Vec::new(),
+            parent: Vec::new(),
+            cell_cluster: Vec::new(),
+            sorted: Vec::new(),
+            sorted_index: Vec::new(),
+            sorted_core: Vec::new(),
+            stencil,
+            member_start: Vec::new(),
+            members: Vec::new(),
+            clusters: 0,
+        })
+    }
+
+    /// The neighbourhood radius, in metres.
+    pub fn eps_m(&self) -> f64 {
+        self.eps_m
+    }
+
+    /// The core threshold (itself included).
+    pub fn min_points(&self) -> usize {
+        self.min_points
+    }
+
+    /// The largest extent of a cloud along any axis that [`cluster`](Self::cluster) accepts, in metres.
+    pub fn max_extent_m(&self) -> f64 {
+        (AXIS_MASK as i64 - 2 * PAD - 2) as f64 * self.cell_m
+    }
+
+    /// Clusters `points`; returns the number of clusters. Results stay readable through
+    /// [`labels`](Self::labels), [`is_core`](Self::is_core) and [`members`](Self::members) until the
+    /// next call.
+    ///
+    /// # Example
+    /// ```
+    /// use startrack::detect::dbscan::{Dbscan, NOISE};
+    /// let mut points: Vec<[f32; 3]> = (0..10).map(|i| [i as f32 * 0.01, 0.0, 0.0]).collect();
+    /// points.push([5.0, 5.0, 5.0]);
+    /// let mut dbscan = Dbscan::new(0.03, 3).unwrap();
+    /// assert_eq!(dbscan.cluster(&points).unwrap(), 1);
+    /// assert_eq!(dbscan.labels()[0], 0);
+    /// assert_eq!(dbscan.labels()[10], NOISE);
+    /// ```
+    pub fn cluster(&mut self, points: &[[f32; 3]]) -> Result<usize, DbscanError> {
+        self.clusters = 0;
+        self.labels.clear();
+        self.core.clear();
+        self.member_start.clear();
+        self.member_start.push(0);
+        self.members.clear();
+        if points.is_empty() {
+            return Ok(0);
+        }
+        self.assign_cells(points)?;
+        self.sort_cells(points);
+        self.find_neighbour_cells();
+        self.find_core_points();
+        self.merge_cells();
+        self.label_points();
+        Ok(self.clusters)
+    }
+
+    /// The label of each input point: its cluster index (0-based), or [`NOISE`].
+    pub fn labels(&self) -> &[i32] {
+        &self.labels
+    }
+
+    /// Whether each input point is a core point.
+    pub fn is_core(&self) -> &[bool] {
+        &self.core
+    }
+
+    /// The number of clusters of the last call.
+    pub fn clusters(&self) -> usize {
+        self.clusters
+    }
+
+    /// The input indices of cluster `k`'s points, ascending (empty when `k` is out of range).
+    pub fn members(&self, k: usize) -> &[u32] {
+        if k >= self.clusters {
+            return &[];
+        }
+        &self.members[self.member_start[k] as usize..self.member_start[k + 1] as usize]
+    }
+
+    fn assign_cells(&mut self, points: &[[f32; 3]]) -> Result<(), DbscanError> {
+        let mut lo = [f64::INFINITY; 3];
+        let mut hi = [f64::NEG_INFINITY; 3];
+        for p in points {
+            for i in 0..3 {
+                let v = f64::from(p[i]);
+                lo[i] = lo[i].min(v);
+                hi[i] = hi[i].max(v);
+            }
+        }
+        let max_cells = (AXIS_MASK as i64 - 2 * PAD - 1) as f64;
+        for i in 0..3 {
+            let extent_m = hi[i] - lo[i];
+            if !(extent_m / self.cell_m < max_cells) {
+                return Err(DbscanError::TooLarge {
+                    extent_m,
+                    max_m: max_cells * self.cell_m,
+                });
+            }
+        }
+        self.origin = lo;
+        let previous_cells = self.unsorted_keys.len();
+        self.table.reset(previous_cells.max(points.len() / 16));
+        self.unsorted_keys.clear();
+        self.unsorted_counts.clear();
+        self.cell_of.clear();
+        let inv = 1.0 / self.cell_m;
+        let mut last_key = EMPTY;
+        let mut last_cell = 0u32;
+        for p in points {
+            let k = [0, 1, 2].map(|i| ((f64::from(p[i]) - lo[i]) * inv).floor() as i64 + PAD);
+            let key = pack(k);
+            if key != last_key {
+                let fresh = self.unsorted_keys.len() as u32;
+                let (cell, inserted) = self.table.get_or_insert(key, fresh);
+                if inserted {
+                    self.unsorted_keys.push(key);
+                    self.unsorted_counts.push(0);
+                }
+                last_key = key;
+                last_cell = cell;
+            }
+            self.unsorted_counts[last_cell as usize] += 1;
+            self.cell_of.push(last_cell);
+        }
+        Ok(())
+    }
+
+    fn sort_cells(&mut self, points: &[[f32; 3]]) {
+        let cells = self.unsorted_keys.len();
+        self.order.clear();
+        self.order.extend(0..cells as u32);
+        let keys = &self.unsorted_keys;
+        self.order.sort_unstable_by_key(|&c| keys[c as usize]);
+        self.rank.clear();
+        self.rank.resize(cells, 0);
+        self.keys.clear();
+        self.start.clear();
+        self.start.push(0);
+        let mut total = 0u32;
+        for (r, &c) in self.order.iter().enumerate() {
+            self.rank[c as usize] = r as u32;
+            self.keys.push(self.unsorted_keys[c as usize]);
+            total += self.unsorted_counts[c as usize];
+            self.start.push(total);
+        }
+        self.cursor.clear();
+        self.cursor.extend_from_slice(&self.start[..cells]);
+        self.sorted.clear();
+        self.sorted.resize(points.len(), [0.0; 3]);
+        self.sorted_index.clear();
+        self.sorted_index.resize(points.len(), 0);
+        for (i, p) in points.iter().enumerate() {
+            let r = self.rank[self.cell_of[i] as usize] as usize;
+            let pos = self.cursor[r] as usize;
+            self.cursor[r] += 1;
+            self.sorted[pos] = *p;
+            self.sorted_index[pos] = i as u32;
+        }
+        // Column (x, y) -> its first cell in sorted order.
+        self.columns.reset(cells);
+        let mut last_column = EMPTY;
+        for (r, &key) in self.keys.iter().enumerate() {
+            let column = key >> AXIS_BITS;
+            if column != last_column {
+                self.columns.get_or_insert(column, r as u32);
+                last_column = column;
+            }
+        }
+    }
+
+    fn find_neighbour_cells(&mut self) {
+        self.nbr_start.clear();
+        self.nbrs.clear();
+        self.nbr_start.push(0);
+        for r in 0..self.keys.len() {
+            let [kx, ky, kz] = unpack(self.keys[r]);
+            for &(dx, dy) in &self.stencil {
+                let column = pack([kx + dx, ky + dy, 0]) >> AXIS_BITS;
+                let Some(first) = self.columns.get(column) else {
+                    continue;
+                };
+                let z_lo = (column << AXIS_BITS) | (kz - PAD) as u64;
+                let z_hi = (column << AXIS_BITS) | (kz + PAD) as u64;
+                let mut q = first as usize;
+                // Columns are short for surfaces; a linear walk beats a binary search there.
+                while q < self.keys.len() && self.keys[q] < z_lo {
+                    q += 1;
+                }
+                while q < self.keys.len() && self.keys[q] <= z_hi {
+                    if q != r {
+                        self.nbrs.push(q as u32);
+                    }
+                    q += 1;
+                }
+            }
+            self.nbr_start.push(self.nbrs.len() as u32);
+        }
+    }
+
+    /// The squared distances from `p` to the nearest and farthest points of cell `q`'s box.
+    #[inline]
+    fn box_dist2(&self, p: &[f32; 3], q: usize) -> (f64, f64) {
+        let k = unpack(self.keys[q]);
+        let (mut near, mut far) = (0.0, 0.0);
+        for i in 0..3 {
+            let lo = self.origin[i] + (k[i] - PAD) as f64 * self.cell_m;
+            let hi = lo + self.cell_m;
+            let v = f64::from(p[i]);
+            let n = if v < lo {
+                lo - v
+            } else if v > hi {
+                v - hi
+            } else {
+                0.0
+            };
+            let f = (v - lo).abs().max((hi - v).abs());
+            near += n * n;
+            far += f * f;
+        }
+        (near, far)
+    }
+
+    fn cell_points(&self, q: usize) -> std::ops::Range<usize> {
+        self.start[q] as usize..self.start[q + 1] as usize
+    }
+
+    fn neighbours(&self, r: usize) -> &[u32] {
+        &self.nbrs[self.nbr_start[r] as usize..self.nbr_start[r + 1] as usize]
+    }
+
+    fn find_core_points(&mut self) {
+        let eps2 = self.eps_m * self.eps_m;
+        // Margins against rounding at cell boundaries (relative 1e-9, far above f64 error).
+        let (near_eps2, far_eps2) = (eps2 * (1.0 + 1e-9), eps2 * (1.0 - 1e-9));
+        let min_points = self.min_points;
+        let mut core = std::mem::take(&mut self.sorted_core);
+        core.clear();
+        core.resize(self.sorted.len(), false);
+        self.has_core.clear();
+        self.has_core.resize(self.keys.len(), false);
+        for r in 0..self.keys.len() {
+            let own = self.cell_points(r);
+            if own.len() >= min_points {
+                core[own.clone()].fill(true);
+                self.has_core[r] = true;
+                continue;
+            }
+            for j in own.clone() {
+                let p = self.sorted[j];
+                let mut count = own.len();
+                for &q in self.neighbours(r) {
+                    if count >= min_points {
+                        break;
+                    }
+                    let q = q as usize;
+                    let (near, far) = self.box_dist2(&p, q);
+                    if far <= far_eps2 {
+                        count += self.cell_points(q).len();
+                    } else if near <= near_eps2 {
+                        for s in self.cell_points(q) {
+                            if dist2(&p, &self.sorted[s]) <= eps2 {
+                                count += 1;
+                            }
+                        }
+                    }
+                }
+                if count >= min_points {
+                    core[j] = true;
+                    self.has_core[r] = true;
+                }
+            }
+        }
+        self.sorted_core = core;
+    }
+
+    fn find_root(parent: &mut [u32], mut a: u32) -> u32 {
+        while parent[a as usize] != a {
+            let up = parent[parent[a as usize] as usize];
+            parent[a as usize] = up;
+            a = up;
+        }
+        a
+    }
+
+    /// True when some core point of cell `a` lies within eps of some core point of cell `b`.
+    fn cores_touch(&self, a: usize, b: usize) -> bool {
+        let eps2 = self.eps_m * self.eps_m;
+        let near_eps2 = eps2 * (1.0 + 1e-9);
+        for i in self.cell_points(a) {
+            if !self.sorted_core[i] {
+                continue;
+            }
+            let p = &self.sorted[i];
+            if self.box_dist2(p, b).0 > near_eps2 {
+                continue;
+            }
+            for j in self.cell_points(b) {
+                if self.sorted_core[j] && dist2(p, &self.sorted[j]) <= eps2 {
+                    return true;
+                }
+            }
+        }
+        false
+    }
+
+    fn merge_cells(&mut self) {
+        let cells = self.keys.len();
+        let mut parent = std::mem::take(&mut self.parent);
+        parent.clear();
+        parent.extend(0..cells as u32);
+        for a in 0..cells {
+            if !self.has_core[a] {
+                continue;
+            }
+            for &b in self.neighbours(a) {
+                let b = b as usize;
+                if b < a || !self.has_core[b] {
+                    continue;
+                }
+                let (ra, rb) = (
+                    Self::find_root(&mut parent, a as u32),
+                    Self::find_root(&mut parent, b as u32),
+                );
+                if ra != rb && self.cores_touch(a, b) {
+                    let (lo, hi) = (ra.min(rb), ra.max(rb));
+                    parent[hi as usize] = lo;
+                }
+            }
+        }
+        // Cluster indices in sorted cell order.
+        self.cell_cluster.clear();
+        self.cell_cluster.resize(cells, NOISE);
+        let mut clusters = 0i32;
+        for a in 0..cells {
+            if !self.has_core[a] {
+                continue;
+            }
+            let root = Self::find_root(&mut parent, a as u32) as usize;
+            if self.cell_cluster[root] == NOISE {
+                self.cell_cluster[root] = clusters;
+                clusters += 1;
+            }
+            self.cell_cluster[a] = self.cell_cluster[root];
+        }
+        self.parent = parent;
+        self.clusters = clusters as usize;
+    }
+
+    fn label_points(&mut self) {
+        let eps2 = self.eps_m * self.eps_m;
+        let near_eps2 = eps2 * (1.0 + 1e-9);
+        let n = self.sorted.len();
+        let mut labels = std::mem::take(&mut self.labels);
+        labels.clear();
+        labels.resize(n, NOISE);
+        let mut core = std::mem::take(&mut self.core);
+        core.clear();
+        core.resize(n, false);
+        for r in 0..self.keys.len() {
+            for j in self.cell_points(r) {
+                let i = self.sorted_index[j] as usize;
+                core[i] = self.sorted_core[j];
+                if self.has_core[r] {
+                    // Core, or a border point within eps of its own cell's core points.
+                    labels[i] = self.cell_cluster[r];
+                    continue;
+                }
+                let p = &self.sorted[j];
+                'search: for &q in self.neighbours(r) {
+                    let q = q as usize;
+                    if !self.has_core[q] || self.box_dist2(p, q).0 > near_eps2 {
+                        continue;
+                    }
+                    for s in self.cell_points(q) {
+                        if self.sorted_core[s] && dist2(p, &self.sorted[s]) <= eps2 {
+                            labels[i] = self.cell_cluster[q];
+                            break 'search;
+                        }
+                    }
+                }
+            }
+        }
+        // Members per cluster, ascending input index.
+        self.member_start.clear();
+        self.member_start.resize(self.clusters + 1, 0);
+        for &l in &labels {
+            if l >= 0 {
+                self.member_start[l as usize + 1] += 1;
+            }
+        }
+        for k in 0..self.clusters {
+            self.member_start[k + 1] += self.member_start[k];
+        }
+        self.cursor.clear();
+        self.cursor
+            .extend_from_slice(&self.member_start[..self.clusters]);
+        self.members.clear();
+        self.members
+            .resize(self.member_start[self.clusters] as usize, 0);
+        for (i, &l) in labels.iter().enumerate() {
+            if l >= 0 {
+                let c = &mut self.cursor[l as usize];
+                self.members[*c as usize] = i as u32;
+                *c += 1;
+            }
+        }
+        self.labels = labels;
+        self.core = core;
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use proptest::prelude::*;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// O(n²) DBSCAN: (labels, core flags), clusters numbered in order of their first core point.
+    pub(crate) fn brute_force(
+        points: &[[f32; 3]],
+        eps_m: f64,
+        min_points: usize,
+    ) -> (Vec<i32>, Vec<bool>) {
+        let n = points.len();
+        let eps2 = eps_m * eps_m;
+        let nbrs: Vec<Vec<usize>> = (0..n)
+            .map(|i| {
+                (0..n)
+                    .filter(|&j| dist2(&points[i], &points[j]) <= eps2)
+                    .collect()
+            })
+            .collect();
+        let core: Vec<bool> = nbrs.iter().map(|v| v.len() >= min_points).collect();
+        let mut labels = vec![NOISE; n];
+        let mut next = 0;
+        for s in 0..n {
+            if !core[s] || labels[s] != NOISE {
+                continue;
+            }
+            let mut stack = vec![s];
+            labels[s] = next;
+            while let Some(i) = stack.pop() {
+                for &j in &nbrs[i] {
+                    if labels[j] == NOISE {
+                        labels[j] = next;
+                        if core[j] {
+                            stack.push(j);
+                        }
+                    }
+                }
+            }
+            next += 1;
+        }
+        (labels, core)
+    }
+
+    /// Asserts the grid result equals the brute force one: same core points, same noise, the same
+    /// partition of core points, and every border point in the cluster of a core point within eps.
+    /// Returns (clusters, noise points, border points) so callers can check the case was not trivial.
+    pub(crate) fn assert_matches_brute_force(
+        points: &[[f32; 3]],
+        eps_m: f64,
+        min_points: usize,
+    ) -> (usize, usize, usize) {
+        let mut dbscan = Dbscan::new(eps_m, min_points).unwrap();
+        let clusters = dbscan.cluster(points).unwrap();
+        let (want, want_core) = brute_force(points, eps_m, min_points);
+        let got = dbscan.labels();
+        assert_eq!(dbscan.is_core(), &want_core[..], "core flags");
+        let want_clusters = want.iter().copied().max().map_or(0, |m| (m + 1) as usize);
+        assert_eq!(clusters, want_clusters, "cluster count");
+        let mut map = vec![NOISE; clusters];
+        let mut back = vec![NOISE; clusters];
+        for i in 0..points.len() {
+            assert_eq!(got[i] == NOISE, want[i] == NOISE, "noise flag of point {i}");
+            if want_core[i] {
+                let (g, w) = (got[i] as usize, want[i] as usize);
+                assert!(
+                    map[w] == NOISE || map[w] == g as i32,
+                    "core partition differs"
+                );
+                assert!(
+                    back[g] == NOISE || back[g] == w as i32,
+                    "core partition differs"
+                );
+                map[w] = g as i32;
+                back[g] = w as i32;
+            }
+        }
+        let eps2 = eps_m * eps_m;
+        for i in 0..points.len() {
+            if got[i] != NOISE && !want_core[i] {
+                let ok = (0..points.len()).any(|j| {
+                    want_core[j] && got[j] == got[i] && dist2(&points[i], &points[j]) <= eps2
+                });
+                assert!(
+                    ok,
+                    "border point {i} is not near a core point of its cluster"
+                );
+            }
+        }
+        // Members list the labels.
+        let mut total = 0;
+        for k in 0..clusters {
+            for &m in dbscan.members(k) {
+                assert_eq!(got[m as usize], k as i32);
+            }
+            total += dbscan.members(k).len();
+        }
+        assert_eq!(total, got.iter().filter(|&&l| l != NOISE).count());
+        let noise = got.iter().filter(|&&l| l == NOISE).count();
+        let border = (0..points.len())
+            .filter(|&i| got[i] != NOISE && !want_core[i])
+            .count();
+        (clusters, noise, border)
+    }
+
+    /// Gaussian blobs of various densities plus uniform noise in a 1 m cube.
+    pub(crate) fn random_cloud(
+        seed: u64,
+        blobs: usize,
+        per_blob: usize,
+        noise: usize,
+    ) -> Vec<[f32; 3]> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut out = Vec::new();
+        for _ in 0..blobs {
+            let c = [
+                rng.random::<f64>(),
+                rng.random::<f64>(),
+                rng.random::<f64>(),
+            ];
+            let sigma = rng.random_range(0.01..0.06);
+            for _ in 0..per_blob {
+                // Box-Muller per axis.
+                let p: [f32; 3] = std::array::from_fn(|i| {
+                    let (u1, u2): (f64, f64) = (rng.random_range(1e-12..1.0), rng.random());
+                    let g = (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos();
+                    (c[i] + sigma * g) as f32
+                });
+                out.push(p);
+            }
+        }
+        for _ in 0..noise {
+            out.push([rng.random(), rng.random(), rng.random()]);
+        }
+        out
+    }
+
+    #[test]
+    fn empty_cloud_has_no_cluster() {
+        let mut d = Dbscan::new(0.03, 30).unwrap();
+        assert_eq!(d.cluster(&[]).unwrap(), 0);
+        assert!(d.labels().is_empty() && d.members(0).is_empty());
+    }
+
+    #[test]
+    fn one_point() {
+        let mut d = Dbscan::new(0.03, 1).unwrap();
+        assert_eq!(d.cluster(&[[1.0, 2.0, 3.0]]).unwrap(), 1);
+        assert_eq!(d.labels(), &[0]);
+        let mut d = Dbscan::new(0.03, 2).unwrap();
+        assert_eq!(d.cluster(&[[1.0, 2.0, 3.0]]).unwrap(), 0);
+        assert_eq!(d.labels(), &[NOISE]);
+    }
+
+    #[test]
+    fn bad_parameters_and_huge_extents_are_errors() {
+        assert!(Dbscan::new(0.0, 3).is_err());
+        assert!(Dbscan::new(f64::NAN, 3).is_err());
+        assert!(Dbscan::new(0.1, 0).is_err());
+        let mut d = Dbscan::new(0.03, 2).unwrap();
+        let far = [[0.0, 0.0, 0.0], [1e9, 0.0, 0.0]];
+        assert!(matches!(d.cluster(&far), Err(DbscanError::TooLarge { .. })));
+        // Still usable afterwards.
+        assert_eq!(d.cluster(&[[0.0; 3], [0.01, 0.0, 0.0]]).unwrap(), 1);
+    }
+
+    #[test]
+    fn self_is_counted_and_eps_is_inclusive() {
+        // Three points 0.03 apart on a line: the middle has 3 neighbours (itself included).
+        let pts = [[0.0, 0.0, 0.0], [0.03, 0.0, 0.0], [0.06, 0.0, 0.0]];
+        let mut d = Dbscan::new(0.0300001, 3).unwrap();
+        assert_eq!(d.cluster(&pts).unwrap(), 1);
+        assert_eq!(d.is_core(), &[false, true, false]);
+        assert_eq!(d.labels(), &[0, 0, 0]);
+        let mut d = Dbscan::new(0.0300001, 4).unwrap();
+        assert_eq!(d.cluster(&pts).unwrap(), 0);
+    }
+
+    #[test]
+    fn duplicates_in_one_cell() {
+        let pts = vec![[0.5f32, 0.5, 0.5]; 40];
+        let mut d = Dbscan::new(0.03, 30).unwrap();
+        assert_eq!(d.cluster(&pts).unwrap(), 1);
+        assert!(d.is_core().iter().all(|&c| c));
+        assert_eq!(d.members(0).len(), 40);
+    }
+
+    #[test]
+    fn matches_brute_force_on_random_clouds() {
+        let (mut multi, mut noise, mut border) = (0, 0, 0);
+        for seed in 0..6u64 {
+            let pts = random_cloud(seed, 6, 250, 400);
+            for (eps, min_points) in [(0.03, 30), (0.02, 5), (0.05, 10), (0.08, 60), (0.01, 2)] {
+                let (k, n, b) = assert_matches_brute_force(&pts, eps, min_points);
+                multi += usize::from(k > 1);
+                noise += n;
+                border += b;
+            }
+        }
+        // The cases exercise several clusters, noise and border points.
+        assert!(
+            multi >= 20 && noise > 1000 && border > 100,
+            "{multi} {noise} {border}"
+        );
+    }
+
+    #[test]
+    fn matches_brute_force_on_a_dense_surface() {
+        // A 3.5 mm grid on two planes, like a depth camera's view of a box at 1.5 m.
+        let mut pts = Vec::new();
+        for i in 0..60 {
+            for j in 0..60 {
+                pts.push([i as f32 * 0.0035, j as f32 * 0.0035, 1.5]);
+                pts.push([0.0, i as f32 * 0.0035, 1.5 + j as f32 * 0.0035]);
+            }
+        }
+        pts.extend(
+            random_cloud(9, 0, 0, 300)
+                .iter()
+                .map(|p| [p[0] * 0.3, p[1] * 0.3, 1.4 + p[2] * 0.3]),
+        );
+        let (k, _, _) = assert_matches_brute_force(&pts, 0.03, 30);
+        assert_eq!(k, 1);
+        let (_, noise, border) = assert_matches_brute_force(&pts, 0.01, 25);
+        assert!(noise >= 250 && border > 0, "{noise} {border}");
+    }
+
+    #[test]
+    fn buffers_are_reused_across_frames() {
+        let mut d = Dbscan::new(0.03, 10).unwrap();
+        let big = random_cloud(1, 5, 400, 200);
+        let small = random_cloud(2, 2, 100, 50);
+        d.cluster(&big).unwrap();
+        let cap = (
+            d.sorted.capacity(),
+            d.nbrs.capacity(),
+            d.table.slots.capacity(),
+        );
+        d.cluster(&small).unwrap();
+        d.cluster(&big).unwrap();
+        assert_eq!(
+            cap,
+            (
+                d.sorted.capacity(),
+                d.nbrs.capacity(),
+                d.table.slots.capacity()
+            )
+        );
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(32))]
+        /// Core and noise sets do not depend on the order of the points; clusters equal up to border points.
+        #[test]
+        fn core_and_noise_do_not_depend_on_order(seed in 0u64..10_000, shuffle in 0u64..10_000,
+                                                 eps in 0.02f64..0.07, min_points in 2usize..40) {
+            let pts = random_cloud(seed, 4, 150, 200);
+            let mut order: Vec<usize> = (0..pts.len()).collect();
+            let mut rng = ChaCha8Rng::seed_from_u64(shuffle);
+            for i in (1..order.len()).rev() {
+                order.swap(i, rng.random_range(0..=i));
+            }
+            let shuffled: Vec<[f32; 3]> = order.iter().map(|&i| pts[i]).collect();
+            let mut a = Dbscan::new(eps, min_points).unwrap();
+            let mut b = Dbscan::new(eps, min_points).unwrap();
+            let ka = a.cluster(&pts).unwrap();
+            let kb = b.cluster(&shuffled).unwrap();
+            prop_assert_eq!(ka, kb);
+            let mut map = vec![NOISE; ka];
+            for (new, &old) in order.iter().enumerate() {
+                prop_assert_eq!(a.is_core()[old], b.is_core()[new]);
+                prop_assert_eq!(a.labels()[old] == NOISE, b.labels()[new] == NOISE);
+                if a.is_core()[old] {
+                    let (la, lb) = (a.labels()[old] as usize, b.labels()[new]);
+                    prop_assert!(map[la] == NOISE || map[la] == lb);
+                    map[la] = lb;
+                }
+            }
+        }
+    }
+}
