@@ -295,7 +295,8 @@ impl Dbscan {
         let max_cells = (AXIS_MASK as i64 - 2 * PAD - 1) as f64;
         for i in 0..3 {
             let extent_m = hi[i] - lo[i];
-            if !(extent_m / self.cell_m < max_cells) {
+            // NaN cannot arrive (finite f32 inputs), but the comparison also rejects it.
+            if (extent_m / self.cell_m).partial_cmp(&max_cells) != Some(std::cmp::Ordering::Less) {
                 return Err(DbscanError::TooLarge {
                     extent_m,
                     max_m: max_cells * self.cell_m,

@@ -140,7 +140,7 @@ impl Detector {
         let extent_m = (0..3)
             .map(|i| area.max_m[i] - area.min_m[i])
             .fold(0.0, f64::max);
-        if !(extent_m <= dbscan.max_extent_m()) {
+        if extent_m.is_nan() || extent_m > dbscan.max_extent_m() {
             return Err(DbscanError::TooLarge {
                 extent_m,
                 max_m: dbscan.max_extent_m(),

@@ -103,7 +103,7 @@ pub fn fit_plane_lsq(points: &[Vector3<f64>]) -> Option<Plane> {
         eig.eigenvalues[order[2]],
     );
     // Collinear (or coincident) points: the second spread vanishes next to the first.
-    if !(largest > 0.0 && middle > 1e-12 * largest) || !smallest.is_finite() {
+    if !(largest > 0.0 && middle > 1e-12 * largest && smallest.is_finite()) {
         return None;
     }
     let normal = eig.eigenvectors.column(order[0]).into_owned();

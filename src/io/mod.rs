@@ -3,6 +3,7 @@
 //! [`open_input`] turns the INPUT argument of `detect`, `track` and `info` into a [`FrameSource`], a
 //! stream of [`Frame`]s read one at a time. Every error names the file and where in it.
 
+pub mod detections;
 pub mod pcd;
 mod recordings;
 
