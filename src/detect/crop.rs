@@ -10,24 +10,50 @@ use crate::config::AreaConfig;
 pub struct Area {
     pub min_m: [f64; 3],
     pub max_m: [f64; 3],
+    /// The smallest f32 ≥ `min_m` and the largest f32 ≤ `max_m`: comparing an f32 coordinate with
+    /// these gives exactly the f64 comparison, at f32 speed.
+    lo_f32: [f32; 3],
+    hi_f32: [f32; 3],
+}
+
+/// The smallest f32 not below `v` (`up`) or the largest not above it.
+fn f32_bound(v: f64, up: bool) -> f32 {
+    let r = v as f32;
+    let r64 = f64::from(r);
+    if up && r64 < v {
+        r.next_up()
+    } else if !up && r64 > v {
+        r.next_down()
+    } else {
+        r
+    }
 }
 
 impl Area {
+    /// The box between two corners (inclusive).
+    pub fn new(min_m: [f64; 3], max_m: [f64; 3]) -> Self {
+        Self {
+            min_m,
+            max_m,
+            lo_f32: min_m.map(|v| f32_bound(v, true)),
+            hi_f32: max_m.map(|v| f32_bound(v, false)),
+        }
+    }
+
     /// The area of a configuration.
     pub fn from_config(config: &AreaConfig) -> Self {
-        Self {
-            min_m: config.min_m,
-            max_m: config.max_m,
-        }
+        Self::new(config.min_m, config.max_m)
     }
 
     /// True when `p` lies inside the box or on its boundary.
     #[inline]
     pub fn contains(&self, p: &[f32; 3]) -> bool {
-        (0..3).all(|i| {
-            let v = f64::from(p[i]);
-            v >= self.min_m[i] && v <= self.max_m[i]
-        })
+        (p[0] >= self.lo_f32[0])
+            & (p[0] <= self.hi_f32[0])
+            & (p[1] >= self.lo_f32[1])
+            & (p[1] <= self.hi_f32[1])
+            & (p[2] >= self.lo_f32[2])
+            & (p[2] <= self.hi_f32[2])
     }
 }
 
@@ -41,9 +67,30 @@ mod tests {
     use super::*;
 
     fn unit() -> Area {
-        Area {
-            min_m: [0.0, 0.0, 0.0],
-            max_m: [1.0, 1.0, 1.0],
+        Area::new([0.0, 0.0, 0.0], [1.0, 1.0, 1.0])
+    }
+
+    #[test]
+    fn f32_bounds_match_the_f64_comparison() {
+        // 0.1 is not an f32: the f32 nearest 0.1 lies above it, so it is inside [0.1, ..].
+        let a = Area::new([0.1, -0.1, 0.3], [0.7, 0.2, 0.9]);
+        for v in [
+            0.1f32,
+            0.1f32.next_down(),
+            0.7f32,
+            0.7f32.next_up(),
+            0.3,
+            0.9,
+            0.2,
+            -0.1,
+        ] {
+            for axis in 0..3 {
+                let mut p = [0.5f32, 0.0, 0.5];
+                p[axis] = v;
+                let want =
+                    (0..3).all(|i| f64::from(p[i]) >= a.min_m[i] && f64::from(p[i]) <= a.max_m[i]);
+                assert_eq!(a.contains(&p), want, "{p:?}");
+            }
         }
     }
 

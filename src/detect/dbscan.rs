@@ -135,7 +135,9 @@ fn dist2(a: &[f32; 3], b: &[f32; 3]) -> f64 {
 pub struct Dbscan {
     eps_m: f64,
     min_points: usize,
+    /// The current grid's cell side and stencil reach (in cells).
     cell_m: f64,
+    reach: i64,
     origin: [f64; 3],
     // Per input point.
     cell_of: Vec<u32>,
@@ -151,8 +153,11 @@ pub struct Dbscan {
     keys: Vec<u64>,
     start: Vec<u32>,
     cursor: Vec<u32>,
+    column_range: Vec<(u32, u32)>,
+    cell_lo: Vec<[f64; 3]>,
     nbr_start: Vec<u32>,
     nbrs: Vec<u32>,
+    nbr_scratch: Vec<(i64, u32)>,
     has_core: Vec<bool>,
     parent: Vec<u32>,
     cell_cluster: Vec<i32>,
@@ -160,8 +165,12 @@ pub struct Dbscan {
     sorted: Vec<[f32; 3]>,
     sorted_index: Vec<u32>,
     sorted_core: Vec<bool>,
-    // Column offsets (dx, dy) of the stencil, nearest first.
+    // Column offsets (dx, dy) of the current stencil, nearest first.
     stencil: Vec<(i64, i64)>,
+    // Point-level union-find of the sparse path.
+    point_parent: Vec<u32>,
+    /// Whether the last call took the fine-grid (dense) path.
+    dense_path: bool,
     // Clusters' members (input indices, ascending), CSR.
     member_start: Vec<u32>,
     members: Vec<u32>,
@@ -174,15 +183,11 @@ impl Dbscan {
         if !(eps_m.is_finite() && eps_m > 0.0) || min_points == 0 {
             return Err(DbscanError::Parameters { eps_m, min_points });
         }
-        let mut stencil: Vec<(i64, i64)> = (-PAD..=PAD)
-            .flat_map(|dx| (-PAD..=PAD).map(move |dy| (dx, dy)))
-            .collect();
-        stencil.sort_by_key(|&(dx, dy)| dx * dx + dy * dy);
         Ok(Self {
             eps_m,
             min_points,
-            // Slightly below eps/√3 so that rounding can never put two points of one cell beyond eps.
-            cell_m: eps_m / 3f64.sqrt() * (1.0 - 1e-9),
+            cell_m: eps_m,
+            reach: PAD,
             origin: [0.0; 3],
             cell_of: Vec::new(),
             labels: Vec::new(),
@@ -196,15 +201,20 @@ impl Dbscan {
             keys: Vec::new(),
             start: Vec::new(),
             cursor: Vec::new(),
+            column_range: Vec::new(),
+            cell_lo: Vec::new(),
             nbr_start: Vec::new(),
             nbrs: Vec::new(),
+            nbr_scratch: Vec::new(),
             has_core: Vec::new(),
             parent: Vec::new(),
             cell_cluster: Vec::new(),
             sorted: Vec::new(),
             sorted_index: Vec::new(),
             sorted_core: Vec::new(),
-            stencil,
+            stencil: Vec::new(),
+            point_parent: Vec::new(),
+            dense_path: false,
             member_start: Vec::new(),
             members: Vec::new(),
             clusters: 0,
@@ -223,7 +233,30 @@ impl Dbscan {
 
     /// The largest extent of a cloud along any axis that [`cluster`](Self::cluster) accepts, in metres.
     pub fn max_extent_m(&self) -> f64 {
-        (AXIS_MASK as i64 - 2 * PAD - 2) as f64 * self.cell_m
+        (AXIS_MASK as i64 - 2 * PAD - 2) as f64 * self.fine_cell_m()
+    }
+
+    /// Side of the fine grid: slightly below eps/√3 so that rounding can never put two points of one
+    /// cell beyond eps.
+    fn fine_cell_m(&self) -> f64 {
+        self.eps_m / 3f64.sqrt() * (1.0 - 1e-9)
+    }
+
+    /// Selects the grid: fine (eps/√3, stencil ±2) or coarse (slightly above eps, stencil ±1).
+    fn use_grid(&mut self, coarse: bool) {
+        let (cell_m, reach) = if coarse {
+            (self.eps_m * (1.0 + 1e-9), 1)
+        } else {
+            (self.fine_cell_m(), PAD)
+        };
+        self.cell_m = cell_m;
+        if self.reach != reach || self.stencil.is_empty() {
+            self.reach = reach;
+            self.stencil.clear();
+            self.stencil
+                .extend((-reach..=reach).flat_map(|dx| (-reach..=reach).map(move |dy| (dx, dy))));
+            self.stencil.sort_by_key(|&(dx, dy)| dx * dx + dy * dy);
+        }
     }
 
     /// Clusters `points`; returns the number of clusters. Results stay readable through
@@ -250,12 +283,28 @@ impl Dbscan {
         if points.is_empty() {
             return Ok(0);
         }
+        // The fine grid (side eps/√3) pays off when its cells hold many points (dense-cell
+        // shortcuts); for sparse clouds its 124-cell neighbourhoods cost more than they save, and a
+        // grid of side eps with point-level work is faster.
+        self.use_grid(false);
         self.assign_cells(points)?;
+        let dense = points.len() >= 4 * self.unsorted_keys.len();
+        self.dense_path = dense;
+        if !dense {
+            self.use_grid(true);
+            self.assign_cells(points)?;
+        }
         self.sort_cells(points);
         self.find_neighbour_cells();
-        self.find_core_points();
-        self.merge_cells();
-        self.label_points();
+        if dense {
+            self.find_core_points();
+            self.merge_cells();
+            self.label_points();
+        } else {
+            self.find_core_points_sparse();
+            self.cluster_points_sparse();
+        }
+        self.build_members();
         Ok(self.clusters)
     }
 
@@ -362,54 +411,78 @@ impl Dbscan {
             self.sorted[pos] = *p;
             self.sorted_index[pos] = i as u32;
         }
-        // Column (x, y) -> its first cell in sorted order.
+        // Column (x, y) -> its index; its cells are contiguous in sorted order.
         self.columns.reset(cells);
+        self.column_range.clear();
         let mut last_column = EMPTY;
         for (r, &key) in self.keys.iter().enumerate() {
             let column = key >> AXIS_BITS;
             if column != last_column {
-                self.columns.get_or_insert(column, r as u32);
+                let index = self.column_range.len() as u32;
+                self.columns.get_or_insert(column, index);
+                self.column_range.push((r as u32, r as u32 + 1));
                 last_column = column;
+            } else if let Some(range) = self.column_range.last_mut() {
+                range.1 = r as u32 + 1;
             }
+        }
+        self.cell_lo.clear();
+        for &key in &self.keys {
+            let k = unpack(key);
+            self.cell_lo
+                .push([0, 1, 2].map(|i| self.origin[i] + (k[i] - PAD) as f64 * self.cell_m));
         }
     }
 
+    /// Lists each cell's non-empty neighbour cells (the 5×5×5 or 3×3×3 stencil without itself), nearest
+    /// columns first so that neighbour counting tends to stop early (a full sort by offset cost more
+    /// than it saved).
     fn find_neighbour_cells(&mut self) {
         self.nbr_start.clear();
         self.nbrs.clear();
         self.nbr_start.push(0);
+        let mut scratch = std::mem::take(&mut self.nbr_scratch);
         for r in 0..self.keys.len() {
             let [kx, ky, kz] = unpack(self.keys[r]);
+            scratch.clear();
             for &(dx, dy) in &self.stencil {
                 let column = pack([kx + dx, ky + dy, 0]) >> AXIS_BITS;
-                let Some(first) = self.columns.get(column) else {
+                let Some(c) = self.columns.get(column) else {
                     continue;
                 };
-                let z_lo = (column << AXIS_BITS) | (kz - PAD) as u64;
-                let z_hi = (column << AXIS_BITS) | (kz + PAD) as u64;
-                let mut q = first as usize;
-                // Columns are short for surfaces; a linear walk beats a binary search there.
-                while q < self.keys.len() && self.keys[q] < z_lo {
-                    q += 1;
-                }
-                while q < self.keys.len() && self.keys[q] <= z_hi {
-                    if q != r {
-                        self.nbrs.push(q as u32);
+                let (a, b) = self.column_range[c as usize];
+                let cells = &self.keys[a as usize..b as usize];
+                let z_lo = (column << AXIS_BITS) | (kz - self.reach) as u64;
+                let z_hi = (column << AXIS_BITS) | (kz + self.reach) as u64;
+                let first = if cells.len() > 8 {
+                    cells.partition_point(|&k| k < z_lo)
+                } else {
+                    cells.iter().take_while(|&&k| k < z_lo).count()
+                };
+                for (i, &key) in cells[first..].iter().enumerate() {
+                    if key > z_hi {
+                        break;
                     }
-                    q += 1;
+                    let q = a as usize + first + i;
+                    if q != r {
+                        let dz = (key & AXIS_MASK) as i64 - kz;
+                        scratch.push((dx * dx + dy * dy + dz * dz, q as u32));
+                    }
                 }
             }
+            self.nbrs.extend(scratch.iter().map(|&(_, q)| q));
             self.nbr_start.push(self.nbrs.len() as u32);
         }
+        self.nbr_scratch = scratch;
     }
 
     /// The squared distances from `p` to the nearest and farthest points of cell `q`'s box.
     #[inline]
     fn box_dist2(&self, p: &[f32; 3], q: usize) -> (f64, f64) {
-        let k = unpack(self.keys[q]);
+        let corner = &self.cell_lo[q];
         let (mut near, mut far) = (0.0, 0.0);
         for i in 0..3 {
-            let lo = self.origin[i] + (k[i] - PAD) as f64 * self.cell_m;
+            let lo = corner[i];
             let hi = lo + self.cell_m;
             let v = f64::from(p[i]);
             let n = if v < lo {
@@ -451,6 +524,16 @@ impl Dbscan {
                 self.has_core[r] = true;
                 continue;
             }
+            // Even all points of all neighbour cells are too few: no core point here.
+            let reachable: usize = own.len()
+                + self
+                    .neighbours(r)
+                    .iter()
+                    .map(|&q| self.cell_points(q as usize).len())
+                    .sum::<usize>();
+            if reachable < min_points {
+                continue;
+            }
             for j in own.clone() {
                 let p = self.sorted[j];
                 let mut count = own.len();
@@ -459,6 +542,16 @@ impl Dbscan {
                         break;
                     }
                     let q = q as usize;
+                    let cell = self.cell_points(q);
+                    if cell.len() <= 2 {
+                        // Checking one or two points costs less than the box test.
+                        for s in cell {
+                            if dist2(&p, &self.sorted[s]) <= eps2 {
+                                count += 1;
+                            }
+                        }
+                        continue;
+                    }
                     let (near, far) = self.box_dist2(&p, q);
                     if far <= far_eps2 {
                         count += self.cell_points(q).len();
@@ -586,10 +679,150 @@ impl Dbscan {
                 }
             }
         }
+        self.labels = labels;
+        self.core = core;
+    }
+
+    /// Core flags on the coarse grid: every point counts its neighbours point by point in its own and
+    /// the 26 surrounding cells, stopping at min_points.
+    fn find_core_points_sparse(&mut self) {
+        let eps2 = self.eps_m * self.eps_m;
+        let min_points = self.min_points;
+        let mut core = std::mem::take(&mut self.sorted_core);
+        core.clear();
+        core.resize(self.sorted.len(), false);
+        self.has_core.clear();
+        self.has_core.resize(self.keys.len(), false);
+        for r in 0..self.keys.len() {
+            let reachable: usize = self.cell_points(r).len()
+                + self
+                    .neighbours(r)
+                    .iter()
+                    .map(|&q| self.cell_points(q as usize).len())
+                    .sum::<usize>();
+            if reachable < min_points {
+                continue;
+            }
+            for j in self.cell_points(r) {
+                let p = self.sorted[j];
+                let mut count = 0;
+                let cells =
+                    std::iter::once(r).chain(self.neighbours(r).iter().map(|&q| q as usize));
+                'count: for q in cells {
+                    for s in self.cell_points(q) {
+                        if dist2(&p, &self.sorted[s]) <= eps2 {
+                            count += 1;
+                            if count >= min_points {
+                                break 'count;
+                            }
+                        }
+                    }
+                }
+                if count >= min_points {
+                    core[j] = true;
+                    self.has_core[r] = true;
+                }
+            }
+        }
+        self.sorted_core = core;
+    }
+
+    /// Clusters on the coarse grid: a point-level union-find over core pairs within eps, then border
+    /// points join a core point within eps.
+    fn cluster_points_sparse(&mut self) {
+        let eps2 = self.eps_m * self.eps_m;
+        let n = self.sorted.len();
+        let mut parent = std::mem::take(&mut self.point_parent);
+        parent.clear();
+        parent.extend(0..n as u32);
+        for r in 0..self.keys.len() {
+            if !self.has_core[r] {
+                continue;
+            }
+            for j in self.cell_points(r) {
+                if !self.sorted_core[j] {
+                    continue;
+                }
+                let p = self.sorted[j];
+                // Pairs inside the cell once (s > j), and each neighbour cell pair once (q > r).
+                let later = (j + 1)..self.start[r + 1] as usize;
+                let others = self
+                    .neighbours(r)
+                    .iter()
+                    .map(|&q| q as usize)
+                    .filter(|&q| q > r && self.has_core[q])
+                    .flat_map(|q| self.cell_points(q));
+                for s in later.chain(others) {
+                    if self.sorted_core[s] && dist2(&p, &self.sorted[s]) <= eps2 {
+                        let (a, b) = (
+                            Self::find_root(&mut parent, j as u32),
+                            Self::find_root(&mut parent, s as u32),
+                        );
+                        if a != b {
+                            parent[a.max(b) as usize] = a.min(b);
+                        }
+                    }
+                }
+            }
+        }
+        // Cluster indices by first core point in sorted order; border points take a core neighbour's.
+        let mut root_cluster = std::mem::take(&mut self.cell_cluster);
+        root_cluster.clear();
+        root_cluster.resize(n, NOISE);
+        let mut clusters = 0i32;
+        let mut labels = std::mem::take(&mut self.labels);
+        labels.clear();
+        labels.resize(n, NOISE);
+        let mut core = std::mem::take(&mut self.core);
+        core.clear();
+        core.resize(n, false);
+        for j in 0..n {
+            if self.sorted_core[j] {
+                let root = Self::find_root(&mut parent, j as u32) as usize;
+                if root_cluster[root] == NOISE {
+                    root_cluster[root] = clusters;
+                    clusters += 1;
+                }
+                let i = self.sorted_index[j] as usize;
+                labels[i] = root_cluster[root];
+                core[i] = true;
+            }
+        }
+        for r in 0..self.keys.len() {
+            for j in self.cell_points(r) {
+                if self.sorted_core[j] {
+                    continue;
+                }
+                let p = self.sorted[j];
+                let cells =
+                    std::iter::once(r).chain(self.neighbours(r).iter().map(|&q| q as usize));
+                'search: for q in cells {
+                    if !self.has_core[q] {
+                        continue;
+                    }
+                    for s in self.cell_points(q) {
+                        if self.sorted_core[s] && dist2(&p, &self.sorted[s]) <= eps2 {
+                            let root = Self::find_root(&mut parent, s as u32) as usize;
+                            labels[self.sorted_index[j] as usize] = root_cluster[root];
+                            break 'search;
+                        }
+                    }
+                }
+            }
+        }
+        self.point_parent = parent;
+        self.cell_cluster = root_cluster;
+        self.labels = labels;
+        self.core = core;
+        self.clusters = clusters as usize;
+    }
+
+    /// Each cluster's members (input indices, ascending) from the labels.
+    fn build_members(&mut self) {
         // Members per cluster, ascending input index.
         self.member_start.clear();
         self.member_start.resize(self.clusters + 1, 0);
-        for &l in &labels {
+        for &l in &self.labels {
             if l >= 0 {
                 self.member_start[l as usize + 1] += 1;
             }
@@ -603,15 +836,13 @@ impl Dbscan {
         self.members.clear();
         self.members
             .resize(self.member_start[self.clusters] as usize, 0);
-        for (i, &l) in labels.iter().enumerate() {
+        for (i, &l) in self.labels.iter().enumerate() {
             if l >= 0 {
                 let c = &mut self.cursor[l as usize];
                 self.members[*c as usize] = i as u32;
                 *c += 1;
             }
         }
-        self.labels = labels;
-        self.core = core;
     }
 }
 
@@ -621,6 +852,11 @@ pub(crate) mod tests {
     use proptest::prelude::*;
     use rand::{RngExt, SeedableRng};
     use rand_chacha::ChaCha8Rng;
+
+    thread_local! {
+        /// How often each path ran in this thread's oracle checks: [sparse, dense].
+        static PATHS: std::cell::RefCell<[usize; 2]> = const { std::cell::RefCell::new([0; 2]) };
+    }
 
     /// O(n²) DBSCAN: (labels, core flags), clusters numbered in order of their first core point.
     pub(crate) fn brute_force(
@@ -671,6 +907,7 @@ pub(crate) mod tests {
     ) -> (usize, usize, usize) {
         let mut dbscan = Dbscan::new(eps_m, min_points).unwrap();
         let clusters = dbscan.cluster(points).unwrap();
+        PATHS.with(|p| p.borrow_mut()[usize::from(dbscan.dense_path)] += 1);
         let (want, want_core) = brute_force(points, eps_m, min_points);
         let got = dbscan.labels();
         assert_eq!(dbscan.is_core(), &want_core[..], "core flags");

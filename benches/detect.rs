@@ -1,0 +1,236 @@
+//! Detector benches (paper Algorithm 1) on seeded synthetic frames, single-threaded.
+//!
+//! - `detect/d435i_848x480`: the whole per-frame detection on a ray-cast 848×480 D435i-like frame
+//!   (fx = fy = 425, cx = 422, cy = 239, 0.5 m up, level; floor, a wall at 3.5 m beyond the area, the
+//!   robot as a cylinder r 0.17 h 0.35 at 1.5 m, one robot-sized box inside the area, 1 cm depth noise).
+//!   Target ≤ 5 ms (stretch 2 ms). Stages are timed separately below it.
+//! - `dbscan/cropped_frame`: DBSCAN (eps 0.03, 30) on that frame's ~200k cropped points, floor included.
+//!   Target ≤ 40 ms (stretch 20 ms).
+//! - `detect/cube_20k`: the whole detection on a ~20k-point Cube-like frame. Target ≤ 0.3 ms.
+//!
+//! Run: `cargo bench --bench detect`. The point counts of each stage are printed once.
+
+#[path = "../tests/support/detect_scene.rs"]
+mod scene;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use scene::{D435I_848, Pose, Scene, Solid, camera_frame, lidar_frame};
+use startrack::detect::crop::Area;
+use startrack::detect::ground::is_ground;
+use startrack::detect::{Dbscan, Detector};
+use startrack::{Config, PointCloud, Sensor};
+
+const DEG: f64 = std::f64::consts::PI / 180.0;
+
+fn camera_scene() -> Scene {
+    Scene {
+        solids: vec![
+            Solid::Cylinder {
+                center: [1.5, 0.0],
+                radius_m: 0.17,
+                height_m: 0.35,
+            },
+            Solid::Box {
+                center: [2.0, 0.8],
+                yaw_rad: 0.4,
+                size_m: [0.39, 0.33, 0.21],
+            },
+            Solid::WallX { x_m: 3.5 },
+        ],
+        robot: Some(0),
+    }
+}
+
+fn cube_cloud() -> PointCloud {
+    let scene = Scene {
+        solids: vec![
+            Solid::Cylinder {
+                center: [1.5, -0.2],
+                radius_m: 0.17,
+                height_m: 0.35,
+            },
+            Solid::Box {
+                center: [2.0, 0.6],
+                yaw_rad: 0.4,
+                size_m: [0.39, 0.33, 0.21],
+            },
+            Solid::WallX { x_m: 3.5 },
+        ],
+        robot: Some(0),
+    };
+    // 0.21° × 60 lines over ±36° × ±15°: ~20k returns.
+    lidar_frame(
+        &scene,
+        &Pose::cube(1.0, 28.0 * DEG),
+        36.0 * DEG,
+        0.21 * DEG,
+        15.0 * DEG,
+        60,
+        1.3,
+        0.005,
+        7,
+    )
+}
+
+fn report(name: &str, detector: &mut Detector, cloud: &PointCloud) {
+    let r = detector.detect(cloud);
+    let robot_points = cloud
+        .labels
+        .as_ref()
+        .map_or(0, |l| l.iter().filter(|v| **v == 1).count());
+    eprintln!(
+        "{name}: {} points ({robot_points} robot), after crop {}, after ground {}, clusters {}, \
+         detected {:?}",
+        r.stats.input_points,
+        r.stats.after_crop,
+        r.stats.after_ground,
+        r.stats.clusters,
+        r.detection.as_ref().map(|d| (
+            d.robot.points,
+            (d.robot.cost * 1000.0).round() / 1000.0,
+            [d.robot.center_floor.x, d.robot.center_floor.y].map(|v| (v * 1000.0).round() / 1000.0)
+        ))
+    );
+    for c in &r.candidates {
+        eprintln!(
+            "  candidate: {} points, cost {:.3}, edges {:.3?}",
+            c.points,
+            c.cost,
+            c.edges_m()
+        );
+    }
+}
+
+trait Edges {
+    fn edges_m(&self) -> [f64; 3];
+}
+impl Edges for startrack::detect::Candidate {
+    fn edges_m(&self) -> [f64; 3] {
+        self.obb.edges_m
+    }
+}
+
+/// This thread's on-CPU time in ns (/proc/thread-self/schedstat, field 1), or `None` off Linux.
+fn cpu_ns() -> Option<u64> {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()?
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()
+}
+
+/// Median on-CPU and wall time per call over `rounds` rounds of `per_round` calls: the machine is
+/// shared, so wall time (what criterion reports) includes time spent waiting for a core.
+fn cpu_median(name: &str, rounds: usize, per_round: usize, mut f: impl FnMut()) {
+    let mut cpu = Vec::new();
+    let mut wall = Vec::new();
+    for _ in 0..rounds {
+        let (c0, w0) = (cpu_ns(), std::time::Instant::now());
+        for _ in 0..per_round {
+            f();
+        }
+        let w = w0.elapsed().as_secs_f64() * 1e3 / per_round as f64;
+        if let (Some(a), Some(b)) = (c0, cpu_ns()) {
+            cpu.push((b - a) as f64 / 1e6 / per_round as f64);
+        }
+        wall.push(w);
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+    };
+    eprintln!(
+        "{name}: median on-CPU {:.3} ms, wall {:.3} ms per call",
+        median(&mut cpu),
+        median(&mut wall)
+    );
+}
+
+fn benches(c: &mut Criterion) {
+    let config = Config::preset(Sensor::D435i);
+    let cloud = camera_frame(
+        &camera_scene(),
+        &Pose::camera(0.5, 0.0),
+        &D435I_848,
+        0.01,
+        10.0,
+        1,
+    );
+    let mut detector = Detector::new(&config, &cloud).expect("the synthetic floor fits");
+    report("d435i 848x480", &mut detector, &cloud);
+    cpu_median("cpu/detect/d435i_848x480", 15, 10, || {
+        std::hint::black_box(detector.detect(&cloud));
+    });
+    c.bench_function("detect/d435i_848x480", |b| {
+        b.iter(|| detector.detect(std::hint::black_box(&cloud)))
+    });
+
+    // Stages of the same frame.
+    let area = Area::from_config(&config.area);
+    let plane = *detector.plane();
+    let mut cropped: Vec<[f32; 3]> = Vec::new();
+    let mut kept: Vec<[f32; 3]> = Vec::new();
+    c.bench_function("stage/crop_and_ground_848x480", |b| {
+        b.iter(|| {
+            kept.clear();
+            for p in &cloud.points {
+                if area.contains(p) && !is_ground(&plane, config.ground.remove_m, p) {
+                    kept.push(*p);
+                }
+            }
+            kept.len()
+        })
+    });
+    cropped.extend(cloud.points.iter().filter(|p| area.contains(p)));
+    kept.clear();
+    kept.extend(
+        cropped
+            .iter()
+            .filter(|p| !is_ground(&plane, config.ground.remove_m, p)),
+    );
+    let mut dbscan = Dbscan::new(config.cluster.eps_m, config.cluster.min_points).expect("valid");
+    eprintln!(
+        "dbscan inputs: {} kept points, {} cropped points (floor included)",
+        kept.len(),
+        cropped.len()
+    );
+    c.bench_function("stage/dbscan_kept_848x480", |b| {
+        b.iter(|| {
+            dbscan
+                .cluster(std::hint::black_box(&kept))
+                .expect("in range")
+        })
+    });
+    cpu_median("cpu/stage/dbscan_kept_848x480", 15, 10, || {
+        std::hint::black_box(dbscan.cluster(&kept).expect("in range"));
+    });
+    cpu_median("cpu/dbscan/cropped_frame", 7, 3, || {
+        std::hint::black_box(dbscan.cluster(&cropped).expect("in range"));
+    });
+    c.bench_function("dbscan/cropped_frame", |b| {
+        b.iter(|| {
+            dbscan
+                .cluster(std::hint::black_box(&cropped))
+                .expect("in range")
+        })
+    });
+
+    let cube_config = Config::preset(Sensor::Cube1);
+    let cube = cube_cloud();
+    let mut cube_detector = Detector::new(&cube_config, &cube).expect("the synthetic floor fits");
+    report("cube", &mut cube_detector, &cube);
+    cpu_median("cpu/detect/cube_20k", 15, 50, || {
+        std::hint::black_box(cube_detector.detect(&cube));
+    });
+    c.bench_function("detect/cube_20k", |b| {
+        b.iter(|| cube_detector.detect(std::hint::black_box(&cube)))
+    });
+}
+
+criterion_group! {
+    name = detect;
+    config = Criterion::default().sample_size(30).measurement_time(std::time::Duration::from_secs(4));
+    targets = benches
+}
+criterion_main!(detect);
