@@ -158,6 +158,7 @@ pub struct Dbscan {
     nbr_start: Vec<u32>,
     nbrs: Vec<u32>,
     nbr_scratch: Vec<(i64, u32)>,
+    stencil_ranges: Vec<(u32, u32)>,
     has_core: Vec<bool>,
     parent: Vec<u32>,
     cell_cluster: Vec<i32>,
@@ -206,6 +207,7 @@ impl Dbscan {
             nbr_start: Vec::new(),
             nbrs: Vec::new(),
             nbr_scratch: Vec::new(),
+            stencil_ranges: Vec::new(),
             has_core: Vec::new(),
             parent: Vec::new(),
             cell_cluster: Vec::new(),
@@ -362,7 +364,8 @@ impl Dbscan {
         let mut last_key = EMPTY;
         let mut last_cell = 0u32;
         for p in points {
-            let k = [0, 1, 2].map(|i| ((f64::from(p[i]) - lo[i]) * inv).floor() as i64 + PAD);
+            // Non-negative, so truncation is the floor (and avoids a libm call without SSE4.1).
+            let k = [0, 1, 2].map(|i| ((f64::from(p[i]) - lo[i]) * inv) as i64 + PAD);
             let key = pack(k);
             if key != last_key {
                 let fresh = self.unsorted_keys.len() as u32;
@@ -442,16 +445,30 @@ impl Dbscan {
         self.nbrs.clear();
         self.nbr_start.push(0);
         let mut scratch = std::mem::take(&mut self.nbr_scratch);
+        // The stencil's column ranges, reused while consecutive cells share a column.
+        let mut ranges: Vec<(u32, u32)> = std::mem::take(&mut self.stencil_ranges);
+        let mut cached_column = EMPTY;
         for r in 0..self.keys.len() {
             let [kx, ky, kz] = unpack(self.keys[r]);
+            let own_column = self.keys[r] >> AXIS_BITS;
+            if own_column != cached_column {
+                ranges.clear();
+                for &(dx, dy) in &self.stencil {
+                    let column = pack([kx + dx, ky + dy, 0]) >> AXIS_BITS;
+                    ranges.push(match self.columns.get(column) {
+                        Some(c) => self.column_range[c as usize],
+                        None => (0, 0),
+                    });
+                }
+                cached_column = own_column;
+            }
             scratch.clear();
-            for &(dx, dy) in &self.stencil {
-                let column = pack([kx + dx, ky + dy, 0]) >> AXIS_BITS;
-                let Some(c) = self.columns.get(column) else {
+            for &(a, b) in &ranges {
+                if a == b {
                     continue;
-                };
-                let (a, b) = self.column_range[c as usize];
+                }
                 let cells = &self.keys[a as usize..b as usize];
+                let column = cells[0] >> AXIS_BITS;
                 let z_lo = (column << AXIS_BITS) | (kz - self.reach) as u64;
                 let z_hi = (column << AXIS_BITS) | (kz + self.reach) as u64;
                 let first = if cells.len() > 8 {
@@ -465,14 +482,14 @@ impl Dbscan {
                     }
                     let q = a as usize + first + i;
                     if q != r {
-                        let dz = (key & AXIS_MASK) as i64 - kz;
-                        scratch.push((dx * dx + dy * dy + dz * dz, q as u32));
+                        scratch.push((0, q as u32));
                     }
                 }
             }
             self.nbrs.extend(scratch.iter().map(|&(_, q)| q));
             self.nbr_start.push(self.nbrs.len() as u32);
         }
+        self.stencil_ranges = ranges;
         self.nbr_scratch = scratch;
     }
 
@@ -616,10 +633,8 @@ impl Dbscan {
                 if b < a || !self.has_core[b] {
                     continue;
                 }
-                let (ra, rb) = (
-                    Self::find_root(&mut parent, a as u32),
-                    Self::find_root(&mut parent, b as u32),
-                );
+                let ra = Self::find_root(&mut parent, a as u32);
+                let rb = Self::find_root(&mut parent, b as u32);
                 if ra != rb && self.cores_touch(a, b) {
                     let (lo, hi) = (ra.min(rb), ra.max(rb));
                     parent[hi as usize] = lo;
