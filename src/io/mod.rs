@@ -7,6 +7,7 @@
 
 pub mod frames_dir;
 mod lzf;
+pub mod detections;
 pub mod pcd;
 pub mod ply;
 mod recordings;
