@@ -1,17 +1,387 @@
-//! Tracker configuration (filled in by the tracker work).
+//! Tracker configuration: every parameter of the GP star-convex tracker (`GP_EOT.md`), its variants
+//! and presets, the track life cycle and the contour extraction.
+//!
+//! Defaults are the `paper` preset: Shuai et al. 2024 section 3.2 (σ_c 0.05, σ_m 0.1 m, N 10,
+//! σ_f 0.01, σ_r 0.005, σ_n 0.001, l π/6, η 0.001) and the *(choice)* values of `GP_EOT.md`. The
+//! `reference` preset follows the public MATLAB code (zero-mean GP, its kernel derivative, one EKF step).
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::ConfigError;
+use crate::config::{ConfigError, invalid_key};
 
-/// Tracker parameters.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+/// The GP mean the extent is modelled around (`GP_EOT.md`, "Variants").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GpMean {
+    /// m(θ) = the prior contour from the robot's dimensions; the extent decays towards it.
+    Prior,
+    /// m(θ) = 0, as the reference code: the extent decays towards zero.
+    Zero,
+}
+
+/// Which derivative of the kernel the Jacobian uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum KernelDerivative {
+    /// The exact ∂k/∂θ (no σ_r² term).
+    Exact,
+    /// The reference code's −sin(θ − θ')/l² · k(θ, θ'), σ_r² included.
+    Reference,
+}
+
+/// The iterated EKF's stopping test on the step δ = xⁱ⁺¹ − xⁱ.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StopTest {
+    /// ‖δ‖₂ < tolerance.
+    StepNorm,
+    /// δᵀ (P⁻)⁻¹ δ < tolerance (unit-free).
+    Mahalanobis,
+}
+
+/// Where the prior extent (the initial radii, and m(θ) with `gp_mean = prior`) comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PriorShape {
+    /// A circle of the robot description's footprint radius (TurtleBot 4: 0.171 m).
+    RobotCircle,
+    /// A rectangle of the robot description's bounds in x (length) and y (width).
+    RobotRectangle,
+    /// A circle of `prior_radius_m`.
+    Circle,
+    /// A rectangle `prior_length_m` × `prior_width_m` (length along the body x axis).
+    Rectangle,
+}
+
+/// The named tracker presets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TrackerPreset {
+    /// The paper's model made exact: prior mean, exact derivative, up to 10 Gauss–Newton iterations.
+    Paper,
+    /// As the public reference implementation: zero mean, its kernel derivative, one EKF step.
+    Reference,
+}
+
+impl TrackerPreset {
+    /// The preset's name (`paper`, `reference`).
+    pub fn name(self) -> &'static str {
+        match self {
+            TrackerPreset::Paper => "paper",
+            TrackerPreset::Reference => "reference",
+        }
+    }
+
+    /// The configuration of this preset.
+    pub fn config(self) -> TrackerConfig {
+        match self {
+            TrackerPreset::Paper => TrackerConfig::default(),
+            TrackerPreset::Reference => TrackerConfig {
+                gp_mean: GpMean::Zero,
+                kernel_derivative: KernelDerivative::Reference,
+                max_iterations: 1,
+                ..TrackerConfig::default()
+            },
+        }
+    }
+}
+
+impl std::str::FromStr for TrackerPreset {
+    type Err = ConfigError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "paper" => Ok(TrackerPreset::Paper),
+            "reference" => Ok(TrackerPreset::Reference),
+            other => Err(invalid_key(
+                "tracker.preset",
+                format!("unknown preset `{other}`: expected `paper` or `reference`"),
+            )),
+        }
+    }
+}
+
+/// Contour extraction from a detected 3D cluster (`GP_EOT.md`, "Contour measurements").
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
-pub struct TrackerConfig {}
+pub struct ContourConfig {
+    /// Lowest floor-frame height kept, in metres (TurtleBot 4 bumper: 0.005–0.095 m).
+    pub min_height_m: f64,
+    /// Highest floor-frame height kept, in metres.
+    pub max_height_m: f64,
+    /// Width of a sensor-azimuth bin (about the floor-frame origin), in radians; the nearest point
+    /// per bin is kept.
+    pub azimuth_bin_rad: f64,
+    /// At most this many points per frame (evenly subsampled in azimuth order).
+    pub max_points: usize,
+    /// Radial gate: a point is kept when |‖z − c‖ − r(θ)| ≤ `gate_m` + `gate_std_factor` × position
+    /// std of the current estimate, in metres.
+    pub gate_m: f64,
+    /// See `gate_m`; widens the gate while the position is uncertain.
+    pub gate_std_factor: f64,
+}
+
+impl Default for ContourConfig {
+    fn default() -> Self {
+        Self {
+            min_height_m: 0.02,
+            max_height_m: 0.09,
+            azimuth_bin_rad: 0.005,
+            max_points: 40,
+            gate_m: 0.1,
+            gate_std_factor: 3.0,
+        }
+    }
+}
+
+/// Tracker parameters; `Default` is the `paper` preset.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrackerConfig {
+    /// σ_c: constant-velocity process noise of the centre, in m s^-3/2 (paper 0.05).
+    pub sigma_c: f64,
+    /// σ_ψ: process noise of ψ, in rad s^-3/2 *(choice, 0.01)*.
+    pub sigma_psi: f64,
+    /// σ_m: std of a contour point's noise, in metres (paper "σ_r = 0.1 m").
+    pub sigma_m_m: f64,
+    /// N: number of test angles θ_i = 2π i / N.
+    pub test_angles: usize,
+    /// σ_f: GP kernel amplitude, in metres (paper 0.01).
+    pub sigma_f_m: f64,
+    /// σ_r: prior std of a common radius offset, in metres (paper 0.005).
+    pub sigma_r_m: f64,
+    /// σ_n: GP nugget on the diagonal of K(Θ,Θ) in every inverse, in metres (paper 0.001).
+    pub sigma_n_m: f64,
+    /// l: GP length scale, in radians (paper π/6).
+    pub length_scale_rad: f64,
+    /// η: extent forgetting factor, in 1/s (paper 0.001).
+    pub forgetting_per_s: f64,
+    /// The GP mean: `prior` (paper preset) or `zero` (reference).
+    pub gp_mean: GpMean,
+    /// The kernel derivative in the Jacobian: `exact` (paper preset) or `reference`.
+    pub kernel_derivative: KernelDerivative,
+    /// Gauss–Newton iterations at most (1 = a plain EKF step).
+    pub max_iterations: usize,
+    /// Tolerance of the stopping test.
+    pub tolerance: f64,
+    /// The stopping test: `step_norm` or `mahalanobis`.
+    pub stop: StopTest,
+    /// Where the prior extent comes from.
+    pub prior_shape: PriorShape,
+    /// Radius for `prior_shape = "circle"`, in metres.
+    pub prior_radius_m: f64,
+    /// Length (body x) for `prior_shape = "rectangle"`, in metres.
+    pub prior_length_m: f64,
+    /// Width (body y) for `prior_shape = "rectangle"`, in metres.
+    pub prior_width_m: f64,
+    /// Initial std of the centre, in metres *(choice)*.
+    pub initial_position_std_m: f64,
+    /// Initial std of ψ, in radians *(choice)*.
+    pub initial_psi_std_rad: f64,
+    /// Initial std of each velocity component, in m/s (a TurtleBot 4 drives ≤ 0.3 m/s).
+    pub initial_velocity_std_mps: f64,
+    /// Initial std of the yaw rate ω, in rad/s *(choice)*.
+    pub initial_yaw_rate_std_rps: f64,
+    /// Heading is reported from the velocity when the speed is at least this, in m/s; else ψ.
+    pub heading_min_speed_mps: f64,
+    /// A track ends after this long without a detection, in seconds.
+    pub max_coast_s: f64,
+    /// A track ends when its position std sqrt((pxx + pyy)/2) passes this, in metres.
+    pub max_position_std_m: f64,
+    /// Contour extraction.
+    pub contour: ContourConfig,
+}
+
+impl Default for TrackerConfig {
+    fn default() -> Self {
+        Self {
+            sigma_c: 0.05,
+            sigma_psi: 0.01,
+            sigma_m_m: 0.1,
+            test_angles: 10,
+            sigma_f_m: 0.01,
+            sigma_r_m: 0.005,
+            sigma_n_m: 0.001,
+            length_scale_rad: std::f64::consts::PI / 6.0,
+            forgetting_per_s: 0.001,
+            gp_mean: GpMean::Prior,
+            kernel_derivative: KernelDerivative::Exact,
+            max_iterations: 10,
+            tolerance: 1e-6,
+            stop: StopTest::StepNorm,
+            prior_shape: PriorShape::RobotCircle,
+            prior_radius_m: 0.17,
+            prior_length_m: 0.34,
+            prior_width_m: 0.34,
+            initial_position_std_m: 0.1,
+            initial_psi_std_rad: 0.1,
+            initial_velocity_std_mps: 0.3,
+            initial_yaw_rate_std_rps: 0.1,
+            heading_min_speed_mps: 0.05,
+            max_coast_s: 2.0,
+            max_position_std_m: 0.5,
+            contour: ContourConfig::default(),
+        }
+    }
+}
 
 impl TrackerConfig {
     /// Checks every range once; the error names the key.
     pub fn validate(&self) -> Result<(), ConfigError> {
+        let positive = |key: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(invalid_key(
+                    &format!("tracker.{key}"),
+                    format!("must be a positive number, got {v}"),
+                ))
+            }
+        };
+        let non_negative = |key: &str, v: f64| {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(invalid_key(
+                    &format!("tracker.{key}"),
+                    format!("must be a non-negative number, got {v}"),
+                ))
+            }
+        };
+        non_negative("sigma_c", self.sigma_c)?;
+        non_negative("sigma_psi", self.sigma_psi)?;
+        positive("sigma_m_m", self.sigma_m_m)?;
+        if self.test_angles < 3 {
+            return Err(invalid_key(
+                "tracker.test_angles",
+                format!("must be at least 3, got {}", self.test_angles),
+            ));
+        }
+        positive("sigma_f_m", self.sigma_f_m)?;
+        non_negative("sigma_r_m", self.sigma_r_m)?;
+        positive("sigma_n_m", self.sigma_n_m)?;
+        positive("length_scale_rad", self.length_scale_rad)?;
+        non_negative("forgetting_per_s", self.forgetting_per_s)?;
+        if self.max_iterations == 0 {
+            return Err(invalid_key("tracker.max_iterations", "must be at least 1"));
+        }
+        non_negative("tolerance", self.tolerance)?;
+        positive("prior_radius_m", self.prior_radius_m)?;
+        positive("prior_length_m", self.prior_length_m)?;
+        positive("prior_width_m", self.prior_width_m)?;
+        positive("initial_position_std_m", self.initial_position_std_m)?;
+        positive("initial_psi_std_rad", self.initial_psi_std_rad)?;
+        positive("initial_velocity_std_mps", self.initial_velocity_std_mps)?;
+        positive("initial_yaw_rate_std_rps", self.initial_yaw_rate_std_rps)?;
+        non_negative("heading_min_speed_mps", self.heading_min_speed_mps)?;
+        non_negative("max_coast_s", self.max_coast_s)?;
+        positive("max_position_std_m", self.max_position_std_m)?;
+        let c = &self.contour;
+        let (lo, hi) = (c.min_height_m, c.max_height_m);
+        if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+            return Err(invalid_key(
+                "tracker.contour.min_height_m",
+                format!("must be finite and below max_height_m = {hi}, got {lo}"),
+            ));
+        }
+        positive("contour.azimuth_bin_rad", c.azimuth_bin_rad)?;
+        if c.max_points == 0 {
+            return Err(invalid_key("tracker.contour.max_points", "must be at least 1"));
+        }
+        positive("contour.gate_m", c.gate_m)?;
+        non_negative("contour.gate_std_factor", c.gate_std_factor)?;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn presets_differ_only_in_the_variant_keys() {
+        let p = TrackerPreset::Paper.config();
+        let r = TrackerPreset::Reference.config();
+        assert_eq!(p, TrackerConfig::default());
+        assert_eq!(p.gp_mean, GpMean::Prior);
+        assert_eq!(r.gp_mean, GpMean::Zero);
+        assert_eq!(r.kernel_derivative, KernelDerivative::Reference);
+        assert_eq!(r.max_iterations, 1);
+        let back = TrackerConfig {
+            gp_mean: GpMean::Prior,
+            kernel_derivative: KernelDerivative::Exact,
+            max_iterations: 10,
+            ..r
+        };
+        assert_eq!(back, p);
+        p.validate().unwrap();
+        assert_eq!("reference".parse::<TrackerPreset>().unwrap(), TrackerPreset::Reference);
+        assert!("papr".parse::<TrackerPreset>().is_err());
+    }
+
+    #[test]
+    fn toml_round_trip_and_unknown_keys() {
+        let c = TrackerConfig::default();
+        let text = toml::to_string(&c).unwrap();
+        let back: TrackerConfig = toml::from_str(&text).unwrap();
+        assert_eq!(back, c);
+        let partial: TrackerConfig = toml::from_str("stop = \"mahalanobis\"\n").unwrap();
+        assert_eq!(partial.stop, StopTest::Mahalanobis);
+        assert_eq!(partial.sigma_c, 0.05);
+        let err = toml::from_str::<TrackerConfig>("sigma_q = 1.0\n")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("sigma_q"), "{err}");
+        let err = toml::from_str::<TrackerConfig>("[contour]\nbins = 3\n")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("bins"), "{err}");
+    }
+
+    #[test]
+    fn invalid_values_name_the_key() {
+        let cases: Vec<(TrackerConfig, &str)> = vec![
+            (
+                TrackerConfig {
+                    sigma_m_m: 0.0,
+                    ..Default::default()
+                },
+                "tracker.sigma_m_m",
+            ),
+            (
+                TrackerConfig {
+                    test_angles: 2,
+                    ..Default::default()
+                },
+                "tracker.test_angles",
+            ),
+            (
+                TrackerConfig {
+                    max_iterations: 0,
+                    ..Default::default()
+                },
+                "tracker.max_iterations",
+            ),
+            (
+                TrackerConfig {
+                    length_scale_rad: f64::NAN,
+                    ..Default::default()
+                },
+                "tracker.length_scale_rad",
+            ),
+            (
+                TrackerConfig {
+                    contour: ContourConfig {
+                        min_height_m: 0.2,
+                        ..Default::default()
+                    },
+                    ..Default::default()
+                },
+                "tracker.contour.min_height_m",
+            ),
+        ];
+        for (c, key) in cases {
+            let err = c.validate().unwrap_err().to_string();
+            assert!(err.contains(key), "{err}");
+        }
     }
 }

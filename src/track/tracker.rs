@@ -1,0 +1,282 @@
+//! The track's life cycle around the filter (`GP_EOT.md`, "Initialisation", "Heading", "Defaults").
+//!
+//! Takes, frame by frame, a stamp and the frame's contour points (or none); gives a [`TrackOutput`].
+//! A track starts on the first detection (prior extent from the robot description, centre corrected
+//! for the one-sided view, velocity 0), coasts on frames without one (predict only), and ends after
+//! `max_coast_s` without detections or when its position std passes `max_position_std_m`; the next
+//! detection starts a new one. A numerical failure of the filter is returned as a value in
+//! [`TrackOutput::failure`] and the track restarts — no NaN is ever emitted. [`Tracker`] is the only
+//! type in the crate that keeps state from frame to frame.
+
+use nalgebra::Vector2;
+
+use super::config::TrackerConfig;
+use super::contour::{Contour, extract_contour};
+use super::iekf::{IekfOptions, update};
+use super::model::{Estimate, Model, predict};
+use super::TrackError;
+use crate::detect::Detection;
+use crate::geometry::FloorFrame;
+use crate::robot::RobotModel;
+
+/// The state of the track after a frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TrackStatus {
+    /// Updated with this frame's points.
+    Tracking,
+    /// Predicted only: no detection in this frame.
+    Coasting,
+    /// No track.
+    None,
+}
+
+impl TrackStatus {
+    /// The `status` column value of tracks.csv.
+    pub fn name(self) -> &'static str {
+        match self {
+            TrackStatus::Tracking => "tracking",
+            TrackStatus::Coasting => "coasting",
+            TrackStatus::None => "none",
+        }
+    }
+}
+
+/// What the tracker gives for one frame.
+#[derive(Debug)]
+pub struct TrackOutput {
+    /// The frame index given to [`Tracker::step`].
+    pub frame: usize,
+    /// The frame's stamp, in seconds.
+    pub stamp_s: f64,
+    pub status: TrackStatus,
+    /// The estimate at `stamp_s` (`None` when status is `None`).
+    pub estimate: Option<Estimate>,
+    /// The reported heading: the velocity direction when the speed reaches
+    /// `heading_min_speed_mps`, else ψ (`None` without a track).
+    pub heading_rad: Option<f64>,
+    /// Gauss–Newton iterations of this frame's update (0 when coasting).
+    pub iterations: usize,
+    /// True when the update's stop test passed (or no update ran).
+    pub converged: bool,
+    /// Points used by the update.
+    pub points_used: usize,
+    /// Non-finite input points skipped.
+    pub points_skipped: usize,
+    /// True when a new track started at this frame.
+    pub started: bool,
+    /// The filter failure that ended the previous track at this frame, if any.
+    pub failure: Option<TrackError>,
+}
+
+#[derive(Debug, Clone)]
+struct Track {
+    estimate: Estimate,
+    last_detection_s: f64,
+}
+
+/// The tracker: the model, the current track if any, and the last stamp.
+#[derive(Debug, Clone)]
+pub struct Tracker {
+    config: TrackerConfig,
+    model: Model,
+    options: IekfOptions,
+    track: Option<Track>,
+    last_stamp_s: Option<f64>,
+    /// Finite input points of the current frame (reused).
+    finite: Vec<Vector2<f64>>,
+}
+
+impl Tracker {
+    /// A tracker for `config` (validated here) with the prior extent from `robot`.
+    pub fn new(config: &TrackerConfig, robot: &RobotModel) -> Result<Self, TrackError> {
+        let model = Model::new(config, robot)?;
+        Ok(Self {
+            options: IekfOptions {
+                max_iterations: config.max_iterations,
+                tolerance: config.tolerance,
+                stop: config.stop,
+            },
+            config: config.clone(),
+            model,
+            track: None,
+            last_stamp_s: None,
+            finite: Vec::new(),
+        })
+    }
+
+    /// The filter's model.
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &TrackerConfig {
+        &self.config
+    }
+
+    /// The current track's latest estimate, if there is a track.
+    pub fn estimate(&self) -> Option<&Estimate> {
+        self.track.as_ref().map(|t| &t.estimate)
+    }
+
+    /// The contour points of `detection` for the frame at `stamp_s`, gated against the current
+    /// track predicted to that stamp (no gate without a track). Pass `.points` to [`Tracker::step`].
+    pub fn contour(&self, detection: &Detection, floor: &FloorFrame, stamp_s: f64) -> Contour {
+        let predicted = self.track.as_ref().and_then(|t| {
+            let dt = stamp_s - t.estimate.stamp_s;
+            predict(&t.estimate, dt.max(0.0), &self.model).ok()
+        });
+        extract_contour(
+            detection,
+            floor,
+            &self.config.contour,
+            predicted.as_ref().map(|e| (e, &self.model)),
+        )
+    }
+
+    /// Advances to the frame at `stamp_s` with its contour points (`None` or empty: no detection).
+    ///
+    /// Errors: a non-finite stamp, or a stamp before the previous frame's (both name the frame).
+    /// Repeated stamps are fine (T = 0). Filter failures restart the track and are reported in
+    /// [`TrackOutput::failure`].
+    pub fn step(
+        &mut self,
+        frame: usize,
+        stamp_s: f64,
+        points: Option<&[Vector2<f64>]>,
+    ) -> Result<TrackOutput, TrackError> {
+        if !stamp_s.is_finite() {
+            return Err(TrackError::InvalidStamp { frame, stamp_s });
+        }
+        if let Some(previous_s) = self.last_stamp_s
+            && stamp_s < previous_s
+        {
+            return Err(TrackError::TimeWentBackwards {
+                frame,
+                stamp_s,
+                previous_s,
+            });
+        }
+        self.last_stamp_s = Some(stamp_s);
+        self.finite.clear();
+        let mut points_skipped = 0;
+        for p in points.unwrap_or(&[]) {
+            if p.x.is_finite() && p.y.is_finite() {
+                self.finite.push(*p);
+            } else {
+                points_skipped += 1;
+            }
+        }
+        let detected = !self.finite.is_empty();
+        let mut out = TrackOutput {
+            frame,
+            stamp_s,
+            status: TrackStatus::None,
+            estimate: None,
+            heading_rad: None,
+            iterations: 0,
+            converged: true,
+            points_used: 0,
+            points_skipped,
+            started: false,
+            failure: None,
+        };
+
+        // A track that has gone unseen too long ends, even if this frame has points.
+        if let Some(track) = &self.track
+            && stamp_s - track.last_detection_s > self.config.max_coast_s
+        {
+            self.track = None;
+        }
+
+        if let Some(track) = self.track.take() {
+            match self.advance(&track, stamp_s, detected, &mut out) {
+                Ok(Some(next)) => self.track = Some(next),
+                Ok(None) => {}
+                Err(e) => out.failure = Some(e),
+            }
+        }
+        if self.track.is_none() && detected {
+            self.start(stamp_s, &mut out);
+        }
+        if let Some(track) = &self.track {
+            out.heading_rad = Some(self.heading(&track.estimate));
+            out.estimate = Some(track.estimate.clone());
+        } else {
+            out.status = TrackStatus::None;
+        }
+        Ok(out)
+    }
+
+    /// Predicts the track to `stamp_s` and updates it; `Ok(None)` when it ends.
+    fn advance(
+        &self,
+        track: &Track,
+        stamp_s: f64,
+        detected: bool,
+        out: &mut TrackOutput,
+    ) -> Result<Option<Track>, TrackError> {
+        let predicted = predict(&track.estimate, stamp_s - track.estimate.stamp_s, &self.model)?;
+        let (estimate, last_detection_s) = if detected {
+            let up = update(&predicted, &self.finite, &self.model, &self.options)?;
+            out.iterations = up.iterations;
+            out.converged = up.converged;
+            out.points_used = up.points_used;
+            out.status = TrackStatus::Tracking;
+            (up.estimate, stamp_s)
+        } else {
+            out.status = TrackStatus::Coasting;
+            (predicted, track.last_detection_s)
+        };
+        if !estimate.is_finite() {
+            return Err(TrackError::NonFinite { what: "estimate" });
+        }
+        if estimate.pos_std_m() > self.config.max_position_std_m {
+            out.status = TrackStatus::None;
+            return Ok(None);
+        }
+        Ok(Some(Track {
+            estimate,
+            last_detection_s,
+        }))
+    }
+
+    /// Starts a track from this frame's points (and updates it with them).
+    fn start(&mut self, stamp_s: f64, out: &mut TrackOutput) {
+        let Some(initial) = self
+            .model
+            .initial_estimate(stamp_s, &self.finite, &self.config)
+        else {
+            return;
+        };
+        match update(&initial, &self.finite, &self.model, &self.options) {
+            Ok(up) if up.estimate.is_finite() => {
+                out.iterations = up.iterations;
+                out.converged = up.converged;
+                out.points_used = up.points_used;
+                out.status = TrackStatus::Tracking;
+                out.started = true;
+                self.track = Some(Track {
+                    estimate: up.estimate,
+                    last_detection_s: stamp_s,
+                });
+            }
+            Ok(_) => {
+                out.failure.get_or_insert(TrackError::NonFinite { what: "estimate" });
+            }
+            Err(e) => {
+                out.failure.get_or_insert(e);
+            }
+        }
+    }
+
+    /// Heading from the velocity when the speed is meaningful, else ψ.
+    fn heading(&self, estimate: &Estimate) -> f64 {
+        let v = estimate.velocity();
+        if v.norm() >= self.config.heading_min_speed_mps && v.norm() > 0.0 {
+            v.y.atan2(v.x)
+        } else {
+            estimate.psi()
+        }
+    }
+}
