@@ -5,6 +5,7 @@
 
 pub mod pcd;
 mod recordings;
+pub mod tracks;
 
 use std::path::{Path, PathBuf};
 

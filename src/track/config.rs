@@ -285,7 +285,10 @@ impl TrackerConfig {
         }
         positive("contour.azimuth_bin_rad", c.azimuth_bin_rad)?;
         if c.max_points == 0 {
-            return Err(invalid_key("tracker.contour.max_points", "must be at least 1"));
+            return Err(invalid_key(
+                "tracker.contour.max_points",
+                "must be at least 1",
+            ));
         }
         positive("contour.gate_m", c.gate_m)?;
         non_negative("contour.gate_std_factor", c.gate_std_factor)?;
@@ -314,7 +317,10 @@ mod tests {
         };
         assert_eq!(back, p);
         p.validate().unwrap();
-        assert_eq!("reference".parse::<TrackerPreset>().unwrap(), TrackerPreset::Reference);
+        assert_eq!(
+            "reference".parse::<TrackerPreset>().unwrap(),
+            TrackerPreset::Reference
+        );
         assert!("papr".parse::<TrackerPreset>().is_err());
     }
 

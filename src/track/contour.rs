@@ -183,7 +183,10 @@ mod tests {
         assert!(c.bins <= 50 && c.bins >= 15, "{}", c.bins);
         for p in &c.points {
             // Only front points (distance from (2,0) equal to 0.17) survive.
-            assert!(((p - Vector2::new(2.0, 0.0)).norm() - 0.17).abs() < 1e-5, "{p}");
+            assert!(
+                ((p - Vector2::new(2.0, 0.0)).norm() - 0.17).abs() < 1e-5,
+                "{p}"
+            );
         }
         // Sorted by azimuth.
         let az: Vec<f64> = c.points.iter().map(|p| p.y.atan2(p.x)).collect();
@@ -234,7 +237,12 @@ mod tests {
             azimuth_bin_rad: 0.002,
             ..Default::default()
         };
-        let c = extract_contour(&detection(pts), &cube_floor(), &config, Some((&est, &model)));
+        let c = extract_contour(
+            &detection(pts),
+            &cube_floor(),
+            &config,
+            Some((&est, &model)),
+        );
         assert_eq!(c.gated_out, 2);
         assert_eq!(c.points.len(), 20);
     }

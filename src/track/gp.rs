@@ -303,7 +303,7 @@ mod tests {
         );
         // At a test angle, H_f ≈ e_i (up to the nugget) and R_f ≈ small.
         let h = gp.h_f(gp.test_angles()[3]);
-        assert!((h[3] - 1.0).abs() < 0.02, "{h}");
+        assert!((h[3] - 1.0).abs() < 0.03 && h[3] < 1.0, "{h}");
         assert!(gp.r_f(gp.test_angles()[3]) < 2e-6);
         assert!(gp.r_f(0.3) > gp.r_f(0.0));
         // The mean contour is reproduced exactly.

@@ -57,8 +57,6 @@ struct Workspace {
     g: Vec<f64>,
     /// b over the active columns.
     b: Vec<f64>,
-    j0: Vec<f64>,
-    j1: Vec<f64>,
     k: Vec<f64>,
     dk: Vec<f64>,
     h_f: Vec<f64>,
@@ -73,8 +71,6 @@ impl Workspace {
             active,
             g: vec![0.0; na * na],
             b: vec![0.0; na],
-            j0: vec![0.0; na],
-            j1: vec![0.0; na],
             k: vec![0.0; n],
             dk: vec![0.0; n],
             h_f: vec![0.0; n],
@@ -104,52 +100,54 @@ fn accumulate(
     let sigma_m2 = model.sigma_m2();
     let mut used = 0;
     for z in points {
-        let Some(lin) =
-            model.linearize_point(&at, z, &mut ws.k, &mut ws.dk, &mut ws.h_f)
-        else {
+        let Some(lin) = model.linearize_point(&at, z, &mut ws.k, &mut ws.dk, &mut ws.h_f) else {
             continue;
         };
         used += 1;
-        // Rows of H_j on the active columns.
-        ws.j0[0] = lin.dh_dc[(0, 0)];
-        ws.j0[1] = lin.dh_dc[(0, 1)];
-        ws.j0[2] = lin.dh_dpsi[0];
-        ws.j1[0] = lin.dh_dc[(1, 0)];
-        ws.j1[1] = lin.dh_dc[(1, 1)];
-        ws.j1[2] = lin.dh_dpsi[1];
-        for i in 0..n {
-            ws.j0[3 + i] = lin.u.x * ws.h_f[i];
-            ws.j1[3 + i] = lin.u.y * ws.h_f[i];
-        }
-        // R_j⁻¹ = (I − u uᵀ)/σ_m² + u uᵀ/(σ_m² + R_f): R_j's eigenvalues are σ_m² and σ_m² + R_f.
+        // R_j = σ_m² I + R_f u uᵀ has eigenvalues σ_m² (⊥ u) and σ_m² + R_f (along u), so
+        // R_j⁻¹ = (I − u uᵀ)/σ_m² + s u uᵀ with s = 1/(σ_m² + R_f), and R_j⁻¹ u = s u.
         let along = sigma_m2 + lin.r_f;
         if !(along > 0.0 && along.is_finite()) {
             return Err(TrackError::NotPositiveDefinite {
                 what: "point noise R_j",
             });
         }
-        let (ux, uy) = (lin.u.x, lin.u.y);
-        let c = 1.0 / along - 1.0 / sigma_m2;
-        let w00 = 1.0 / sigma_m2 + c * ux * ux;
-        let w01 = c * ux * uy;
-        let w11 = 1.0 / sigma_m2 + c * uy * uy;
+        let s = 1.0 / along;
+        let u = lin.u;
+        let w = nalgebra::Matrix2::identity() / sigma_m2 + u * u.transpose() * (s - 1.0 / sigma_m2);
+        // H_j = [J_k | u h_f] on the active columns, J_k = [∂h/∂c, ∂h/∂ψ] (2×3).
+        let jk = nalgebra::Matrix2x3::from_columns(&[
+            lin.dh_dc.column(0).into_owned(),
+            lin.dh_dc.column(1).into_owned(),
+            lin.dh_dpsi,
+        ]);
+        let h_f = &ws.h_f[..n];
+        let d_k = nalgebra::Vector3::new(d[0], d[1], d[2]);
+        let hf_d: f64 = h_f.iter().zip(&d[3..]).map(|(a, b)| a * b).sum();
         // e_j = z − h − H_j d.
-        let (mut hd0, mut hd1) = (0.0, 0.0);
-        for a in 0..na {
-            hd0 += ws.j0[a] * d[a];
-            hd1 += ws.j1[a] * d[a];
-        }
-        let e0 = z.x - lin.h.x - hd0;
-        let e1 = z.y - lin.h.y - hd1;
-        let (we0, we1) = (w00 * e0 + w01 * e1, w01 * e0 + w11 * e1);
-        for a in 0..na {
-            let (ja0, ja1) = (ws.j0[a], ws.j1[a]);
-            ws.b[a] += ja0 * we0 + ja1 * we1;
-            // (W J)ᵀ row a, then G[a][b] += Σ_r (WJ)[r][a] J[r][b] for b ≥ a.
-            let (wa0, wa1) = (w00 * ja0 + w01 * ja1, w01 * ja0 + w11 * ja1);
+        let e = z - lin.h - jk * d_k - u * hf_d;
+        let we = w * e;
+        let wjk = w * jk; // 2×3
+        let gkk = jk.transpose() * wjk; // 3×3
+        let qk = jk.transpose() * u * s; // J_kᵀ R⁻¹ u (3)
+        let bk = jk.transpose() * we;
+        let ue = u.dot(&we); // uᵀ R⁻¹ e
+        for a in 0..3 {
+            ws.b[a] += bk[a];
             let row = &mut ws.g[a * na..(a + 1) * na];
-            for bcol in a..na {
-                row[bcol] += wa0 * ws.j0[bcol] + wa1 * ws.j1[bcol];
+            for bcol in a..3 {
+                row[bcol] += gkk[(a, bcol)];
+            }
+            for (g, hf) in row[3..].iter_mut().zip(h_f) {
+                *g += qk[a] * hf;
+            }
+        }
+        for i in 0..n {
+            ws.b[3 + i] += ue * h_f[i];
+            let si = s * h_f[i];
+            let row = &mut ws.g[(3 + i) * na + 3..(4 + i) * na];
+            for (g, hf) in row[i..].iter_mut().zip(&h_f[i..]) {
+                *g += si * hf;
             }
         }
     }
@@ -203,13 +201,14 @@ pub fn update(
     let dim = model.state_dim();
     check_dims(prior, dim)?;
     let p_prior = &prior.p;
-    let p_inv = p_prior
-        .clone()
-        .cholesky()
-        .ok_or(TrackError::NotPositiveDefinite {
-            what: "prior covariance P⁻",
-        })?
-        .inverse();
+    let p_inv = spd_inverse(
+        p_prior
+            .clone()
+            .cholesky()
+            .ok_or(TrackError::NotPositiveDefinite {
+                what: "prior covariance P⁻",
+            })?,
+    );
     let mut ws = Workspace::new(model.gp().len());
     let x_prior = &prior.x;
     let mut xi = x_prior.clone();
@@ -269,20 +268,14 @@ pub fn update(
     if max_iterations == 1 {
         converged = true;
     }
-    // Joseph form: A P⁻ Aᵀ + Λ⁻¹ G Λ⁻¹, A = I − Λ⁻¹ G.
-    let (lambda, g) = lambda_g;
-    let lambda_inv = lambda
-        .cholesky()
-        .ok_or(TrackError::NotPositiveDefinite {
-            what: "information matrix Λ for P⁺",
-        })?
-        .inverse();
-    let lg = &lambda_inv * &g;
-    let a = DMatrix::identity(dim, dim) - &lg;
-    let mut p = &a * p_prior * a.transpose() + &lg * &lambda_inv;
+    // Joseph form (I − KH) P⁻ (I − KH)ᵀ + K R Kᵀ = Λ⁻¹ (module docs), from Λ's Cholesky factor.
+    let (lambda, _) = lambda_g;
+    let mut p = spd_inverse(lambda.cholesky().ok_or(TrackError::NotPositiveDefinite {
+        what: "information matrix Λ for P⁺",
+    })?);
     symmetrize(&mut p);
-    if !p.iter().all(|v| v.is_finite()) || p.clone().cholesky().is_none() {
-        return Err(TrackError::NotPositiveDefinite {
+    if !p.iter().all(|v| v.is_finite()) {
+        return Err(TrackError::NonFinite {
             what: "posterior covariance P⁺",
         });
     }
@@ -296,4 +289,53 @@ pub fn update(
         converged,
         points_used: used,
     })
+}
+
+/// A⁻¹ = L⁻ᵀ L⁻¹ from the Cholesky factor A = L Lᵀ, in n³/3 multiply-adds (nalgebra's
+/// `Cholesky::inverse` solves against the identity, several times slower at n = 16).
+fn spd_inverse(chol: nalgebra::Cholesky<f64, nalgebra::Dyn>) -> DMatrix<f64> {
+    let l = chol.unpack();
+    let n = l.nrows();
+    // L⁻¹, lower triangular, column by column (forward substitution on e_j).
+    let mut li = DMatrix::<f64>::zeros(n, n);
+    for j in 0..n {
+        li[(j, j)] = 1.0 / l[(j, j)];
+        for i in (j + 1)..n {
+            let mut s = 0.0;
+            for k in j..i {
+                s += l[(i, k)] * li[(k, j)];
+            }
+            li[(i, j)] = -s / l[(i, i)];
+        }
+    }
+    // (L⁻ᵀ L⁻¹)[i][j] = Σ_{k ≥ max(i, j)} L⁻¹[k][i] L⁻¹[k][j]: dot products of columns' tails.
+    let mut inv = DMatrix::<f64>::zeros(n, n);
+    let flat = li.as_slice();
+    for j in 0..n {
+        let cj = &flat[j * n..(j + 1) * n];
+        for i in j..n {
+            let ci = &flat[i * n..(i + 1) * n];
+            let v: f64 = ci[i..].iter().zip(&cj[i..]).map(|(a, b)| a * b).sum();
+            inv[(i, j)] = v;
+            inv[(j, i)] = v;
+        }
+    }
+    inv
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn spd_inverse_matches_nalgebra() {
+        for n in [1, 2, 5, 16] {
+            let b = DMatrix::from_fn(n, n, |i, j| ((i * 5 + j * 11 + 1) as f64).sin());
+            let a = &b * b.transpose() + DMatrix::identity(n, n) * 0.1;
+            let want = a.clone().try_inverse().unwrap();
+            let got = spd_inverse(a.clone().cholesky().unwrap());
+            assert!((&got - &want).amax() < 1e-9 * want.amax(), "{n}");
+            assert!((&got * &a - DMatrix::identity(n, n)).amax() < 1e-9);
+        }
+    }
 }

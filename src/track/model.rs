@@ -84,7 +84,9 @@ impl Estimate {
 
     /// sqrt((pxx + pyy)/2), in metres.
     pub fn pos_std_m(&self) -> f64 {
-        ((self.p[(CX, CX)] + self.p[(CY, CY)]) / 2.0).max(0.0).sqrt()
+        ((self.p[(CX, CX)] + self.p[(CY, CY)]) / 2.0)
+            .max(0.0)
+            .sqrt()
     }
 
     /// True when every entry of x and P is finite.
@@ -253,23 +255,24 @@ impl Model {
             r += k[i] * at.alpha[i];
             dr += dk[i] * at.alpha[i];
         }
-        // H_f = k K⁻¹ (K⁻¹ symmetric: K⁻¹ k), and R_f = k(θ,θ) − H_f k.
-        let k_inv = self.gp.k_inv();
-        let mut quad = 0.0;
-        for (j, hj) in h_f.iter_mut().enumerate().take(n) {
-            let col = k_inv.column(j);
-            let mut s = 0.0;
-            for i in 0..n {
-                s += col[i] * k[i];
+        // H_fᵀ = K⁻¹ k as a sum of columns (independent accumulators, vectorisable), and
+        // R_f = k(θ,θ) − H_f k.
+        let k_inv = self.gp.k_inv().as_slice();
+        let k = &k[..n];
+        let h_f = &mut h_f[..n];
+        h_f.fill(0.0);
+        for (col, ki) in k_inv.chunks_exact(n).zip(k) {
+            for (hj, c) in h_f.iter_mut().zip(col) {
+                *hj += c * ki;
             }
-            *hj = s;
-            quad += s * k[j];
         }
+        let quad: f64 = h_f.iter().zip(k).map(|(a, b)| a * b).sum();
         let r_f = self.gp.prior_variance() - quad;
         let u_perp = Vector2::new(-u.y, u.x);
         let uut = u * u.transpose();
         // GP_EOT.md: ∂h/∂c = I − (r/ρ)(I − u uᵀ) − (r'/ρ) u u⊥ᵀ, ∂h/∂ψ = −u r'.
-        let dh_dc = Matrix2::identity() - (Matrix2::identity() - uut) * (r / rho)
+        let dh_dc = Matrix2::identity()
+            - (Matrix2::identity() - uut) * (r / rho)
             - u * u_perp.transpose() * (dr / rho);
         Some(PointLinearization {
             h: at.c + u * r,

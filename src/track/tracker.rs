@@ -10,11 +10,11 @@
 
 use nalgebra::Vector2;
 
+use super::TrackError;
 use super::config::TrackerConfig;
 use super::contour::{Contour, extract_contour};
 use super::iekf::{IekfOptions, update};
 use super::model::{Estimate, Model, predict};
-use super::TrackError;
 use crate::detect::Detection;
 use crate::geometry::FloorFrame;
 use crate::robot::RobotModel;
@@ -216,7 +216,11 @@ impl Tracker {
         detected: bool,
         out: &mut TrackOutput,
     ) -> Result<Option<Track>, TrackError> {
-        let predicted = predict(&track.estimate, stamp_s - track.estimate.stamp_s, &self.model)?;
+        let predicted = predict(
+            &track.estimate,
+            stamp_s - track.estimate.stamp_s,
+            &self.model,
+        )?;
         let (estimate, last_detection_s) = if detected {
             let up = update(&predicted, &self.finite, &self.model, &self.options)?;
             out.iterations = up.iterations;
@@ -262,7 +266,8 @@ impl Tracker {
                 });
             }
             Ok(_) => {
-                out.failure.get_or_insert(TrackError::NonFinite { what: "estimate" });
+                out.failure
+                    .get_or_insert(TrackError::NonFinite { what: "estimate" });
             }
             Err(e) => {
                 out.failure.get_or_insert(e);

@@ -1,0 +1,465 @@
+//! tracks.csv (DESIGN.md, "Files the tool writes") and the `filter` command's measurement CSV.
+//!
+//! [`TracksWriter`] streams one row per input frame from [`TrackOutput`]s, with exactly the columns
+//! `frame,stamp_s,status,x_m,y_m,heading_rad,psi_rad,vx_mps,vy_mps,yaw_rate_rps,pxx_m2,pxy_m2,pyy_m2,
+//! pos_std_m,r0_m..r{N-1}_m` (empty fields when the status is `none`); [`read_tracks`] reads it back.
+//! [`MeasurementReader`] streams `frame,stamp_s,x_m,y_m` (one row per point, frames in order) as
+//! frames of 2D points; its errors name the file and line.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use nalgebra::Vector2;
+
+use super::ReadError;
+use crate::track::{TrackOutput, TrackStatus};
+
+/// The fixed columns of tracks.csv, before the N radii.
+pub const TRACKS_COLUMNS: [&str; 14] = [
+    "frame",
+    "stamp_s",
+    "status",
+    "x_m",
+    "y_m",
+    "heading_rad",
+    "psi_rad",
+    "vx_mps",
+    "vy_mps",
+    "yaw_rate_rps",
+    "pxx_m2",
+    "pxy_m2",
+    "pyy_m2",
+    "pos_std_m",
+];
+
+/// The full header of tracks.csv for N radii.
+pub fn tracks_header(radii: usize) -> Vec<String> {
+    let mut h: Vec<String> = TRACKS_COLUMNS.iter().map(|s| s.to_string()).collect();
+    h.extend((0..radii).map(|i| format!("r{i}_m")));
+    h
+}
+
+/// Streams tracks.csv rows.
+pub struct TracksWriter<W: Write> {
+    out: csv::Writer<W>,
+    radii: usize,
+    record: Vec<String>,
+}
+
+impl TracksWriter<std::fs::File> {
+    /// Creates `path` and writes the header.
+    pub fn create(path: &Path, radii: usize) -> std::io::Result<Self> {
+        Self::new(std::fs::File::create(path)?, radii)
+    }
+}
+
+impl<W: Write> TracksWriter<W> {
+    /// A writer of estimates with `radii` extent radii; writes the header.
+    pub fn new(writer: W, radii: usize) -> std::io::Result<Self> {
+        let mut out = csv::Writer::from_writer(writer);
+        out.write_record(tracks_header(radii))
+            .map_err(std::io::Error::other)?;
+        Ok(Self {
+            out,
+            radii,
+            record: Vec::with_capacity(TRACKS_COLUMNS.len() + radii),
+        })
+    }
+
+    /// Writes the row of one frame.
+    pub fn write(&mut self, output: &TrackOutput) -> std::io::Result<()> {
+        self.record.clear();
+        self.record.push(output.frame.to_string());
+        self.record.push(output.stamp_s.to_string());
+        match (&output.estimate, output.status) {
+            (Some(e), TrackStatus::Tracking | TrackStatus::Coasting) => {
+                let cov = e.pos_cov();
+                self.record.push(output.status.name().to_string());
+                let heading = output.heading_rad.unwrap_or_else(|| e.psi());
+                for v in [
+                    e.x[0],
+                    e.x[1],
+                    heading,
+                    e.psi(),
+                    e.x[3],
+                    e.x[4],
+                    e.yaw_rate(),
+                    cov[(0, 0)],
+                    cov[(0, 1)],
+                    cov[(1, 1)],
+                    e.pos_std_m(),
+                ] {
+                    self.record.push(v.to_string());
+                }
+                for i in 0..self.radii {
+                    let r = e.radii().get(i).copied();
+                    self.record
+                        .push(r.map(|r| r.to_string()).unwrap_or_default());
+                }
+            }
+            _ => {
+                self.record.push(TrackStatus::None.name().to_string());
+                self.record
+                    .extend(std::iter::repeat_n(String::new(), 11 + self.radii));
+            }
+        }
+        self.out
+            .write_record(&self.record)
+            .map_err(std::io::Error::other)
+    }
+
+    /// Flushes the rows written so far.
+    pub fn flush(&mut self) -> std::io::Result<()> {
+        self.out.flush()
+    }
+}
+
+/// The estimate columns of one tracks.csv row.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrackRowState {
+    pub x_m: f64,
+    pub y_m: f64,
+    pub heading_rad: f64,
+    pub psi_rad: f64,
+    pub vx_mps: f64,
+    pub vy_mps: f64,
+    pub yaw_rate_rps: f64,
+    pub pxx_m2: f64,
+    pub pxy_m2: f64,
+    pub pyy_m2: f64,
+    pub pos_std_m: f64,
+    pub radii_m: Vec<f64>,
+}
+
+/// One row of tracks.csv.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrackRow {
+    pub frame: usize,
+    pub stamp_s: f64,
+    pub status: TrackStatus,
+    /// `None` when the status is `none`.
+    pub state: Option<TrackRowState>,
+}
+
+/// Reads a tracks.csv file.
+pub fn read_tracks(path: &Path) -> Result<Vec<TrackRow>, ReadError> {
+    let mut reader = csv::Reader::from_path(path).map_err(|e| csv_error(path, e))?;
+    let header = reader.headers().map_err(|e| csv_error(path, e))?.clone();
+    let fixed = TRACKS_COLUMNS.len();
+    let radii = header.len().saturating_sub(fixed);
+    if header.iter().take(fixed).ne(TRACKS_COLUMNS.iter().copied())
+        || header
+            .iter()
+            .skip(fixed)
+            .ne(tracks_header(radii).into_iter().skip(fixed))
+    {
+        return Err(ReadError::malformed(
+            path,
+            "line 1",
+            "header is not the tracks.csv columns (frame,stamp_s,status,...,r0_m..)",
+        ));
+    }
+    let mut rows = Vec::new();
+    for (i, record) in reader.records().enumerate() {
+        let line = i + 2;
+        let record = record.map_err(|e| csv_error(path, e))?;
+        let at = format!("line {line}");
+        let num = |col: usize| -> Result<f64, ReadError> {
+            let field = record.get(col).unwrap_or("");
+            field.parse::<f64>().map_err(|_| {
+                ReadError::malformed(
+                    path,
+                    &at,
+                    format!(
+                        "`{}` = `{field}` is not a number",
+                        header.get(col).unwrap_or("?")
+                    ),
+                )
+            })
+        };
+        let frame = record
+            .get(0)
+            .unwrap_or("")
+            .parse::<usize>()
+            .map_err(|_| ReadError::malformed(path, &at, "`frame` is not an index"))?;
+        let stamp_s = num(1)?;
+        let status = match record.get(2).unwrap_or("") {
+            "tracking" => TrackStatus::Tracking,
+            "coasting" => TrackStatus::Coasting,
+            "none" => TrackStatus::None,
+            other => {
+                return Err(ReadError::malformed(
+                    path,
+                    &at,
+                    format!("status `{other}`: expected tracking, coasting or none"),
+                ));
+            }
+        };
+        let state = if status == TrackStatus::None {
+            None
+        } else {
+            Some(TrackRowState {
+                x_m: num(3)?,
+                y_m: num(4)?,
+                heading_rad: num(5)?,
+                psi_rad: num(6)?,
+                vx_mps: num(7)?,
+                vy_mps: num(8)?,
+                yaw_rate_rps: num(9)?,
+                pxx_m2: num(10)?,
+                pxy_m2: num(11)?,
+                pyy_m2: num(12)?,
+                pos_std_m: num(13)?,
+                radii_m: (fixed..fixed + radii).map(num).collect::<Result<_, _>>()?,
+            })
+        };
+        rows.push(TrackRow {
+            frame,
+            stamp_s,
+            status,
+            state,
+        });
+    }
+    Ok(rows)
+}
+
+/// One frame of the measurement CSV: its index, stamp and points (possibly none).
+#[derive(Debug, Clone, PartialEq)]
+pub struct MeasurementFrame {
+    pub frame: usize,
+    pub stamp_s: f64,
+    /// Floor-frame points, in metres, in file order.
+    pub points: Vec<Vector2<f64>>,
+}
+
+/// One parsed row: frame, stamp, the point (none for empty x and y) and the line number.
+type Row = (usize, f64, Option<Vector2<f64>>, usize);
+
+/// Streams the frames of a `frame,stamp_s,x_m,y_m` file: consecutive rows with the same frame make
+/// one frame; frame numbers must increase. A row with empty `x_m` and `y_m` lists a frame without
+/// points.
+pub struct MeasurementReader<R: std::io::Read> {
+    path: PathBuf,
+    records: csv::StringRecordsIntoIter<R>,
+    line: usize,
+    pending: Option<Row>,
+    last_frame: Option<usize>,
+    done: bool,
+}
+
+impl MeasurementReader<std::fs::File> {
+    /// Opens `path` and checks its header.
+    pub fn open(path: &Path) -> Result<Self, ReadError> {
+        let file = std::fs::File::open(path).map_err(|e| ReadError::io(path, e))?;
+        Self::new(file, path)
+    }
+}
+
+impl<R: std::io::Read> MeasurementReader<R> {
+    /// Reads from `reader`; `path` names it in errors.
+    pub fn new(reader: R, path: &Path) -> Result<Self, ReadError> {
+        let mut csv = csv::ReaderBuilder::new()
+            .trim(csv::Trim::All)
+            .from_reader(reader);
+        let header = csv.headers().map_err(|e| csv_error(path, e))?;
+        if header.iter().ne(["frame", "stamp_s", "x_m", "y_m"]) {
+            return Err(ReadError::malformed(
+                path,
+                "line 1",
+                format!(
+                    "header `{}`: expected `frame,stamp_s,x_m,y_m`",
+                    header.iter().collect::<Vec<_>>().join(",")
+                ),
+            ));
+        }
+        Ok(Self {
+            path: path.to_path_buf(),
+            records: csv.into_records(),
+            line: 1,
+            pending: None,
+            last_frame: None,
+            done: false,
+        })
+    }
+
+    /// The next row: (frame, stamp, point or none, line).
+    fn next_row(&mut self) -> Option<Result<Row, ReadError>> {
+        let record = self.records.next()?;
+        self.line += 1;
+        let line = self.line;
+        let at = format!("line {line}");
+        let path = self.path.clone();
+        let parsed = (|| {
+            let record = record.map_err(|e| csv_error(&path, e))?;
+            if record.len() != 4 {
+                return Err(ReadError::malformed(
+                    &path,
+                    &at,
+                    format!("{} fields, expected 4", record.len()),
+                ));
+            }
+            let frame = record[0].parse::<usize>().map_err(|_| {
+                ReadError::malformed(
+                    &path,
+                    &at,
+                    format!("frame `{}` is not an index", &record[0]),
+                )
+            })?;
+            let num = |i: usize, name: &str| -> Result<f64, ReadError> {
+                record[i]
+                    .parse::<f64>()
+                    .ok()
+                    .filter(|v| v.is_finite())
+                    .ok_or_else(|| {
+                        ReadError::malformed(
+                            &path,
+                            &at,
+                            format!("{name} `{}` is not a finite number", &record[i]),
+                        )
+                    })
+            };
+            let stamp_s = num(1, "stamp_s")?;
+            let point = if record[2].is_empty() && record[3].is_empty() {
+                None
+            } else {
+                Some(Vector2::new(num(2, "x_m")?, num(3, "y_m")?))
+            };
+            Ok((frame, stamp_s, point, line))
+        })();
+        Some(parsed)
+    }
+}
+
+impl<R: std::io::Read> Iterator for MeasurementReader<R> {
+    type Item = Result<MeasurementFrame, ReadError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.done {
+            return None;
+        }
+        let first = match self.pending.take() {
+            Some(row) => row,
+            None => match self.next_row() {
+                None => return None,
+                Some(Err(e)) => {
+                    self.done = true;
+                    return Some(Err(e));
+                }
+                Some(Ok(row)) => row,
+            },
+        };
+        let (frame, stamp_s, point, line) = first;
+        if let Some(last) = self.last_frame
+            && frame <= last
+        {
+            self.done = true;
+            return Some(Err(ReadError::malformed(
+                &self.path,
+                format!("line {line}"),
+                format!("frame {frame} after frame {last}: frames must be in increasing order"),
+            )));
+        }
+        self.last_frame = Some(frame);
+        let mut out = MeasurementFrame {
+            frame,
+            stamp_s,
+            points: point.into_iter().collect(),
+        };
+        loop {
+            match self.next_row() {
+                None => break,
+                Some(Err(e)) => {
+                    self.done = true;
+                    return Some(Err(e));
+                }
+                Some(Ok(row)) if row.0 == frame => {
+                    if row.1 != stamp_s {
+                        self.done = true;
+                        return Some(Err(ReadError::malformed(
+                            &self.path,
+                            format!("line {}", row.3),
+                            format!(
+                                "frame {frame} has stamp {} here but {stamp_s} on line {line}",
+                                row.1
+                            ),
+                        )));
+                    }
+                    out.points.extend(row.2);
+                }
+                Some(Ok(row)) => {
+                    self.pending = Some(row);
+                    break;
+                }
+            }
+        }
+        Some(Ok(out))
+    }
+}
+
+fn csv_error(path: &Path, e: csv::Error) -> ReadError {
+    let at = e
+        .position()
+        .map(|p| format!("line {}", p.line()))
+        .unwrap_or_else(|| "csv".to_string());
+    match e.into_kind() {
+        csv::ErrorKind::Io(io) => ReadError::io(path, io),
+        other => ReadError::malformed(path, at, format!("{other:?}")),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn read(text: &str) -> Vec<Result<MeasurementFrame, ReadError>> {
+        MeasurementReader::new(text.as_bytes(), Path::new("m.csv"))
+            .unwrap()
+            .collect()
+    }
+
+    #[test]
+    fn measurement_frames_group_rows() {
+        let frames = read("frame,stamp_s,x_m,y_m\n0,0.0,1,2\n0,0.0,1.5,2\n2,0.2,3,4\n3,0.3,,\n");
+        let frames: Vec<MeasurementFrame> = frames.into_iter().map(Result::unwrap).collect();
+        assert_eq!(frames.len(), 3);
+        assert_eq!(
+            frames[0].points,
+            vec![Vector2::new(1.0, 2.0), Vector2::new(1.5, 2.0)]
+        );
+        assert_eq!((frames[1].frame, frames[1].stamp_s), (2, 0.2));
+        assert!(frames[2].points.is_empty());
+    }
+
+    #[test]
+    fn measurement_errors_name_file_and_line() {
+        let header = MeasurementReader::new("a,b\n".as_bytes(), Path::new("m.csv"));
+        let err = header.err().unwrap().to_string();
+        assert!(err.contains("m.csv") && err.contains("line 1"), "{err}");
+        for (text, line, needle) in [
+            ("frame,stamp_s,x_m,y_m\n0,0,1,2\n0,0,x,2\n", "line 3", "x_m"),
+            (
+                "frame,stamp_s,x_m,y_m\n1,0,1,2\n0,0.1,1,2\n",
+                "line 3",
+                "increasing",
+            ),
+            (
+                "frame,stamp_s,x_m,y_m\n0,0,1,2\n0,0.5,1,2\n",
+                "line 3",
+                "stamp",
+            ),
+            (
+                "frame,stamp_s,x_m,y_m\n0,0,1,2\n-1,0.5,1,2\n",
+                "line 3",
+                "frame",
+            ),
+            ("frame,stamp_s,x_m,y_m\n0,nan,1,2\n", "line 2", "stamp_s"),
+        ] {
+            let got = read(text);
+            let err = got.into_iter().find_map(Result::err).unwrap().to_string();
+            assert!(
+                err.contains("m.csv") && err.contains(line) && err.contains(needle),
+                "{err}"
+            );
+        }
+    }
+}
