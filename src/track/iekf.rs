@@ -7,11 +7,12 @@
 //! xⁱ⁺¹ = x⁻ + Λ⁻¹ b with Λ = (P⁻)⁻¹ + G, which equals x⁻ + K [z − h(xⁱ) − H (x⁻ − xⁱ)] because
 //! K = P⁻Hᵀ(HP⁻Hᵀ + R)⁻¹ = Λ⁻¹HᵀR⁻¹. No 2m×2m matrix is formed.
 //!
-//! Covariance: the Joseph form P⁺ = (I − KH) P⁻ (I − KH)ᵀ + K R Kᵀ is computed exactly as
-//! A P⁻ Aᵀ + Λ⁻¹ G Λ⁻¹ with A = I − KH = I − Λ⁻¹G: both terms are n×n, since
-//! K R Kᵀ = Λ⁻¹HᵀR⁻¹ R R⁻¹HΛ⁻¹ = Λ⁻¹GΛ⁻¹. (Algebraically this is Λ⁻¹, since A P⁻ = Λ⁻¹ and
-//! A P⁻Aᵀ + Λ⁻¹GΛ⁻¹ = Λ⁻¹((P⁻)⁻¹ + G)Λ⁻¹; the Joseph form keeps it symmetric PSD under rounding, and
-//! the tests check it against the dense 2m-row formula.)
+//! Covariance: the Joseph form P⁺ = (I − KH) P⁻ (I − KH)ᵀ + K R Kᵀ equals Λ⁻¹ for the gain
+//! K = Λ⁻¹HᵀR⁻¹ (= P⁻Hᵀ S⁻¹), so it is computed as Λ⁻¹ from Λ's Cholesky factor, never forming S:
+//! I − KH = Λ⁻¹(Λ − HᵀR⁻¹H) = Λ⁻¹(P⁻)⁻¹, hence (I − KH) P⁻ (I − KH)ᵀ = Λ⁻¹(P⁻)⁻¹Λ⁻¹ and
+//! K R Kᵀ = Λ⁻¹HᵀR⁻¹ R R⁻¹HΛ⁻¹ = Λ⁻¹GΛ⁻¹; their sum is Λ⁻¹((P⁻)⁻¹ + G)Λ⁻¹ = Λ⁻¹. Like the Joseph
+//! form, L⁻ᵀL⁻¹ is symmetric positive definite by construction. The tests check it against the dense
+//! Joseph form with the 2m×2m S, and against the golden P.
 //!
 //! Where H, R, K are evaluated: when the stop test passes, at the final iterate (re-linearised there);
 //! when the iteration budget runs out first — always for a one-step EKF — at the iterate the last
