@@ -11,6 +11,7 @@ pub mod detections;
 pub mod pcd;
 pub mod ply;
 mod recordings;
+pub mod tracks;
 
 use std::path::{Path, PathBuf};
 
