@@ -5,6 +5,7 @@
 
 pub mod pcd;
 mod recordings;
+pub mod truth;
 
 use std::path::{Path, PathBuf};
 

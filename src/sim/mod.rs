@@ -1,1 +1,71 @@
-//! sim (to be written).
+//! The simulator: a Cube 1 LiDAR or a D435i camera watching a TurtleBot 4 drive through a cluttered
+//! room, with exact ground truth (issue 3).
+//!
+//! A [`Scenario`] (sensor kind and pose, sensor model, robot, [`Trajectory`], duration, seed,
+//! [`Scene`]) becomes a [`Simulator`], which casts the static scene once and then makes each frame by
+//! recasting only the rays that can reach the robot. [`run`] streams `(Frame, TruthRow)` pairs in
+//! memory; `startrack simulate` writes them to files. Frames are in the sensor frame (label 1 =
+//! robot), truth in the floor frame (DESIGN.md). Noise is keyed by (seed, frame, ray), so the output
+//! does not depend on the thread count.
+//!
+//! ```
+//! use startrack::sim::{self, Scenario, Trajectory};
+//! use startrack::Sensor;
+//!
+//! let scenario = Scenario { duration_s: 0.5, ..Scenario::preset(Sensor::Cube1, Trajectory::straight()) };
+//! let frames: Vec<_> = sim::run(&scenario).unwrap().collect();
+//! assert_eq!(frames.len(), 2); // 4.4 Hz, stamped at the middle of each 0.227 s scan
+//! assert!(frames[0].1.visible_points > 50);
+//! ```
+
+pub mod lidar;
+pub mod noise;
+pub mod pose;
+pub mod raycast;
+pub mod robot;
+pub mod scenario;
+pub mod scene;
+pub mod simulator;
+pub mod stereo;
+pub mod trajectory;
+
+use std::path::PathBuf;
+
+pub use crate::io::truth::TruthRow;
+pub use lidar::LidarModel;
+pub use pose::SensorPose;
+pub use scenario::{RobotSpec, Scenario, SensorSetup};
+pub use scene::{Scene, SceneError};
+pub use simulator::Simulator;
+pub use stereo::{Resolution, StereoModel};
+pub use trajectory::{Trajectory, TrajectoryError, WaypointPath};
+
+use crate::cloud::Frame;
+
+/// A scenario that cannot be simulated, naming the file or key.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    #[error("reading scenario {path}: {source}")]
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("scenario {path}: {message}")]
+    Parse { path: PathBuf, message: String },
+    #[error("scenario key `{key}`: {message}")]
+    Invalid { key: String, message: String },
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+    #[error(transparent)]
+    Trajectory(#[from] TrajectoryError),
+    #[error(transparent)]
+    Robot(#[from] crate::robot::RobotError),
+}
+
+/// Simulates `scenario`: every frame with its ground truth, in order.
+///
+/// The static scene is cast before this returns; each `next()` makes one frame.
+pub fn run(scenario: &Scenario) -> Result<impl Iterator<Item = (Frame, TruthRow)>, SimError> {
+    let sim = Simulator::new(scenario)?;
+    Ok((0..sim.frame_count()).map(move |i| sim.frame(i)))
+}

@@ -1,0 +1,173 @@
+//! A simulation scenario: everything a run depends on, as one TOML document (`scenario.toml`).
+//!
+//! Takes a sensor preset and a trajectory (or a saved `scenario.toml`), gives a validated
+//! [`Scenario`]: sensor kind and pose, the sensor model (all its parameters), the robot, the
+//! trajectory, the duration, the seed and the scene. Saving and loading round-trip exactly, so a
+//! saved scenario reruns to byte-identical frames.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use super::SimError;
+use super::lidar::LidarModel;
+use super::pose::SensorPose;
+use super::scene::Scene;
+use super::stereo::StereoModel;
+use super::trajectory::Trajectory;
+use crate::config::Sensor;
+use crate::robot::RobotModel;
+
+/// One simulated run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Seed of the noise stream.
+    pub seed: u64,
+    /// Simulated time span from 0; frames are taken while their stamp is ≤ this.
+    pub duration_s: f64,
+    pub sensor: SensorSetup,
+    pub robot: RobotSpec,
+    pub trajectory: Trajectory,
+    /// Camera model (used when `sensor.kind = "d435i"`).
+    #[serde(default)]
+    pub stereo: StereoModel,
+    /// LiDAR model (used when `sensor.kind = "cube1"`).
+    #[serde(default)]
+    pub lidar: LidarModel,
+    #[serde(default)]
+    pub scene: Scene,
+}
+
+/// The sensor: which preset, and where it stands.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorSetup {
+    pub kind: Sensor,
+    pub pose: SensorPose,
+}
+
+/// The robot: the shipped TurtleBot 4, or a URDF file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotSpec {
+    pub name: String,
+    /// A URDF; `None` is the shipped TurtleBot 4 (`assets/turtlebot4.urdf`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub urdf: Option<PathBuf>,
+}
+
+impl Default for RobotSpec {
+    fn default() -> Self {
+        Self {
+            name: "turtlebot4".into(),
+            urdf: None,
+        }
+    }
+}
+
+impl RobotSpec {
+    /// The robot model this names.
+    pub fn model(&self) -> Result<RobotModel, SimError> {
+        match &self.urdf {
+            None => Ok(RobotModel::turtlebot4()),
+            Some(p) => Ok(RobotModel::from_urdf_file(p)?),
+        }
+    }
+}
+
+impl Scenario {
+    /// Issue 3's scenario for `sensor` driving `trajectory`: the default pose, model and scene, the
+    /// trajectory's own duration, seed 0.
+    pub fn preset(sensor: Sensor, trajectory: Trajectory) -> Self {
+        Self {
+            seed: 0,
+            duration_s: trajectory.duration_s(),
+            sensor: SensorSetup {
+                kind: sensor,
+                pose: SensorPose::preset(sensor),
+            },
+            robot: RobotSpec::default(),
+            trajectory,
+            stereo: StereoModel::default(),
+            lidar: LidarModel::default(),
+            scene: Scene::default(),
+        }
+    }
+
+    /// Checks every part once; the error names the key.
+    pub fn validate(&self) -> Result<(), SimError> {
+        let bad = |key: &str, message: String| SimError::Invalid {
+            key: key.into(),
+            message,
+        };
+        if !(self.duration_s.is_finite() && self.duration_s >= 0.0 && self.duration_s <= 1e5) {
+            return Err(bad(
+                "duration_s",
+                format!("must be in [0, 1e5], got {}", self.duration_s),
+            ));
+        }
+        if !self.sensor.pose.is_valid() {
+            return Err(bad(
+                "sensor",
+                "position and yaw must be finite, height > 0, |pitch| < 89°".into(),
+            ));
+        }
+        match self.sensor.kind {
+            Sensor::D435i => self.stereo.check().map_err(|m| bad("stereo", m))?,
+            Sensor::Cube1 => self.lidar.check().map_err(|m| bad("lidar", m))?,
+        }
+        self.trajectory.validate()?;
+        self.scene.validate()?;
+        Ok(())
+    }
+
+    /// The scenario as TOML text.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a scenario always serialises to TOML")
+    }
+
+    /// Parses and validates scenario TOML; `path` names it in errors.
+    pub fn from_toml(text: &str, path: &Path) -> Result<Self, SimError> {
+        let s: Scenario = toml::from_str(text).map_err(|e| SimError::Parse {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        s.validate()?;
+        Ok(s)
+    }
+
+    /// Reads a `scenario.toml`.
+    pub fn load(path: &Path) -> Result<Self, SimError> {
+        let text = std::fs::read_to_string(path).map_err(|source| SimError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_toml(&text, path)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scenario_round_trips_and_rejects_unknown_keys() {
+        for sensor in Sensor::ALL {
+            let s = Scenario {
+                seed: 42,
+                ..Scenario::preset(sensor, Trajectory::turn())
+            };
+            let text = s.to_toml();
+            let back = Scenario::from_toml(&text, Path::new("scenario.toml")).unwrap();
+            assert_eq!(back, s);
+            assert!(text.contains("pitch_down_deg") && text.contains("height_m"));
+        }
+        let s = Scenario::preset(Sensor::Cube1, Trajectory::straight());
+        let text = s.to_toml().replace("seed = 0", "seed = 0\nsede = 1");
+        let e = Scenario::from_toml(&text, Path::new("x.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("sede") && e.contains("x.toml"), "{e}");
+    }
+}
