@@ -83,7 +83,7 @@ mod tests {
                 stamp_s: 0.0,
                 x_m: 2.0,
                 y_m: -0.8,
-                heading_rad: 1.5707963267948966,
+                heading_rad: 1.25,
                 vx_mps: 0.0,
                 vy_mps: 0.2,
                 visible_points: 1234,

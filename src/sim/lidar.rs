@@ -206,6 +206,7 @@ impl LidarSim {
             (lo - Vector3::repeat(margin), hi + Vector3::repeat(margin))
         });
         let mut prims: Vec<Primitive> = Vec::new();
+        let noise = key.frame(frame);
         let mut cloud = PointCloud {
             points: Vec::with_capacity(self.pulses.len()),
             labels: Some(Vec::with_capacity(self.pulses.len())),
@@ -230,13 +231,14 @@ impl LidarSim {
                     label = 1;
                 }
             }
-            let id = i as u64;
-            if !(range >= m.min_range_m && range <= m.max_range_m)
-                || key.uniform(frame, id, Channel::Dropout) < m.dropout
-            {
+            if !(range >= m.min_range_m && range <= m.max_range_m) {
                 continue;
             }
-            let r = range + m.range_sigma_m * key.normal(frame, id);
+            let draws = noise.ray(i as u64);
+            if draws.uniform(Channel::Dropout) < m.dropout {
+                continue;
+            }
+            let r = range + m.range_sigma_m * draws.normal();
             let q = p.dir_sensor * r;
             cloud.points.push([q.x as f32, q.y as f32, q.z as f32]);
             if let Some(l) = &mut cloud.labels {

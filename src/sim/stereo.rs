@@ -254,9 +254,18 @@ impl StereoSim {
             labels: Some(Vec::with_capacity(capacity)),
             organized: m.organized.then_some((m.width_px, m.height_px)),
         };
+        let noise = key.frame(frame);
+        // Block holes for this frame, one draw per 16 × 16 block.
+        let blocks_x = w.div_ceil(BLOCK_PX);
+        let block_hole: Vec<bool> = (0..blocks_x * h.div_ceil(BLOCK_PX))
+            .map(|b| {
+                noise.ray((w * h + b) as u64).uniform(Channel::Block) < m.block_hole_probability
+            })
+            .collect();
         let mut valid = vec![false; w];
         let fb = m.fx_px * m.baseline_m;
         let (z_min, z_max) = (m.min_depth_m(), m.max_depth_m);
+        let (inv_fx, inv_fy) = (1.0 / m.fx_px, 1.0 / m.fy_px);
         for v in 0..h {
             let (z_row, l_row) = row(v);
             // Right-to-left pass: the right imager sees pixel u at u − d; it is hidden when a pixel
@@ -274,15 +283,14 @@ impl StereoSim {
             }
             let above = (v > 0).then(|| row(v - 1).0);
             let below = (v + 1 < h).then(|| row(v + 1).0);
+            let block_row = &block_hole[(v / BLOCK_PX) * blocks_x..(v / BLOCK_PX + 1) * blocks_x];
+            let dy = (v as f64 - m.cy_px) * inv_fy;
+            let (mut pair_u, mut pair) = (usize::MAX, (0.0, 0.0));
             for u in 0..w {
-                let ray_id = (v * w + u) as u64;
+                let draws = noise.ray((v * w + u) as u64);
                 let keep = valid[u]
-                    && key.uniform(frame, ray_id, Channel::Hole) >= m.hole_probability
-                    && key.uniform(
-                        frame,
-                        ((v / BLOCK_PX) * w.div_ceil(BLOCK_PX) + u / BLOCK_PX) as u64,
-                        Channel::Block,
-                    ) >= m.block_hole_probability;
+                    && !block_row[u / BLOCK_PX]
+                    && draws.uniform(Channel::Hole) >= m.hole_probability;
                 if !keep {
                     if m.organized {
                         cloud.points.push([f32::NAN; 3]);
@@ -313,13 +321,20 @@ impl StereoSim {
                 if let Some(b) = below {
                     consider(b[u]);
                 }
-                if far > z && key.uniform(frame, ray_id, Channel::Flying) < m.flying_probability {
-                    let mix = 0.05 + 0.9 * key.uniform(frame, ray_id, Channel::FlyingMix);
+                if far > z && draws.uniform(Channel::Flying) < m.flying_probability {
+                    let mix = 0.05 + 0.9 * draws.uniform(Channel::FlyingMix);
                     z += mix * (far - z);
                     lab = 0;
                 }
-                let noisy = z + m.depth_rms_m(z) * key.normal(frame, ray_id);
-                let zq = (noisy / m.depth_unit_m).round() * m.depth_unit_m;
+                // Pixels 2k and 2k + 1 share one Box–Muller draw (keyed by pixel 2k).
+                if pair_u != u / 2 {
+                    pair_u = u / 2;
+                    pair = noise.ray((v * w + 2 * pair_u) as u64).normal_pair();
+                }
+                let n = if u % 2 == 0 { pair.0 } else { pair.1 };
+                let noisy = z + m.depth_rms_m(z) * n;
+                // Round to the depth unit (a cast, not libm's round: depths are positive).
+                let zq = ((noisy / m.depth_unit_m).max(0.0) + 0.5) as u64 as f64 * m.depth_unit_m;
                 if !(zq >= z_min && zq <= z_max) {
                     if m.organized {
                         cloud.points.push([f32::NAN; 3]);
@@ -327,10 +342,10 @@ impl StereoSim {
                     }
                     continue;
                 }
-                let d = pixel_dir(m, u, v);
+                let dx = (u as f64 - m.cx_px) * inv_fx;
                 cloud
                     .points
-                    .push([(d.x * zq) as f32, (d.y * zq) as f32, zq as f32]);
+                    .push([(dx * zq) as f32, (dy * zq) as f32, zq as f32]);
                 push_label(&mut cloud, lab);
             }
         }

@@ -278,7 +278,7 @@ impl WaypointPath {
         let mut legs = Vec::with_capacity(w.len() - 1);
         for i in 0..w.len() - 1 {
             let (n, h) = dir(w[i], w[i + 1]);
-            if !(n > 1e-9) {
+            if n.is_nan() || n <= 1e-9 {
                 return Err(invalid(
                     format!("waypoints_m[{}]", i + 1),
                     "repeats the previous point",

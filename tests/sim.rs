@@ -1,0 +1,420 @@
+//! The simulator end to end: point counts, noise statistics, field of view, labels against truth,
+//! visibility along the preset runs, determinism (by seed, across thread counts, through the CLI).
+
+use std::path::Path;
+
+use nalgebra::Vector3;
+use rayon::prelude::*;
+use startrack::Sensor;
+use startrack::io::pcd::write_binary;
+use startrack::sim::scene::{Object, Room};
+use startrack::sim::{Scenario, Scene, SensorPose, Simulator, Trajectory, TruthRow};
+
+fn preset(sensor: Sensor, trajectory: &str) -> Scenario {
+    Scenario::preset(sensor, Trajectory::preset(trajectory).unwrap())
+}
+
+#[test]
+fn cube_frame_has_the_measured_pulse_count_dropout_and_eye_shape() {
+    let sim = Simulator::new(&preset(Sensor::Cube1, "straight")).unwrap();
+    let (frame, truth) = sim.frame(3);
+    let pulses = 67 * 343;
+    let returns = frame.cloud.len();
+    // Every pulse of the pitched-down Cube meets the floor or a wall beyond 1.5 m, so the only
+    // losses are the 5 % dropout.
+    let lost = 1.0 - returns as f64 / pulses as f64;
+    assert!(
+        (0.04..0.06).contains(&lost),
+        "{returns} of {pulses}: {lost}"
+    );
+    // Stamped at the middle of the 67-line scan.
+    assert!((frame.stamp_s - (3.0 / 4.4 + 67.0 / 295.0 / 2.0)).abs() < 1e-12);
+    assert_eq!(truth.frame, 3);
+    // Eye: max |elevation| narrower beyond |az| = 30° than at the centre.
+    let max_el = |lo: f64, hi: f64| {
+        frame
+            .cloud
+            .points
+            .iter()
+            .filter(|p| {
+                let az = (p[0] as f64).atan2(p[1] as f64).to_degrees().abs();
+                az >= lo && az < hi
+            })
+            .map(|p| {
+                let r = Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64).norm();
+                (p[2] as f64 / r).asin().to_degrees().abs()
+            })
+            .fold(0.0, f64::max)
+    };
+    let (centre, edge) = (max_el(0.0, 3.0), max_el(30.0, 40.0));
+    assert!(centre > 14.0 && centre < 15.2, "{centre}");
+    assert!(edge < centre - 3.0, "centre {centre}, edge {edge}");
+    // Nothing beyond the 72° field.
+    assert!(max_el(36.2, 180.0) == 0.0);
+}
+
+/// A scene with one wall across the view at world x = `x_m`, the side walls far away.
+fn wall_scene(x_m: f64) -> Scene {
+    Scene {
+        room: Room {
+            min_m: [-1.0, -30.0],
+            max_m: [x_m, 30.0],
+            wall_height_m: 5.0,
+        },
+        objects: vec![],
+    }
+}
+
+#[test]
+fn cube_range_noise_is_gaussian_with_sigma_1_5_cm() {
+    let mut s = preset(Sensor::Cube1, "straight");
+    s.scene = wall_scene(2.0);
+    s.sensor.pose = SensorPose {
+        position_m: [0.0, 0.0],
+        height_m: 1.0,
+        yaw_deg: 0.0,
+        pitch_down_deg: 0.0,
+    };
+    // Keep the robot out of the way.
+    s.trajectory.start_m = [-0.5, -25.0];
+    let sim = Simulator::new(&s).unwrap();
+    let (frame, _) = sim.frame(0);
+    // Level Cube at 1 m: wall at sensor y = 2, floor at sensor z = −1; the true range along each
+    // point's own direction is the nearer of the two.
+    let residuals: Vec<f64> = frame
+        .cloud
+        .points
+        .iter()
+        .map(|p| {
+            let q = Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64);
+            let r = q.norm();
+            let d = q / r;
+            let to_wall = 2.0 / d.y;
+            let to_floor = if d.z < 0.0 { -1.0 / d.z } else { f64::INFINITY };
+            r - to_wall.min(to_floor)
+        })
+        .collect();
+    let n = residuals.len() as f64;
+    assert!(n > 20_000.0);
+    let mean = residuals.iter().sum::<f64>() / n;
+    let var = residuals.iter().map(|e| (e - mean).powi(2)).sum::<f64>() / n;
+    let kurt = residuals.iter().map(|e| (e - mean).powi(4)).sum::<f64>() / n / (var * var);
+    assert!(mean.abs() < 0.001, "{mean}");
+    assert!((var.sqrt() - 0.015).abs() < 0.0008, "{}", var.sqrt());
+    assert!((kurt - 3.0).abs() < 0.2, "{kurt}");
+}
+
+#[test]
+fn d435i_wall_at_2_m_has_the_formula_noise() {
+    let mut s = preset(Sensor::D435i, "straight");
+    s.scene = wall_scene(2.0);
+    s.sensor.pose.position_m = [0.0, 0.0];
+    s.sensor.pose.height_m = 5.0;
+    s.scene.room.wall_height_m = 10.0;
+    s.trajectory.start_m = [-0.5, -25.0];
+    s.stereo.flying_probability = 0.0;
+    let sim = Simulator::new(&s).unwrap();
+    let (frame, _) = sim.frame(0);
+    // The camera is level at 5 m, the wall 2 m ahead fills the image (±29.5° vertical < 5 m).
+    let z: Vec<f64> = frame.cloud.points.iter().map(|p| p[2] as f64).collect();
+    let n = z.len() as f64;
+    assert!(n > 0.9 * 848.0 * 480.0 * 0.95, "{n}");
+    let rms = (z.iter().map(|z| (z - 2.0).powi(2)).sum::<f64>() / n).sqrt();
+    let formula = 2.0f64.powi(2) * 0.08 / (425.0 * 0.05);
+    assert!((rms / formula - 1.0).abs() < 0.2, "{rms} vs {formula}");
+    // Quantised to 1 mm.
+    assert!(
+        z.iter()
+            .all(|z| ((z * 1000.0) - (z * 1000.0).round()).abs() < 1e-3)
+    );
+}
+
+/// Robot points in the floor frame.
+fn robot_points_floor(sim: &Simulator, frame: &startrack::Frame) -> Vec<Vector3<f64>> {
+    let labels = frame.cloud.labels.as_ref().unwrap();
+    frame
+        .cloud
+        .points
+        .iter()
+        .zip(labels)
+        .filter(|(_, l)| **l == 1)
+        .map(|(p, _)| {
+            sim.floor_frame()
+                .to_floor(&Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64))
+        })
+        .collect()
+}
+
+#[test]
+fn labelled_robot_points_lie_on_the_true_footprint() {
+    for sensor in Sensor::ALL {
+        for traj in ["straight", "turn"] {
+            let sim = Simulator::new(&preset(sensor, traj)).unwrap();
+            let n = sim.frame_count();
+            for i in (0..n).step_by((n / 8).max(1)) {
+                let (frame, truth) = sim.frame(i);
+                let pts = robot_points_floor(&sim, &frame);
+                assert_eq!(pts.len(), truth.visible_points);
+                assert!(pts.len() >= 50, "{sensor} {traj} frame {i}: {}", pts.len());
+                // Footprint radius 0.171 plus noise: D435i 3σ at 2.7 m ≈ 0.08; the Cube 3σ 0.045
+                // plus the smear of half a scan (0.2 m/s × 0.114 s).
+                let margin = match sensor {
+                    Sensor::D435i => 0.09,
+                    Sensor::Cube1 => 0.07,
+                };
+                for p in &pts {
+                    let d = (p.x - truth.x_m).hypot(p.y - truth.y_m);
+                    assert!(d < 0.171 + margin, "{sensor} {traj} frame {i}: {d}");
+                    assert!(p.z > -margin && p.z < 0.349 + margin, "{}", p.z);
+                }
+                // The visible side faces the sensor: the points' mean lies between the centre and
+                // the sensor, within the footprint.
+                let mean = pts.iter().sum::<Vector3<f64>>() / pts.len() as f64;
+                let off = (mean.x - truth.x_m).hypot(mean.y - truth.y_m);
+                assert!(off < 0.171, "{sensor} {traj} frame {i}: mean off by {off}");
+            }
+        }
+    }
+}
+
+fn frame_bytes(sim: &Simulator, i: usize) -> Vec<u8> {
+    let mut buf = Vec::new();
+    write_binary(&mut buf, &sim.frame(i).0.cloud).unwrap();
+    buf
+}
+
+#[test]
+fn output_is_identical_by_seed_and_across_thread_counts() {
+    for sensor in Sensor::ALL {
+        let s = Scenario {
+            seed: 11,
+            duration_s: 1.0,
+            ..preset(sensor, "turn")
+        };
+        let run_with = |threads: usize| -> Vec<Vec<u8>> {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let sim = Simulator::new(&s).unwrap();
+                (0..sim.frame_count().min(6))
+                    .into_par_iter()
+                    .map(|i| frame_bytes(&sim, i))
+                    .collect()
+            })
+        };
+        let one = run_with(1);
+        assert_eq!(one, run_with(2), "{sensor}");
+        assert_eq!(one, run_with(1), "{sensor}");
+        let other_seed = Simulator::new(&Scenario {
+            seed: 12,
+            ..s.clone()
+        })
+        .unwrap();
+        assert_ne!(one[0], frame_bytes(&other_seed, 0), "{sensor}");
+    }
+}
+
+/// Visible robot points per frame for a preset run.
+fn visibility(sensor: Sensor, traj: &str) -> Vec<TruthRow> {
+    let s = preset(sensor, traj);
+    startrack::sim::run(&s).unwrap().map(|(_, t)| t).collect()
+}
+
+#[test]
+fn the_robot_stays_visible_along_both_preset_runs() {
+    for sensor in Sensor::ALL {
+        for traj in ["straight", "turn"] {
+            let rows = visibility(sensor, traj);
+            let mut counts: Vec<usize> = rows.iter().map(|r| r.visible_points).collect();
+            counts.sort_unstable();
+            let over_50 = counts.iter().filter(|&&c| c >= 50).count();
+            println!(
+                "{sensor} {traj}: {} frames, {over_50} with >= 50 robot points; robot points min {} median {} max {}",
+                rows.len(),
+                counts[0],
+                counts[counts.len() / 2],
+                counts[counts.len() - 1]
+            );
+            assert_eq!(over_50, rows.len(), "{sensor} {traj}");
+            // Truth: speed ≤ 0.3 m/s, the trajectory's duration covered.
+            assert!(rows.iter().all(|r| r.vx_mps.hypot(r.vy_mps) <= 0.3 + 1e-9));
+            let last = rows.last().unwrap();
+            let duration = Trajectory::preset(traj).unwrap().duration_s();
+            assert!(last.stamp_s <= duration + 1e-9 && last.stamp_s > duration - 0.25);
+        }
+    }
+}
+
+/// The robot's outline (its 0.171 m body cylinder, bottom and top of the whole robot) at time `t`.
+fn robot_outline_world(traj: &Trajectory, t: f64, z_low_m: f64) -> Vec<Vector3<f64>> {
+    let p = traj.state_at(t).pose;
+    let mut out = Vec::new();
+    for k in 0..32 {
+        let a = std::f64::consts::TAU * k as f64 / 32.0;
+        for z in [z_low_m, 0.349] {
+            out.push(Vector3::new(
+                p.x_m + 0.171 * a.cos(),
+                p.y_m + 0.171 * a.sin(),
+                z,
+            ));
+        }
+    }
+    out
+}
+
+#[test]
+fn the_robot_is_inside_both_fields_of_view_all_along() {
+    for traj in ["straight", "turn"] {
+        let trajectory = Trajectory::preset(traj).unwrap();
+        // D435i: every outline point projects into the image, right of the invalid band, and lies
+        // 0.9 … 2.7 m deep.
+        let cam = preset(Sensor::D435i, traj);
+        let sensor_from_world = cam.sensor.pose.world_from_sensor(Sensor::D435i).inverse();
+        let m = &cam.stereo;
+        let cube = preset(Sensor::Cube1, traj);
+        let cube_from_world = cube.sensor.pose.world_from_sensor(Sensor::Cube1).inverse();
+        let mut t = 0.0;
+        while t <= trajectory.duration_s() {
+            for q in robot_outline_world(&trajectory, t, 0.005) {
+                let p = sensor_from_world * nalgebra::Point3::from(q);
+                let (u, v) = (m.cx_px + m.fx_px * p.x / p.z, m.cy_px + m.fy_px * p.y / p.z);
+                let band = m.fx_px * m.baseline_m / p.z;
+                assert!(p.z > 0.9 && p.z < 2.7, "{traj} t {t}: depth {}", p.z);
+                assert!(u > band && u < m.width_px as f64 && v > 0.0 && v < m.height_px as f64);
+            }
+            // Cube: the lowest 4 cm of the bumper's near edge are below the eye for the first 0.6 s
+            // of `turn` (az ≈ 28°, where the envelope is 12°); the rest stays inside all along.
+            for q in robot_outline_world(&trajectory, t, 0.05) {
+                // Cube: inside the eye envelope and beyond the 1.5 m minimum range.
+                let c = cube_from_world * nalgebra::Point3::from(q);
+                let r = c.coords.norm();
+                let az = c.x.atan2(c.y).to_degrees();
+                let el = (c.z / r).asin().to_degrees();
+                assert!(r > 1.5, "{traj} t {t}: range {r}");
+                assert!(az.abs() < 36.0, "{traj} t {t}: az {az}");
+                assert!(
+                    el.abs() < cube.lidar.max_elevation_at_deg(az),
+                    "{traj} t {t}: az {az} el {el}"
+                );
+            }
+            t += 0.1;
+        }
+    }
+}
+
+#[test]
+fn the_truth_frame_matches_the_world_layout() {
+    // D435i at (0, −0.2), facing +x: the straight run's start (2.0, −1.0) is 2 m ahead, 0.8 m right.
+    let sim = Simulator::new(&preset(Sensor::D435i, "straight")).unwrap();
+    let t = sim.frame(0).1;
+    assert!(
+        (t.x_m - 2.0).abs() < 1e-9 && (t.y_m + 0.8).abs() < 1e-9,
+        "{t:?}"
+    );
+    assert!((t.heading_rad - std::f64::consts::FRAC_PI_2).abs() < 1e-9);
+    assert!(t.vx_mps.abs() < 1e-9 && (t.vy_mps - 0.2).abs() < 1e-9);
+    // The Cube at (0, 0.2): 1.2 m right.
+    let sim = Simulator::new(&preset(Sensor::Cube1, "straight")).unwrap();
+    let t = sim.frame(0).1;
+    let y_world = -1.0 + 0.2 * t.stamp_s;
+    assert!((t.x_m - 2.0).abs() < 1e-9 && (t.y_m - (y_world - 0.2)).abs() < 1e-9);
+}
+
+#[test]
+fn the_scene_file_format_is_loadable() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut scene = Scene::default();
+    scene.objects.push(Object::Sphere {
+        centre_m: [3.0, 0.0, 0.5],
+        radius_m: 0.2,
+    });
+    let p = dir.path().join("scene.toml");
+    std::fs::write(&p, toml::to_string(&scene).unwrap()).unwrap();
+    assert_eq!(Scene::load(&p).unwrap(), scene);
+}
+
+fn read_dir_bytes(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut out = Vec::new();
+    for sub in ["", "frames"] {
+        let d = dir.join(sub);
+        let mut names: Vec<_> = std::fs::read_dir(&d)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.is_file())
+            .collect();
+        names.sort();
+        for p in names {
+            out.push((
+                p.strip_prefix(dir).unwrap().display().to_string(),
+                std::fs::read(&p).unwrap(),
+            ));
+        }
+    }
+    out
+}
+
+#[test]
+fn cli_writes_byte_identical_runs_and_reruns_its_scenario() {
+    let exe = env!("CARGO_BIN_EXE_startrack");
+    let dir = tempfile::tempdir().unwrap();
+    let run = |out: &Path, extra: &[&str]| {
+        let status = std::process::Command::new(exe)
+            .arg("simulate")
+            .args(extra)
+            .arg("--out")
+            .arg(out)
+            .status()
+            .unwrap();
+        assert!(status.success());
+    };
+    let args = [
+        "--sensor",
+        "d435i",
+        "--trajectory",
+        "turn",
+        "--seed",
+        "5",
+        "--duration-s",
+        "0.2",
+        "--resolution",
+        "640x480",
+    ];
+    let (a, b, c) = (
+        dir.path().join("a"),
+        dir.path().join("b"),
+        dir.path().join("c"),
+    );
+    run(&a, &args);
+    run(&b, &args);
+    let files = read_dir_bytes(&a);
+    assert_eq!(files, read_dir_bytes(&b));
+    let names: Vec<&str> = files.iter().map(|(n, _)| n.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "scenario.toml",
+            "timestamps.csv",
+            "truth.csv",
+            "frames/000000.pcd",
+            "frames/000001.pcd",
+            "frames/000002.pcd",
+            "frames/000003.pcd",
+            "frames/000004.pcd",
+            "frames/000005.pcd",
+            "frames/000006.pcd"
+        ]
+    );
+    let ts = std::str::from_utf8(&files[1].1).unwrap();
+    assert!(ts.starts_with("file,stamp_s\n000000.pcd,0.0\n000001.pcd,0.0333"));
+    let pcd = &files[3].1;
+    assert!(String::from_utf8_lossy(&pcd[..200]).contains("FIELDS x y z label"));
+    // The saved scenario reruns to the same bytes.
+    let scenario = a.join("scenario.toml");
+    let loaded = Scenario::load(&scenario).unwrap();
+    assert_eq!(loaded.seed, 5);
+    assert_eq!(loaded.stereo.width_px, 640);
+    run(&c, &["--scenario", scenario.to_str().unwrap()]);
+    assert_eq!(files, read_dir_bytes(&c));
+}
