@@ -418,3 +418,84 @@ fn cli_writes_byte_identical_runs_and_reruns_its_scenario() {
     run(&c, &["--scenario", scenario.to_str().unwrap()]);
     assert_eq!(files, read_dir_bytes(&c));
 }
+
+#[test]
+fn d435i_organized_frame_has_real_valid_fraction_and_artefacts() {
+    let mut s = preset(Sensor::D435i, "straight");
+    s.stereo.organized = true;
+    let sim = Simulator::new(&s).unwrap();
+    let (frame, truth) = sim.frame(150);
+    let c = &frame.cloud;
+    assert_eq!(c.len(), 848 * 480);
+    assert_eq!(c.organized, Some((848, 480)));
+    let valid = c.points.iter().filter(|p| p[2].is_finite()).count();
+    let frac = valid as f64 / c.len() as f64;
+    // Default (unorganized) output holds the same valid points, in the same order.
+    s.stereo.organized = false;
+    let dense = Simulator::new(&s).unwrap().frame(150).0.cloud;
+    let finite: Vec<[f32; 3]> = c
+        .points
+        .iter()
+        .copied()
+        .filter(|p| p[2].is_finite())
+        .collect();
+    assert_eq!(dense.points, finite);
+    assert_eq!(dense.organized, None);
+    // Left band: at 7 m (the far wall) B·f/z ≈ 3 px; nothing valid in column 0.
+    assert!((0..480).all(|v| c.points[v * 848][2].is_nan()));
+    // The robot casts a shadow: in the robot's rows, invalid pixels directly left of robot pixels.
+    let labels = c.labels.as_ref().unwrap();
+    let mut shadow = 0;
+    for v in 0..480 {
+        let row = v * 848;
+        if let Some(first) = (0..848).find(|&u| labels[row + u] == 1)
+            && first >= 3
+            && c.points[row + first - 3..row + first]
+                .iter()
+                .any(|p| p[2].is_nan())
+        {
+            shadow += 1;
+        }
+    }
+    println!(
+        "d435i frame 150: valid {frac:.3}, robot points {}, rows with a shadow left of the robot {shadow}",
+        truth.visible_points
+    );
+    assert!((0.8..0.97).contains(&frac), "{frac}");
+    assert!(shadow > 30, "{shadow}");
+}
+
+#[test]
+fn cube_pulses_see_the_robot_at_their_own_time() {
+    // The robot points of the first half of a scan (firing order) against those of the second: at
+    // 0.3 m/s the robot moves 6.8 cm during one 0.227 s scan, so the halves' centroids move apart
+    // along the motion (+y world = −x in the Cube frame) by ≈ 0.3 · 0.113 s more than at 0.02 m/s.
+    // Both runs put the robot at the same place at the frame's stamp.
+    let shift = |speed: f64| {
+        let mut s = preset(Sensor::Cube1, "straight");
+        s.trajectory.speed_mps = speed;
+        let sim = Simulator::new(&s).unwrap();
+        let stamp = sim.stamp_s(5);
+        s.trajectory.start_m = [2.0, 0.0 - speed * stamp];
+        let sim = Simulator::new(&s).unwrap();
+        let (frame, _) = sim.frame(5);
+        let labels = frame.cloud.labels.as_ref().unwrap();
+        let robot: Vec<f64> = frame
+            .cloud
+            .points
+            .iter()
+            .zip(labels)
+            .filter(|(_, l)| **l == 1)
+            .map(|(p, _)| p[0] as f64)
+            .collect();
+        let half = robot.len() / 2;
+        let mean = |x: &[f64]| x.iter().sum::<f64>() / x.len() as f64;
+        mean(&robot[..half]) - mean(&robot[half..])
+    };
+    let (fast, slow) = (shift(0.3), shift(0.02));
+    println!(
+        "cube smear: first-half minus second-half x: {fast:.4} m at 0.3 m/s, {slow:.4} m at 0.02 m/s"
+    );
+    let smear = fast - slow;
+    assert!((0.02..0.05).contains(&smear), "{smear}");
+}
