@@ -12,6 +12,7 @@ pub mod pcd;
 pub mod ply;
 mod recordings;
 pub mod tracks;
+pub mod truth;
 
 use std::path::{Path, PathBuf};
 
