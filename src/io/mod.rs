@@ -3,8 +3,17 @@
 //! [`open_input`] turns the INPUT argument of `detect`, `track` and `info` into a [`FrameSource`], a
 //! stream of [`Frame`]s read one at a time. Every error names the file and where in it.
 
+pub mod bag;
+pub mod bfpc;
+pub mod cdr;
+pub mod depth;
+pub mod mcap_read;
+pub mod mcap_write;
 pub mod pcd;
-mod recordings;
+pub mod pointcloud2;
+pub mod recordings;
+pub mod ros1bag;
+pub mod sqlite3;
 
 use std::path::{Path, PathBuf};
 

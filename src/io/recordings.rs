@@ -1,14 +1,216 @@
-//! Recordings: ROS 2 bags (MCAP, SQLite), ROS 1 bags, Blickfeld .bfpc, depth images (to be written).
+//! Recordings: which reader opens an INPUT path.
+//!
+//! Takes a path and the open options; gives a [`FrameSource`] for rosbag2 directories
+//! (`metadata.yaml`, storage files `.mcap` or `.db3`, split bags read in order), single `.mcap` /
+//! `.db3` files, ROS 1 `.bag` files, Blickfeld `.bfpc` files and directories of 16-bit depth PNGs
+//! with a camera_info YAML; `Ok(None)` for anything else (PCD/PLY frames are read elsewhere). Files
+//! are recognised by extension, else by their first bytes.
 
-use std::path::Path;
+use std::io::Read;
+use std::path::{Path, PathBuf};
 
+use super::bag::{self, ChainStore, MessageStore};
 use super::{FrameSource, OpenOptions, ReadError};
+use super::{bfpc, depth, mcap_read, ros1bag, sqlite3};
+
+/// A recording file kind.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+enum FileKind {
+    Mcap,
+    Sqlite,
+    Ros1,
+    Bfpc,
+}
+
+fn kind_by_extension(path: &Path) -> Option<FileKind> {
+    let ext = path.extension()?.to_str()?.to_ascii_lowercase();
+    match ext.as_str() {
+        "mcap" => Some(FileKind::Mcap),
+        "db3" => Some(FileKind::Sqlite),
+        "bag" => Some(FileKind::Ros1),
+        "bfpc" => Some(FileKind::Bfpc),
+        _ => None,
+    }
+}
+
+fn kind_by_magic(path: &Path) -> Result<Option<FileKind>, ReadError> {
+    let mut head = [0u8; 16];
+    let mut file = std::fs::File::open(path).map_err(|e| ReadError::io(path, e))?;
+    let mut n = 0;
+    while n < head.len() {
+        match file.read(&mut head[n..]) {
+            Ok(0) => break,
+            Ok(k) => n += k,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(ReadError::io(path, e)),
+        }
+    }
+    let head = &head[..n];
+    Ok(if head.starts_with(b"\x89MCAP0\r\n") {
+        Some(FileKind::Mcap)
+    } else if head.starts_with(b"SQLite format 3\0") {
+        Some(FileKind::Sqlite)
+    } else if head.starts_with(b"#ROSBAG V") {
+        Some(FileKind::Ros1)
+    } else {
+        None
+    })
+}
+
+fn open_store(path: &Path, kind: FileKind) -> Result<Box<dyn MessageStore>, ReadError> {
+    Ok(match kind {
+        FileKind::Mcap => Box::new(mcap_read::McapStore::open(path)?),
+        FileKind::Sqlite => Box::new(sqlite3::SqliteStore::open(path)?),
+        FileKind::Ros1 => Box::new(ros1bag::Ros1Store::open(path)?),
+        FileKind::Bfpc => {
+            return Err(ReadError::Unsupported {
+                path: path.to_path_buf(),
+                what: "a .bfpc file inside a rosbag2 directory".into(),
+            });
+        }
+    })
+}
+
+/// The storage files a rosbag2 `metadata.yaml` lists (`relative_file_paths`), in order.
+fn metadata_files(yaml: &Path) -> Result<Vec<String>, ReadError> {
+    let text = std::fs::read_to_string(yaml).map_err(|e| ReadError::io(yaml, e))?;
+    if !text.contains("rosbag2_bagfile_information") {
+        return Err(ReadError::malformed(
+            yaml,
+            "line 1",
+            "not a rosbag2 metadata file (no rosbag2_bagfile_information)",
+        ));
+    }
+    let mut files = Vec::new();
+    let mut in_list = false;
+    for line in text.lines() {
+        let t = line.trim();
+        if t.starts_with("relative_file_paths:") {
+            in_list = true;
+            continue;
+        }
+        if in_list {
+            if let Some(item) = t.strip_prefix("- ") {
+                files.push(
+                    item.trim()
+                        .trim_matches(|c| c == '"' || c == '\'')
+                        .to_string(),
+                );
+                continue;
+            }
+            in_list = false;
+        }
+    }
+    if let Some(c) = text
+        .lines()
+        .find_map(|l| l.trim().strip_prefix("compression_mode:"))
+        .map(|v| v.trim().trim_matches(|c| c == '"' || c == '\''))
+        && !c.is_empty()
+    {
+        return Err(ReadError::Unsupported {
+            path: yaml.to_path_buf(),
+            what: format!("rosbag2 compression mode `{c}` (decompress with `ros2 bag convert`)"),
+        });
+    }
+    Ok(files)
+}
+
+/// The storage files of a rosbag2 directory: from `metadata.yaml`, else every `.mcap` / `.db3` in it.
+fn bag_dir_files(dir: &Path) -> Result<Vec<(PathBuf, FileKind)>, ReadError> {
+    let yaml = dir.join("metadata.yaml");
+    let mut out = Vec::new();
+    if yaml.is_file() {
+        for name in metadata_files(&yaml)? {
+            let p = dir.join(&name);
+            let kind = kind_by_extension(&p)
+                .or(kind_by_magic(&p).ok().flatten())
+                .filter(|k| matches!(k, FileKind::Mcap | FileKind::Sqlite))
+                .ok_or_else(|| {
+                    ReadError::malformed(
+                        &yaml,
+                        "relative_file_paths",
+                        format!("{name}: not an .mcap or .db3 storage file"),
+                    )
+                })?;
+            out.push((p, kind));
+        }
+    }
+    if out.is_empty() {
+        let mut found: Vec<(PathBuf, FileKind)> = std::fs::read_dir(dir)
+            .map_err(|e| ReadError::io(dir, e))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter_map(|p| {
+                kind_by_extension(&p)
+                    .filter(|k| matches!(k, FileKind::Mcap | FileKind::Sqlite))
+                    .map(|k| (p, k))
+            })
+            .collect();
+        found.sort();
+        out = found;
+    }
+    Ok(out)
+}
+
+/// Opens the bag storage at `path` (a rosbag2 directory, `.mcap`, `.db3` or `.bag` file) to list its
+/// topics and stream raw messages; `Ok(None)` when `path` is not a bag.
+pub fn open_bag(path: &Path) -> Result<Option<Box<dyn MessageStore>>, ReadError> {
+    if path.is_dir() {
+        let files = bag_dir_files(path)?;
+        if files.is_empty() {
+            return Ok(None);
+        }
+        let mut stores = Vec::with_capacity(files.len());
+        for (p, kind) in &files {
+            stores.push(open_store(p, *kind)?);
+        }
+        return Ok(Some(if stores.len() == 1 {
+            stores.pop().expect("one store")
+        } else {
+            Box::new(ChainStore::new(stores))
+        }));
+    }
+    let kind = match kind_by_extension(path) {
+        Some(k) => Some(k),
+        None if path.is_file() => kind_by_magic(path)?,
+        None => None,
+    };
+    match kind {
+        Some(FileKind::Bfpc) | None => Ok(None),
+        Some(k) => open_store(path, k).map(Some),
+    }
+}
 
 /// Opens `path` when it is a recording this module reads; `Ok(None)` when it is not one.
-pub(crate) fn open(
-    path: &Path,
-    options: &OpenOptions,
-) -> Result<Option<Box<dyn FrameSource>>, ReadError> {
-    let _ = (path, options);
-    Ok(None)
+pub fn open(path: &Path, options: &OpenOptions) -> Result<Option<Box<dyn FrameSource>>, ReadError> {
+    if path.is_dir() {
+        if let Some(store) = open_bag(path)? {
+            return bag::open_store(store, options).map(Some);
+        }
+        if path.join("metadata.yaml").is_file() {
+            return Err(ReadError::Input {
+                path: path.join("metadata.yaml"),
+                what: "rosbag2 directory without .mcap or .db3 storage files".into(),
+            });
+        }
+        return Ok(depth::DepthDirSource::open(path, options)?
+            .map(|s| Box::new(s) as Box<dyn FrameSource>));
+    }
+    if path.file_name().is_some_and(|n| n == "metadata.yaml") {
+        return match path.parent() {
+            Some(dir) => open(dir, options),
+            None => Ok(None),
+        };
+    }
+    if !path.is_file() {
+        return Ok(None);
+    }
+    let kind = match kind_by_extension(path) {
+        Some(k) => Some(k),
+        None => kind_by_magic(path)?,
+    };
+    match kind {
+        None => Ok(None),
+        Some(FileKind::Bfpc) => Ok(Some(Box::new(bfpc::BfpcSource::open(path)?))),
+        Some(k) => bag::open_store(open_store(path, k)?, options).map(Some),
+    }
 }

@@ -1,0 +1,617 @@
+//! Bags of ROS messages (rosbag2 MCAP and SQLite, ROS 1): topic choice and frame decoding, shared by
+//! every bag storage.
+//!
+//! Takes a [`MessageStore`] (a storage that lists its topics and streams raw messages in file order)
+//! and the `--topic` option; gives a [`FrameSource`] of the chosen topic's frames, decoded one message
+//! at a time: `sensor_msgs/PointCloud2` ([`super::pointcloud2`]) or a depth `sensor_msgs/Image` with its
+//! `sensor_msgs/CameraInfo` ([`super::depth`]). Stamps come from the message header, or from the bag's
+//! receive time when the header stamp is zero; `describe()` says which.
+
+use std::path::Path;
+
+use super::cdr::{DecodeError, Encoding};
+use super::depth::{CameraModel, DepthImage};
+use super::pointcloud2::PointCloud2;
+use super::{FrameSource, OpenOptions, ReadError};
+use crate::cloud::{Frame, PointCloud};
+
+/// One topic (ROS 1: one connection merged by topic name) of a bag.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TopicInfo {
+    pub name: String,
+    /// The type as the bag spells it (`sensor_msgs/msg/PointCloud2` or `sensor_msgs/PointCloud2`).
+    pub type_name: String,
+    /// The message encoding; `None` when it is neither CDR nor ROS 1 (the topic is listed, not read).
+    pub encoding: Option<Encoding>,
+    /// Messages on the topic, when the storage's index says.
+    pub message_count: Option<u64>,
+}
+
+impl TopicInfo {
+    /// The type without the ROS 2 `/msg/` part: `sensor_msgs/PointCloud2`.
+    pub fn short_type(&self) -> String {
+        self.type_name.replacen("/msg/", "/", 1)
+    }
+}
+
+/// A message read from a store: its topic (index into [`MessageStore::topics`]), the bag's receive
+/// time, and its serialized bytes (a buffer reused from message to message).
+#[derive(Debug, Default, Clone)]
+pub struct RawMessage {
+    pub topic: usize,
+    pub log_time_ns: u64,
+    /// Where the message is, for errors: `message 17`, `chunk at byte 4096, record 3`.
+    pub at: String,
+    pub data: Vec<u8>,
+}
+
+/// A bag storage read in file order.
+pub trait MessageStore {
+    /// The file being read.
+    fn path(&self) -> &Path;
+    /// `rosbag2 (MCAP)`, `ROS 1 bag v2.0`, ...
+    fn format(&self) -> String;
+    /// Every topic of the bag.
+    fn topics(&self) -> &[TopicInfo];
+    /// First and last receive time (ns), when known without reading the messages.
+    fn time_span_ns(&self) -> Option<(u64, u64)>;
+    /// Further `key: value` lines for `describe()` (compression, chunks, ...).
+    fn details(&self) -> Vec<(String, String)> {
+        Vec::new()
+    }
+    /// Reads the next message whose topic is marked in `wanted` into `msg`; `false` at the end.
+    fn next_message(&mut self, wanted: &[bool], msg: &mut RawMessage) -> Result<bool, ReadError>;
+}
+
+/// What the chosen topic holds.
+#[derive(Debug, Clone, Copy)]
+enum Kind {
+    Cloud {
+        topic: usize,
+    },
+    Depth {
+        image: usize,
+        info: usize,
+    },
+    /// No topic can be read; `pending` says why.
+    Unusable,
+}
+
+/// Frames of one topic of a bag.
+pub struct BagSource {
+    store: Box<dyn MessageStore>,
+    kind: Kind,
+    wanted: Vec<bool>,
+    msg: RawMessage,
+    /// A message read at open to learn where stamps come from; returned first.
+    peeked: bool,
+    camera: Option<CameraModel>,
+    frames: u64,
+    header_stamps: u64,
+    receive_stamps: u64,
+    images_before_camera_info: u64,
+    dropped_points: u64,
+    fields: Option<String>,
+    first_stamp_zero: bool,
+    /// An error to return from the first `next()`, and its text for `describe()`.
+    pending: Option<ReadError>,
+    unusable: Option<String>,
+    done: bool,
+}
+
+fn is_pointcloud2(t: &TopicInfo) -> bool {
+    t.short_type() == "sensor_msgs/PointCloud2"
+}
+
+fn is_image(t: &TopicInfo) -> bool {
+    t.short_type() == "sensor_msgs/Image"
+}
+
+fn is_camera_info(t: &TopicInfo) -> bool {
+    t.short_type() == "sensor_msgs/CameraInfo"
+}
+
+fn namespace(topic: &str) -> &str {
+    topic.rsplit_once('/').map_or("", |(ns, _)| ns)
+}
+
+/// The CameraInfo topic for an Image topic: the one in the same namespace, else the only one.
+fn camera_info_for(topics: &[TopicInfo], image: usize) -> Option<usize> {
+    let ns = namespace(&topics[image].name);
+    let infos: Vec<usize> = (0..topics.len())
+        .filter(|&i| is_camera_info(&topics[i]))
+        .collect();
+    infos
+        .iter()
+        .copied()
+        .find(|&i| namespace(&topics[i].name) == ns)
+        .or_else(|| (infos.len() == 1).then(|| infos[0]))
+}
+
+fn list_topics(topics: &[TopicInfo]) -> String {
+    topics
+        .iter()
+        .map(|t| format!("{} ({})", t.name, t.type_name))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+impl BagSource {
+    /// Chooses the topic (`options.topic`, else the only suitable one).
+    fn select(store: &dyn MessageStore, options: &OpenOptions) -> Result<Kind, ReadError> {
+        let path = store.path().to_path_buf();
+        let topics = store.topics();
+        let input_error = |what: String| ReadError::Input {
+            path: path.clone(),
+            what,
+        };
+        let kind_of = |i: usize, explicit: bool| -> Option<Kind> {
+            let t = &topics[i];
+            if is_pointcloud2(t) {
+                Some(Kind::Cloud { topic: i })
+            } else if is_image(t) && (explicit || t.name.contains("depth")) {
+                camera_info_for(topics, i).map(|info| Kind::Depth { image: i, info })
+            } else {
+                None
+            }
+        };
+        if let Some(name) = &options.topic {
+            let i = topics.iter().position(|t| &t.name == name).ok_or_else(|| {
+                input_error(format!(
+                    "no topic `{name}`; topics: {}",
+                    list_topics(topics)
+                ))
+            })?;
+            let kind = kind_of(i, true).ok_or_else(|| {
+                input_error(format!(
+                    "topic `{name}` ({}) is neither sensor_msgs PointCloud2 nor an Image with a \
+                     CameraInfo topic",
+                    topics[i].type_name
+                ))
+            })?;
+            Self::check_encoding(store, kind)?;
+            Ok(kind)
+        } else {
+            let suitable: Vec<Kind> = (0..topics.len())
+                .filter_map(|i| kind_of(i, false))
+                .collect();
+            match suitable.as_slice() {
+                [k] => {
+                    Self::check_encoding(store, *k)?;
+                    Ok(*k)
+                }
+                [] => Err(input_error(format!(
+                    "no PointCloud2 or depth Image topic; topics: {}",
+                    list_topics(topics)
+                ))),
+                several => {
+                    let names: Vec<&str> = several
+                        .iter()
+                        .map(|k| match *k {
+                            Kind::Cloud { topic } => topics[topic].name.as_str(),
+                            Kind::Depth { image, .. } => topics[image].name.as_str(),
+                            Kind::Unusable => "",
+                        })
+                        .collect();
+                    Err(input_error(format!(
+                        "several suitable topics, choose one with --topic: {}",
+                        names.join(", ")
+                    )))
+                }
+            }
+        }
+    }
+
+    fn wanted_of(kind: Kind, n: usize) -> Vec<bool> {
+        let mut wanted = vec![false; n];
+        match kind {
+            Kind::Cloud { topic } => wanted[topic] = true,
+            Kind::Depth { image, info } => {
+                wanted[image] = true;
+                wanted[info] = true;
+            }
+            Kind::Unusable => {}
+        }
+        wanted
+    }
+
+    fn check_encoding(store: &dyn MessageStore, kind: Kind) -> Result<(), ReadError> {
+        let wanted = Self::wanted_of(kind, store.topics().len());
+        for (i, t) in store.topics().iter().enumerate() {
+            if wanted[i] && t.encoding.is_none() {
+                return Err(ReadError::Unsupported {
+                    path: store.path().to_path_buf(),
+                    what: format!(
+                        "topic {} has a message encoding other than cdr/ros1",
+                        t.name
+                    ),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Opens the chosen topic and reads its first message. When no topic can be read (none or
+    /// several suitable, a bad first message), the source still describes the bag and its first
+    /// `next()` returns that error.
+    pub fn open(store: Box<dyn MessageStore>, options: &OpenOptions) -> Self {
+        let (kind, pending) = match Self::select(store.as_ref(), options) {
+            Ok(k) => (k, None),
+            Err(e) => (Kind::Unusable, Some(e)),
+        };
+        let wanted = Self::wanted_of(kind, store.topics().len());
+        let mut source = Self {
+            store,
+            kind,
+            wanted,
+            msg: RawMessage::default(),
+            peeked: false,
+            camera: None,
+            frames: 0,
+            header_stamps: 0,
+            receive_stamps: 0,
+            images_before_camera_info: 0,
+            dropped_points: 0,
+            fields: None,
+            first_stamp_zero: false,
+            unusable: pending.as_ref().map(|e| e.to_string()),
+            pending,
+            done: false,
+        };
+        if source.pending.is_none()
+            && let Err(e) = source.peek_first()
+        {
+            source.unusable = Some(e.to_string());
+            source.pending = Some(e);
+        }
+        source
+    }
+
+    /// Reads messages up to the first frame message, so `describe()` knows the stamps and fields.
+    fn peek_first(&mut self) -> Result<(), ReadError> {
+        loop {
+            if !self.store.next_message(&self.wanted, &mut self.msg)? {
+                self.done = true;
+                return Ok(());
+            }
+            match self.kind {
+                Kind::Cloud { .. } => break,
+                Kind::Depth { image, .. } if self.msg.topic == image => break,
+                Kind::Depth { .. } => self.update_camera()?,
+                Kind::Unusable => return Ok(()),
+            }
+        }
+        let (stamp_ns, fields) = self.first_message_facts()?;
+        self.fields = Some(fields);
+        self.first_stamp_zero = stamp_ns == 0;
+        self.peeked = true;
+        Ok(())
+    }
+
+    fn encoding(&self) -> Encoding {
+        self.store.topics()[self.msg.topic]
+            .encoding
+            .expect("topics without an encoding are refused at open")
+    }
+
+    fn malformed(&self, e: DecodeError) -> ReadError {
+        ReadError::malformed(
+            self.store.path(),
+            format!(
+                "{} ({}), message byte {}",
+                self.msg.at,
+                self.store.topics()[self.msg.topic].name,
+                e.at
+            ),
+            e.what,
+        )
+    }
+
+    fn first_message_facts(&self) -> Result<(i64, String), ReadError> {
+        let enc = self.encoding();
+        match self.kind {
+            Kind::Cloud { .. } => {
+                let m = PointCloud2::parse(&self.msg.data, enc).map_err(|e| self.malformed(e))?;
+                Ok((m.stamp_ns, m.fields_summary()))
+            }
+            Kind::Depth { .. } => {
+                let m = DepthImage::parse(&self.msg.data, enc).map_err(|e| self.malformed(e))?;
+                Ok((
+                    m.stamp_ns,
+                    format!("depth image {}x{} {}", m.width, m.height, m.encoding),
+                ))
+            }
+            Kind::Unusable => Ok((0, String::new())),
+        }
+    }
+
+    fn update_camera(&mut self) -> Result<(), ReadError> {
+        let enc = self.encoding();
+        let cam =
+            CameraModel::parse_camera_info(&self.msg.data, enc).map_err(|e| self.malformed(e))?;
+        self.camera = Some(cam);
+        Ok(())
+    }
+
+    fn stamp_s(&mut self, header_ns: i64) -> f64 {
+        if header_ns != 0 {
+            self.header_stamps += 1;
+            header_ns as f64 / 1e9
+        } else {
+            self.receive_stamps += 1;
+            self.msg.log_time_ns as f64 / 1e9
+        }
+    }
+
+    /// Decodes the message in `self.msg` into a frame, `None` when it is not a frame (camera info,
+    /// an image before any camera info).
+    fn decode(&mut self) -> Result<Option<Frame>, ReadError> {
+        if matches!(self.kind, Kind::Unusable) {
+            return Ok(None);
+        }
+        let enc = self.encoding();
+        let mut cloud = PointCloud::default();
+        match self.kind {
+            Kind::Cloud { .. } => {
+                let m = PointCloud2::parse(&self.msg.data, enc).map_err(|e| self.malformed(e))?;
+                let dropped = m.decode_into(&mut cloud).map_err(|e| self.malformed(e))?;
+                self.dropped_points += dropped.non_finite + dropped.zero_invalid;
+                let stamp_ns = m.stamp_ns;
+                let stamp_s = self.stamp_s(stamp_ns);
+                Ok(Some(Frame { stamp_s, cloud }))
+            }
+            Kind::Depth { image, .. } => {
+                if self.msg.topic != image {
+                    self.update_camera()?;
+                    return Ok(None);
+                }
+                if self.camera.is_none() {
+                    self.images_before_camera_info += 1;
+                    return Ok(None);
+                }
+                let m = DepthImage::parse(&self.msg.data, enc).map_err(|e| self.malformed(e))?;
+                let cam = self.camera.as_mut().expect("checked just above");
+                let dropped = cam.deproject(&m, &mut cloud);
+                let dropped = dropped.map_err(|e| self.malformed(e))?;
+                self.dropped_points += dropped;
+                let stamp_ns = m.stamp_ns;
+                let stamp_s = self.stamp_s(stamp_ns);
+                Ok(Some(Frame { stamp_s, cloud }))
+            }
+            Kind::Unusable => Ok(None),
+        }
+    }
+}
+
+impl Iterator for BagSource {
+    type Item = Result<Frame, ReadError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if let Some(e) = self.pending.take() {
+            self.done = true;
+            return Some(Err(e));
+        }
+        loop {
+            if self.peeked {
+                self.peeked = false;
+            } else {
+                if self.done {
+                    return None;
+                }
+                match self.store.next_message(&self.wanted, &mut self.msg) {
+                    Ok(true) => {}
+                    Ok(false) => {
+                        self.done = true;
+                        return None;
+                    }
+                    Err(e) => {
+                        self.done = true;
+                        return Some(Err(e));
+                    }
+                }
+            }
+            match self.decode() {
+                Ok(Some(frame)) => {
+                    self.frames += 1;
+                    return Some(Ok(frame));
+                }
+                Ok(None) => {}
+                Err(e) => {
+                    self.done = true;
+                    return Some(Err(e));
+                }
+            }
+        }
+    }
+}
+
+impl FrameSource for BagSource {
+    fn describe(&self) -> Vec<(String, String)> {
+        let topics = self.store.topics();
+        let mut out = vec![
+            ("format".to_string(), self.store.format()),
+            ("file".to_string(), self.store.path().display().to_string()),
+        ];
+        out.extend(self.store.details());
+        for t in topics {
+            let count = t
+                .message_count
+                .map_or_else(|| "? messages".to_string(), |n| format!("{n} messages"));
+            out.push((
+                "topic".into(),
+                format!("{} {} {}", t.name, t.type_name, count),
+            ));
+        }
+        if let Some((a, b)) = self.store.time_span_ns() {
+            out.push((
+                "time span".into(),
+                format!(
+                    "{:.9} .. {:.9} s ({:.3} s)",
+                    a as f64 * 1e-9,
+                    b as f64 * 1e-9,
+                    b.saturating_sub(a) as f64 * 1e-9
+                ),
+            ));
+        }
+        let (chosen, frames) = match self.kind {
+            Kind::Cloud { topic } => (topic, topics[topic].message_count),
+            Kind::Depth { image, info } => {
+                out.push(("camera info topic".into(), topics[info].name.clone()));
+                (image, topics[image].message_count)
+            }
+            Kind::Unusable => {
+                let why = self.unusable.as_deref().unwrap_or("no suitable topic");
+                out.push(("topic read".into(), format!("none: {why}")));
+                return out;
+            }
+        };
+        out.push(("topic read".into(), topics[chosen].name.clone()));
+        if let Some(why) = &self.unusable {
+            out.push(("error".into(), why.clone()));
+        }
+        if let Some(n) = frames {
+            out.push(("frames".into(), n.to_string()));
+        }
+        if let Some(f) = &self.fields {
+            out.push(("point fields".into(), f.clone()));
+        }
+        let stamps = if self.header_stamps + self.receive_stamps == 0 {
+            if self.first_stamp_zero {
+                "bag receive time (the first message's header stamp is zero)".to_string()
+            } else {
+                "message header stamp (bag receive time where a header stamp is zero)".to_string()
+            }
+        } else {
+            format!(
+                "message header stamp for {} frames, bag receive time for {} (header stamp zero)",
+                self.header_stamps, self.receive_stamps
+            )
+        };
+        out.push(("stamps".into(), stamps));
+        if self.images_before_camera_info > 0 {
+            out.push((
+                "skipped".into(),
+                format!(
+                    "{} depth images before the first CameraInfo",
+                    self.images_before_camera_info
+                ),
+            ));
+        }
+        if self.frames > 0 {
+            out.push((
+                "dropped points".into(),
+                format!(
+                    "{} invalid points in {} frames read",
+                    self.dropped_points, self.frames
+                ),
+            ));
+        }
+        out
+    }
+}
+
+/// Opens `store` as a [`BagSource`] boxed as a [`FrameSource`].
+pub fn open_store(
+    store: Box<dyn MessageStore>,
+    options: &OpenOptions,
+) -> Result<Box<dyn FrameSource>, ReadError> {
+    Ok(Box::new(BagSource::open(store, options)))
+}
+
+/// The bounds of a hostile length: a record can be no longer than the file, or, once decompressed,
+/// than [`MAX_EXPANSION`] times the file (capped at 4 GiB).
+pub fn decompressed_limit(file_len: u64) -> u64 {
+    file_len
+        .saturating_mul(MAX_EXPANSION)
+        .clamp(1 << 20, 4 << 30)
+}
+
+/// The largest decompressed / compressed ratio accepted: deflate's limit is ~1032, LZ4's ~255;
+/// zstd can exceed it only on degenerate input (a recording of all-zero clouds).
+pub const MAX_EXPANSION: u64 = 1032;
+
+/// Several storage files of one split rosbag2 bag, read in order, their topics merged by name.
+pub struct ChainStore {
+    stores: Vec<Box<dyn MessageStore>>,
+    topics: Vec<TopicInfo>,
+    /// For each store, its topic index → the merged index.
+    maps: Vec<Vec<usize>>,
+    current: usize,
+    local_wanted: Vec<bool>,
+}
+
+impl ChainStore {
+    /// Chains `stores` (at least one).
+    pub fn new(stores: Vec<Box<dyn MessageStore>>) -> Self {
+        let mut topics: Vec<TopicInfo> = Vec::new();
+        let mut maps = Vec::with_capacity(stores.len());
+        for s in &stores {
+            let mut map = Vec::with_capacity(s.topics().len());
+            for t in s.topics() {
+                let i = match topics.iter().position(|g| g.name == t.name) {
+                    Some(i) => {
+                        let g = &mut topics[i];
+                        g.message_count = g.message_count.zip(t.message_count).map(|(a, b)| a + b);
+                        i
+                    }
+                    None => {
+                        topics.push(t.clone());
+                        topics.len() - 1
+                    }
+                };
+                map.push(i);
+            }
+            maps.push(map);
+        }
+        Self {
+            stores,
+            topics,
+            maps,
+            current: 0,
+            local_wanted: Vec::new(),
+        }
+    }
+}
+
+impl MessageStore for ChainStore {
+    fn path(&self) -> &Path {
+        self.stores[self.current.min(self.stores.len() - 1)].path()
+    }
+
+    fn format(&self) -> String {
+        format!("{} ({} files)", self.stores[0].format(), self.stores.len())
+    }
+
+    fn topics(&self) -> &[TopicInfo] {
+        &self.topics
+    }
+
+    fn time_span_ns(&self) -> Option<(u64, u64)> {
+        self.stores
+            .iter()
+            .filter_map(|s| s.time_span_ns())
+            .reduce(|a, b| (a.0.min(b.0), a.1.max(b.1)))
+    }
+
+    fn details(&self) -> Vec<(String, String)> {
+        self.stores
+            .iter()
+            .map(|s| ("storage file".to_string(), s.path().display().to_string()))
+            .collect()
+    }
+
+    fn next_message(&mut self, wanted: &[bool], msg: &mut RawMessage) -> Result<bool, ReadError> {
+        while self.current < self.stores.len() {
+            let map = &self.maps[self.current];
+            self.local_wanted.clear();
+            self.local_wanted
+                .extend(map.iter().map(|&g| wanted.get(g).copied().unwrap_or(false)));
+            if self.stores[self.current].next_message(&self.local_wanted, msg)? {
+                msg.topic = map[msg.topic];
+                return Ok(true);
+            }
+            self.current += 1;
+        }
+        Ok(false)
+    }
+}
