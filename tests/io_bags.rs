@@ -1095,6 +1095,11 @@ fn mutate_file(original: &Path, seed: u64) {
         std::fs::write(&copy, &b).unwrap();
         let result = std::panic::catch_unwind(AssertUnwindSafe(|| exercise(&copy)));
         let errors = result.unwrap_or_else(|_| panic!("{}: {what}: panicked", original.display()));
+        if std::env::var_os("SHOW_ERRORS").is_some() {
+            for e in &errors {
+                println!("{what}: {e}");
+            }
+        }
         for e in &errors {
             assert!(
                 e.contains(copy.to_str().unwrap()),
@@ -1198,6 +1203,19 @@ fn hostile_length_fields_are_refused_without_allocating() {
     std::fs::write(&p, gz.finish().unwrap()).unwrap();
     let e = exercise(&p);
     assert!(e.iter().any(|e| e.contains("exceeds the limit")), "{e:?}");
+    // MCAP: a record claiming 2^40 bytes after the magic.
+    let mut m = b"\x89MCAP0\r\n".to_vec();
+    m.push(0x01);
+    m.extend_from_slice(&(1u64 << 40).to_le_bytes());
+    m.extend_from_slice(&[0u8; 32]);
+    let p = dir.path().join("hostile.mcap");
+    std::fs::write(&p, &m).unwrap();
+    let e = exercise(&p);
+    assert!(
+        !e.is_empty() && e.iter().all(|e| e.contains("hostile.mcap")),
+        "{e:?}"
+    );
+    assert!(e.iter().any(|e| e.contains("1099511627776")), "{e:?}");
     // PointCloud2: width × height far beyond the data.
     let mut e = Encoder::new();
     e.header(1.0, "x");

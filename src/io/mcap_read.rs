@@ -4,7 +4,8 @@
 //! when the file has no summary or ends early) and streams its messages in file order with the `mcap`
 //! crate's blocking [`mcap::io::MessageReader`]: memory scales with the largest chunk, not the file.
 //! Chunks compressed with zstd or lz4 are read. Every record length is bounded by
-//! [`super::bag::decompressed_limit`] of the file size, so a hostile length cannot allocate more.
+//! the file size (or the largest chunk's decompressed size from the summary, itself at most
+//! [`super::bag::decompressed_limit`]), so a hostile length cannot allocate more.
 
 use std::cell::Cell;
 use std::collections::HashMap;
@@ -56,12 +57,28 @@ fn encoding_of(message_encoding: &str) -> Option<Encoding> {
     }
 }
 
-fn reader_options(file_len: u64) -> LinearReaderOptions {
+fn reader_options(record_limit: u64) -> LinearReaderOptions {
     LinearReaderOptions::default()
         .with_validate_chunk_crcs(true)
-        .with_record_length_limit(
-            usize::try_from(decompressed_limit(file_len)).unwrap_or(usize::MAX),
-        )
+        .with_record_length_limit(usize::try_from(record_limit).unwrap_or(usize::MAX))
+}
+
+/// The longest record the file can hold: the file size, or the largest chunk's decompressed size
+/// when the summary lists its chunks (at most [`decompressed_limit`]); without a summary, the
+/// decompressed limit.
+fn record_limit(file_len: u64, summary: Option<&mcap::Summary>) -> u64 {
+    match summary {
+        Some(s) if !s.chunk_indexes.is_empty() => s
+            .chunk_indexes
+            .iter()
+            .map(|c| c.uncompressed_size)
+            .max()
+            .unwrap_or(0)
+            .max(file_len)
+            .min(decompressed_limit(file_len)),
+        Some(_) => file_len,
+        None => decompressed_limit(file_len),
+    }
 }
 
 /// Topics by name from channels (several channels may share a topic).
@@ -110,7 +127,7 @@ fn mcap_error(path: &Path, at: String, e: mcap::McapError) -> ReadError {
     }
 }
 
-fn open_reader(path: &Path, file_len: u64) -> Result<(Reader, Rc<Cell<u64>>), ReadError> {
+fn open_reader(path: &Path, record_limit: u64) -> Result<(Reader, Rc<Cell<u64>>), ReadError> {
     let file = File::open(path).map_err(|e| ReadError::io(path, e))?;
     let pos = Rc::new(Cell::new(0));
     let counting = Counting {
@@ -118,7 +135,7 @@ fn open_reader(path: &Path, file_len: u64) -> Result<(Reader, Rc<Cell<u64>>), Re
         pos: Rc::clone(&pos),
     };
     Ok((
-        mcap::io::MessageReader::new_with_options(counting, reader_options(file_len)),
+        mcap::io::MessageReader::new_with_options(counting, reader_options(record_limit)),
         pos,
     ))
 }
@@ -158,8 +175,8 @@ struct CountPass {
     ended: String,
 }
 
-fn count_pass(path: &Path, file_len: u64) -> Result<CountPass, ReadError> {
-    let (reader, _) = open_reader(path, file_len)?;
+fn count_pass(path: &Path, record_limit: u64) -> Result<CountPass, ReadError> {
+    let (reader, _) = open_reader(path, record_limit)?;
     let mut pass = CountPass {
         channels: Vec::new(),
         counts: HashMap::new(),
@@ -194,7 +211,9 @@ impl McapStore {
         let mut table = TopicTable::default();
         let mut span_ns = None;
         let index_note;
-        match read_summary(path, file_len) {
+        let summary = read_summary(path, file_len);
+        let limit = record_limit(file_len, summary.as_ref().ok().and_then(|s| s.as_ref()));
+        match summary {
             Ok(Some(summary)) if !summary.channels.is_empty() => {
                 let mut ids: Vec<&u16> = summary.channels.keys().collect();
                 ids.sort();
@@ -210,7 +229,7 @@ impl McapStore {
                         index_note = "summary section".to_string();
                     }
                     None => {
-                        let pass = count_pass(path, file_len)?;
+                        let pass = count_pass(path, limit)?;
                         for id in ids {
                             let count = pass.counts.get(id).copied().unwrap_or(0);
                             table.add_channel(&summary.channels[id], Some(count));
@@ -229,7 +248,7 @@ impl McapStore {
                     Err(e) => format!("summary unreadable ({e})"),
                     _ => "no summary".to_string(),
                 };
-                let pass = count_pass(path, file_len)?;
+                let pass = count_pass(path, limit)?;
                 for c in &pass.channels {
                     table.add_channel(c, pass.counts.get(&c.id).copied());
                 }
@@ -237,7 +256,7 @@ impl McapStore {
                 index_note = format!("{why}: counted by reading the messages{}", pass.ended);
             }
         }
-        let (reader, pos) = open_reader(path, file_len)?;
+        let (reader, pos) = open_reader(path, limit)?;
         Ok(Self {
             path: path.to_path_buf(),
             topics: table.topics,

@@ -16,6 +16,18 @@ use super::cdr::Encoder;
 use super::pointcloud2;
 use crate::cloud::PointCloud;
 
+/// Topic names startrack writes (DESIGN.md / issue 6).
+pub mod topics {
+    /// The simulator's truth, `nav_msgs/msg/Odometry`.
+    pub const TRUTH: &str = "/truth";
+    /// Each track's state, `nav_msgs/msg/Odometry`.
+    pub const TRACK: &str = "/startrack/track";
+    /// Each track's contour, `geometry_msgs/msg/PolygonStamped`.
+    pub const CONTOUR: &str = "/startrack/contour";
+    /// The points, `sensor_msgs/msg/PointCloud2` in the sensor frame.
+    pub const POINTS: &str = "/points";
+}
+
 /// A writing error, naming the file.
 #[derive(Debug, thiserror::Error)]
 pub enum WriteError {

@@ -231,6 +231,13 @@ impl<'a> PointCloud2<'a> {
             && y.1 == datatype::FLOAT32
             && z.1 == datatype::FLOAT32;
         let big = self.is_bigendian;
+        if fast && labels.is_none() && y.0 == x.0 + 4 && z.0 == x.0 + 8 {
+            let rows = (0..h as usize)
+                .map(|r| &self.data[r * row_stride..r * row_stride + w as usize * step]);
+            decode_packed_xyz(rows, step, x.0, drop_zero, &mut cloud.points, &mut dropped);
+            cloud.labels = labels;
+            return Ok(dropped);
+        }
         for r in 0..h as usize {
             let row = &self.data[r * row_stride..r * row_stride + w as usize * step];
             for pt in row.chunks_exact(step.max(1)).take(w as usize) {
@@ -259,6 +266,39 @@ impl<'a> PointCloud2<'a> {
         }
         cloud.labels = labels;
         Ok(dropped)
+    }
+}
+
+/// The fast path: little-endian float32 x y z stored together at `offset` of every point.
+fn decode_packed_xyz<'a>(
+    rows: impl Iterator<Item = &'a [u8]>,
+    step: usize,
+    offset: usize,
+    drop_zero: bool,
+    out: &mut Vec<[f32; 3]>,
+    dropped: &mut DropCounts,
+) {
+    const EXP: u32 = 0x7f80_0000;
+    for row in rows {
+        for pt in row.chunks_exact(step) {
+            let b: &[u8; 12] = pt[offset..offset + 12]
+                .try_into()
+                .expect("offset + 12 <= point_step was checked");
+            let bits = [
+                u32::from_le_bytes([b[0], b[1], b[2], b[3]]),
+                u32::from_le_bytes([b[4], b[5], b[6], b[7]]),
+                u32::from_le_bytes([b[8], b[9], b[10], b[11]]),
+            ];
+            let finite = (bits[0] & EXP != EXP) & (bits[1] & EXP != EXP) & (bits[2] & EXP != EXP);
+            let zero = (bits[0] | bits[1] | bits[2]) & 0x7fff_ffff == 0;
+            if !finite {
+                dropped.non_finite += 1;
+            } else if drop_zero && zero {
+                dropped.zero_invalid += 1;
+            } else {
+                out.push(bits.map(f32::from_bits));
+            }
+        }
     }
 }
 
