@@ -13,6 +13,16 @@ pub mod ply;
 mod recordings;
 pub mod tracks;
 pub mod truth;
+pub mod bag;
+pub mod bfpc;
+pub mod cdr;
+pub mod depth;
+pub mod mcap_read;
+pub mod mcap_write;
+pub mod pointcloud2;
+pub mod recordings;
+pub mod ros1bag;
+pub mod sqlite3;
 
 use std::path::{Path, PathBuf};
 
