@@ -10,7 +10,6 @@ mod lzf;
 pub mod detections;
 pub mod pcd;
 pub mod ply;
-mod recordings;
 pub mod tracks;
 pub mod truth;
 pub mod bag;
