@@ -170,14 +170,19 @@ impl Gp {
             KernelDerivative::Exact => 0.0,
             KernelDerivative::Reference => self.sigma_r2,
         };
-        for i in 0..self.theta.len() {
-            let (ci, si) = (self.cos_theta[i], self.sin_theta[i]);
+        let n = self.theta.len();
+        for (((ki, dki), ci), si) in k[..n]
+            .iter_mut()
+            .zip(&mut dk[..n])
+            .zip(&self.cos_theta)
+            .zip(&self.sin_theta)
+        {
             // cos(θ − θ_i), sin(θ − θ_i); 2 sin²(Δ/2) = 1 − cos Δ.
             let cos_d = cos_t * ci + sin_t * si;
             let sin_d = sin_t * ci - cos_t * si;
-            let e = self.sigma_f2 * (-(1.0 - cos_d) * self.inv_l2).exp();
-            k[i] = e + self.sigma_r2;
-            dk[i] = -self.inv_l2 * sin_d * (e + ref_extra);
+            let e = self.sigma_f2 * ((cos_d - 1.0) * self.inv_l2).exp();
+            *ki = e + self.sigma_r2;
+            *dki = -self.inv_l2 * sin_d * (e + ref_extra);
         }
     }
 

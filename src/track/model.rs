@@ -28,7 +28,8 @@ pub const OMEGA: usize = 5;
 /// Index of f_0, the first radius.
 pub const F0: usize = 6;
 
-/// Points closer than this to the centre carry no direction and are skipped, in metres.
+/// Points closer than this to the centre carry no direction and are skipped (as are points at a
+/// non-finite distance), in metres.
 pub const RHO_MIN_M: f64 = 1e-6;
 
 /// Wraps an angle to (−π, π].
@@ -239,7 +240,7 @@ impl Model {
     ) -> Option<PointLinearization> {
         let w = z - at.c;
         let rho = w.norm();
-        if rho.is_nan() || rho < RHO_MIN_M {
+        if !rho.is_finite() || rho < RHO_MIN_M {
             return None;
         }
         let u = w / rho;
@@ -249,11 +250,10 @@ impl Model {
         self.gp.kernel_rows(cos_t, sin_t, k, dk);
         let (m, dm) = self.gp.mean().radius_cs(cos_t, sin_t);
         let n = self.gp.len();
-        let mut r = m;
-        let mut dr = dm;
-        for i in 0..n {
-            r += k[i] * at.alpha[i];
-            dr += dk[i] * at.alpha[i];
+        let (mut r, mut dr) = (m, dm);
+        for ((ki, dki), ai) in k[..n].iter().zip(&dk[..n]).zip(&at.alpha) {
+            r += ki * ai;
+            dr += dki * ai;
         }
         // H_fᵀ = K⁻¹ k as a sum of columns (independent accumulators, vectorisable), and
         // R_f = k(θ,θ) − H_f k.

@@ -285,3 +285,91 @@ impl Tracker {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn arc(c: Vector2<f64>) -> Vec<Vector2<f64>> {
+        (0..20)
+            .map(|i| {
+                let a = std::f64::consts::PI * (0.6 + 0.8 * i as f64 / 19.0);
+                c + Vector2::new(0.17 * a.cos(), 0.17 * a.sin())
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_failed_update_is_reported_and_the_track_restarts() {
+        let mut tracker =
+            Tracker::new(&TrackerConfig::default(), &RobotModel::turtlebot4()).unwrap();
+        let pts = arc(Vector2::new(2.0, 0.0));
+        assert!(tracker.step(0, 0.0, Some(&pts)).unwrap().started);
+        // Corrupt the covariance: P is no longer positive definite.
+        let track = tracker.track.as_mut().unwrap();
+        track.estimate.p[(0, 0)] = -1.0;
+        let out = tracker.step(1, 0.1, Some(&pts)).unwrap();
+        assert!(
+            matches!(out.failure, Some(TrackError::NotPositiveDefinite { .. })),
+            "{:?}",
+            out.failure
+        );
+        assert!(out.started);
+        assert_eq!(out.status, TrackStatus::Tracking);
+        let e = out.estimate.unwrap();
+        assert!(e.is_finite() && e.p[(0, 0)] > 0.0);
+        // Without points, a failing prediction ends the track: status none, no NaN.
+        let track = tracker.track.as_mut().unwrap();
+        track.estimate.x[3] = f64::NAN;
+        let out = tracker.step(2, 0.2, None).unwrap();
+        assert!(out.failure.is_some());
+        assert_eq!(out.status, TrackStatus::None);
+        assert!(out.estimate.is_none());
+    }
+
+    #[test]
+    fn contour_is_gated_only_with_a_track() {
+        use crate::detect::{Candidate, OrientedBox};
+        use crate::geometry::Plane;
+        use nalgebra::{Matrix3, Vector3};
+        let plane = Plane::from_coefficients([0.0, 0.0, 1.0, 1.0]).unwrap();
+        let floor = FloorFrame::new(&plane, &Vector3::y()).unwrap();
+        // Floor (x, y, 0.05) is sensor (−y, x, −0.95) for the Cube convention.
+        let mut pts: Vec<[f32; 3]> = arc(Vector2::new(2.0, 0.0))
+            .iter()
+            .map(|p| [-p.y as f32, p.x as f32, -0.95])
+            .collect();
+        pts.push([-0.8, 2.0, -0.95]); // 0.8 m to the side: an outlier
+        let detection = Detection {
+            points: pts,
+            robot: Candidate {
+                obb: OrientedBox {
+                    center: Vector3::zeros(),
+                    axes: Matrix3::identity(),
+                    edges_m: [0.3; 3],
+                },
+                points: 21,
+                features: [0.0; 7],
+                cost: 0.0,
+                center_floor: Vector3::zeros(),
+            },
+            others: vec![],
+        };
+        let mut tracker =
+            Tracker::new(&TrackerConfig::default(), &RobotModel::turtlebot4()).unwrap();
+        let ungated = tracker.contour(&detection, &floor, 0.0);
+        assert_eq!(ungated.gated_out, 0);
+        let outlier = |p: &Vector2<f64>| (p - Vector2::new(2.0, 0.8)).norm() < 1e-6;
+        assert!(ungated.points.iter().any(outlier));
+        let robot: Vec<Vector2<f64>> = ungated
+            .points
+            .iter()
+            .copied()
+            .filter(|p| !outlier(p))
+            .collect();
+        tracker.step(0, 0.0, Some(&robot)).unwrap();
+        let gated = tracker.contour(&detection, &floor, 0.1);
+        assert_eq!(gated.gated_out, 1);
+        assert_eq!(gated.points, robot);
+    }
+}
