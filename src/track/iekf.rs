@@ -37,6 +37,17 @@ pub struct IekfOptions {
     pub stop: StopTest,
 }
 
+impl IekfOptions {
+    /// The options of a tracker configuration.
+    pub fn from_config(config: &super::TrackerConfig) -> Self {
+        Self {
+            max_iterations: config.max_iterations,
+            tolerance: config.tolerance,
+            stop: config.stop,
+        }
+    }
+}
+
 /// The result of one measurement update.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Updated {
@@ -297,16 +308,23 @@ pub fn update(
 fn spd_inverse(chol: nalgebra::Cholesky<f64, nalgebra::Dyn>) -> DMatrix<f64> {
     let l = chol.unpack();
     let n = l.nrows();
-    // L⁻¹, lower triangular, column by column (forward substitution on e_j).
+    let lf = l.as_slice();
+    // L⁻¹, lower triangular, column j by forward substitution on e_j, column-oriented (axpy on the
+    // contiguous columns of L).
     let mut li = DMatrix::<f64>::zeros(n, n);
-    for j in 0..n {
-        li[(j, j)] = 1.0 / l[(j, j)];
-        for i in (j + 1)..n {
-            let mut s = 0.0;
-            for k in j..i {
-                s += l[(i, k)] * li[(k, j)];
+    {
+        let out = li.as_mut_slice();
+        for j in 0..n {
+            let x = &mut out[j * n..(j + 1) * n];
+            x[j] = 1.0;
+            for k in j..n {
+                let lk = &lf[k * n..(k + 1) * n];
+                let xk = x[k] / lk[k];
+                x[k] = xk;
+                for (xi, lik) in x[k + 1..].iter_mut().zip(&lk[k + 1..]) {
+                    *xi -= lik * xk;
+                }
             }
-            li[(i, j)] = -s / l[(i, i)];
         }
     }
     // (L⁻ᵀ L⁻¹)[i][j] = Σ_{k ≥ max(i, j)} L⁻¹[k][i] L⁻¹[k][j]: dot products of columns' tails.

@@ -91,11 +91,7 @@ impl Tracker {
     pub fn new(config: &TrackerConfig, robot: &RobotModel) -> Result<Self, TrackError> {
         let model = Model::new(config, robot)?;
         Ok(Self {
-            options: IekfOptions {
-                max_iterations: config.max_iterations,
-                tolerance: config.tolerance,
-                stop: config.stop,
-            },
+            options: IekfOptions::from_config(config),
             config: config.clone(),
             model,
             track: None,
