@@ -1,8 +1,10 @@
 //! The GP-EOT state, its constant-velocity motion model with extent forgetting, and the contour
 //! measurement model with its exact Jacobian (`GP_EOT.md`, "State", "Motion", "Measurement model").
 //!
-//! State `x = [c_x, c_y, ψ, v_x, v_y, ω, f_0 … f_{N−1}]` (N from the config, so `DVector`/`DMatrix`;
-//! at N = 10 a fixed 16-state would save little, the hot loops work on slices). [`predict`] applies
+//! State `x = [c_x, c_y, ψ, v_x, v_y, ω, f_0 … f_{N−1}]`. N comes from the config, so the state is a
+//! `DVector`/`DMatrix`: a fixed 16-state would only speed up the dense 16×16 part (Cholesky factors,
+//! solves, one SPD inverse), about a quarter of an update's time in a profile of the 60-point
+//! bench; the per-point linearisation, which dominates, works on slices either way. [`predict`] applies
 //! F = [[1,T],[0,1]] ⊗ I₃ and the forgetting e^{−ηT} as row and column operations on P (no dense
 //! 16×16 product); [`Model::linearize_point`] gives h_j, its Jacobian blocks and R_j for one point.
 
