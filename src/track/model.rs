@@ -1,8 +1,10 @@
 //! The GP-EOT state, its constant-velocity motion model with extent forgetting, and the contour
 //! measurement model with its exact Jacobian (`GP_EOT.md`, "State", "Motion", "Measurement model").
 //!
-//! State `x = [c_x, c_y, ψ, v_x, v_y, ω, f_0 … f_{N−1}]` (N from the config, so `DVector`/`DMatrix`;
-//! at N = 10 a fixed 16-state would save little, the hot loops work on slices). [`predict`] applies
+//! State `x = [c_x, c_y, ψ, v_x, v_y, ω, f_0 … f_{N−1}]`. N comes from the config, so the state is a
+//! `DVector`/`DMatrix`: a fixed 16-state would only speed up the dense 16×16 part (Cholesky factors,
+//! solves, one SPD inverse), about a quarter of an update's time in a profile of the 60-point
+//! bench; the per-point linearisation, which dominates, works on slices either way. [`predict`] applies
 //! F = [[1,T],[0,1]] ⊗ I₃ and the forgetting e^{−ηT} as row and column operations on P (no dense
 //! 16×16 product); [`Model::linearize_point`] gives h_j, its Jacobian blocks and R_j for one point.
 
@@ -28,7 +30,8 @@ pub const OMEGA: usize = 5;
 /// Index of f_0, the first radius.
 pub const F0: usize = 6;
 
-/// Points closer than this to the centre carry no direction and are skipped, in metres.
+/// Points closer than this to the centre carry no direction and are skipped (as are points at a
+/// non-finite distance), in metres.
 pub const RHO_MIN_M: f64 = 1e-6;
 
 /// Wraps an angle to (−π, π].
@@ -239,7 +242,7 @@ impl Model {
     ) -> Option<PointLinearization> {
         let w = z - at.c;
         let rho = w.norm();
-        if rho.is_nan() || rho < RHO_MIN_M {
+        if !rho.is_finite() || rho < RHO_MIN_M {
             return None;
         }
         let u = w / rho;
@@ -249,11 +252,10 @@ impl Model {
         self.gp.kernel_rows(cos_t, sin_t, k, dk);
         let (m, dm) = self.gp.mean().radius_cs(cos_t, sin_t);
         let n = self.gp.len();
-        let mut r = m;
-        let mut dr = dm;
-        for i in 0..n {
-            r += k[i] * at.alpha[i];
-            dr += dk[i] * at.alpha[i];
+        let (mut r, mut dr) = (m, dm);
+        for ((ki, dki), ai) in k[..n].iter().zip(&dk[..n]).zip(&at.alpha) {
+            r += ki * ai;
+            dr += dki * ai;
         }
         // H_fᵀ = K⁻¹ k as a sum of columns (independent accumulators, vectorisable), and
         // R_f = k(θ,θ) − H_f k.
