@@ -342,6 +342,7 @@ fn bfpc_frames_are_consistent_and_the_gap_is_reported() {
     assert_eq!(checked, 116_412);
     assert_eq!(far, 8);
     assert_eq!(source.missing_frames(), &[(558_029, 558_029)]);
+    assert_eq!(source.missing_frame_count(), 1);
     // One gap of two periods (244 ms), the others one period (122.17 ms).
     let periods: Vec<f64> = stamps
         .windows(2)
@@ -1241,4 +1242,46 @@ fn hostile_length_fields_are_refused_without_allocating() {
     .unwrap();
     let err = msg.decode_into(&mut PointCloud::default()).unwrap_err();
     assert!(err.what.contains("data holds 12 bytes"), "{err}");
+}
+
+#[test]
+fn db3_writer_round_trips_through_sqlite_and_reader() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("run.db3");
+    let mut rec = startrack::io::db3_write::Db3Recorder::create(&path).unwrap();
+    for i in 0..4 {
+        let stamp = 7.0 + i as f64 * 0.5;
+        rec.write_cloud("/points", "lidar", stamp, &test_cloud(i, 20 + i))
+            .unwrap();
+        rec.write_odometry("/truth", "floor", stamp, &OdometryData::default())
+            .unwrap();
+        rec.write_polygon("/contour", "floor", stamp, &[[0.0, 1.0], [2.0, 3.0]])
+            .unwrap();
+    }
+    rec.finish().unwrap();
+    let conn = rusqlite::Connection::open(&path).unwrap();
+    let n: i64 = conn
+        .query_row("SELECT COUNT(*) FROM messages", [], |r| r.get(0))
+        .unwrap();
+    assert_eq!(n, 12);
+    let def: String = conn
+        .query_row(
+            "SELECT encoded_message_definition FROM message_definitions WHERE topic_type = 'nav_msgs/msg/Odometry'",
+            [],
+            |r| r.get(0),
+        )
+        .unwrap();
+    assert!(def.contains("MSG: geometry_msgs/PoseWithCovariance"));
+    let frames = read_all(&path, &OpenOptions::default()).unwrap();
+    assert_eq!(frames.len(), 4);
+    for (i, f) in frames.iter().enumerate() {
+        assert_eq!(f.cloud, test_cloud(i, 20 + i));
+        assert_eq!(f.stamp_s, 7.0 + i as f64 * 0.5);
+    }
+    let store = recordings::open_bag(&path).unwrap().unwrap();
+    let t = topic_table(store.as_ref());
+    assert_eq!(
+        t["/contour"],
+        ("geometry_msgs/msg/PolygonStamped".into(), Some(4))
+    );
 }

@@ -575,11 +575,15 @@ impl ChainStore {
 
 impl MessageStore for ChainStore {
     fn path(&self) -> &Path {
-        self.stores[self.current.min(self.stores.len() - 1)].path()
+        self.stores
+            .get(self.current)
+            .or(self.stores.last())
+            .map_or(Path::new(""), |s| s.path())
     }
 
     fn format(&self) -> String {
-        format!("{} ({} files)", self.stores[0].format(), self.stores.len())
+        let first = self.stores.first().map_or_else(String::new, |s| s.format());
+        format!("{first} ({} files)", self.stores.len())
     }
 
     fn topics(&self) -> &[TopicInfo] {

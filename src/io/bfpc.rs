@@ -188,7 +188,6 @@ fn decode_scanline(buf: &[u8], detail: bool, out: &mut BfpcFrame) -> Result<(), 
 }
 
 fn decode_point(buf: &[u8], detail: bool, out: &mut BfpcFrame) -> Result<(), String> {
-    let first = out.points.len();
     let mut direction = (f32::NAN, f32::NAN);
     let mut w = Wire::new(buf);
     let first_return = out.returns.len();
@@ -214,7 +213,6 @@ fn decode_point(buf: &[u8], detail: bool, out: &mut BfpcFrame) -> Result<(), Str
             _ => {}
         }
     }
-    let _ = first;
     for r in &mut out.returns[first_return..] {
         r.azimuth_rad = direction.0;
         r.elevation_rad = direction.1;
@@ -416,7 +414,7 @@ struct Gaps {
 impl Gaps {
     fn see(&mut self, id: u64) {
         match self.last {
-            Some(last) if id > last + 1 => self.missing.push((last + 1, id - 1)),
+            Some(last) if id > last.saturating_add(1) => self.missing.push((last + 1, id - 1)),
             Some(last) if id <= last => self.out_of_order += 1,
             _ => {}
         }
@@ -424,12 +422,16 @@ impl Gaps {
     }
 
     fn missing_count(&self) -> u64 {
-        self.missing.iter().map(|(a, b)| b - a + 1).sum()
+        self.missing
+            .iter()
+            .fold(0u64, |n, (a, b)| n.saturating_add(b - a).saturating_add(1))
     }
 }
 
 fn describe_missing(missing: &[(u64, u64)]) -> String {
-    let n: u64 = missing.iter().map(|(a, b)| b - a + 1).sum();
+    let n = missing
+        .iter()
+        .fold(0u64, |n, (a, b)| n.saturating_add(b - a).saturating_add(1));
     if n == 0 {
         return "0".into();
     }
@@ -458,12 +460,12 @@ fn read_header(stream: &mut MessageStream, buf: &mut Vec<u8>) -> Result<(), Read
         ));
     }
     let mut w = Wire::new(buf);
-    while let Some((_, v)) = w
+    // The header's content (device, client) is not needed; its structure is checked.
+    while w
         .next_field()
         .map_err(|e| ReadError::malformed(&stream.path, "message 0 (header)", e))?
-    {
-        let _ = v;
-    }
+        .is_some()
+    {}
     Ok(())
 }
 
@@ -516,7 +518,7 @@ pub fn scan(path: &Path) -> Result<BfpcSummary, ReadError> {
         s.last_id = Some(id);
         s.start_ns = Some(s.start_ns.map_or(t, |a| a.min(t)));
         s.end_ns = Some(s.end_ns.map_or(t, |b| b.max(t)));
-        s.returns += returns;
+        s.returns = s.returns.saturating_add(returns);
     }
     s.missing = gaps.missing;
     Ok(s)
@@ -557,6 +559,11 @@ impl BfpcSource {
     /// Missing frame ids seen so far, as inclusive ranges.
     pub fn missing_frames(&self) -> &[(u64, u64)] {
         &self.gaps.missing
+    }
+
+    /// The number of missing frame ids seen so far.
+    pub fn missing_frame_count(&self) -> u64 {
+        self.gaps.missing_count()
     }
 
     /// The next frame with full detail (returns with range and direction), for checks and tools.
@@ -674,7 +681,6 @@ impl FrameSource for BfpcSource {
                     self.frames
                 ),
             ));
-            let _ = self.gaps.missing_count();
         }
         if self.gaps.out_of_order > 0 {
             out.push((

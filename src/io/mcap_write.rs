@@ -83,7 +83,8 @@ const SEP: &str =
 const HEADER_DEF: &str = "MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n";
 const TIME_DEF: &str = "MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n";
 
-fn pointcloud2_def() -> String {
+/// The `ros2msg` definition of `sensor_msgs/msg/PointCloud2` with its dependencies.
+pub fn pointcloud2_def() -> String {
     format!(
         "std_msgs/Header header\nuint32 height\nuint32 width\nPointField[] fields\nbool is_bigendian\n\
          uint32 point_step\nuint32 row_step\nuint8[] data\nbool is_dense\n\
@@ -94,7 +95,8 @@ fn pointcloud2_def() -> String {
     )
 }
 
-fn odometry_def() -> String {
+/// The `ros2msg` definition of `nav_msgs/msg/Odometry` with its dependencies.
+pub fn odometry_def() -> String {
     format!(
         "std_msgs/Header header\nstring child_frame_id\ngeometry_msgs/PoseWithCovariance pose\n\
          geometry_msgs/TwistWithCovariance twist\n\
@@ -109,7 +111,8 @@ fn odometry_def() -> String {
     )
 }
 
-fn polygon_stamped_def() -> String {
+/// The `ros2msg` definition of `geometry_msgs/msg/PolygonStamped` with its dependencies.
+pub fn polygon_stamped_def() -> String {
     format!(
         "std_msgs/Header header\nPolygon polygon\n{SEP}{HEADER_DEF}{SEP}{TIME_DEF}\
          {SEP}MSG: geometry_msgs/Polygon\nPoint32[] points\n\
@@ -208,8 +211,7 @@ impl McapRecorder {
     }
 
     fn write_encoded(&mut self, channel: u16, stamp_s: f64) -> Result<(), WriteError> {
-        let (sec, nsec) = super::cdr::split_stamp(stamp_s);
-        let time_ns = (i64::from(sec) * 1_000_000_000 + i64::from(nsec)).max(0) as u64;
+        let time_ns = stamp_ns(stamp_s);
         self.sequence = self.sequence.wrapping_add(1);
         let header = mcap::records::MessageHeader {
             channel_id: channel,
@@ -266,15 +268,7 @@ impl McapRecorder {
             "geometry_msgs/msg/PolygonStamped",
             polygon_stamped_def,
         )?;
-        let e = &mut self.encoder;
-        e.reset();
-        e.header(stamp_s, frame_id);
-        e.sequence_len(polygon_m.len());
-        for p in polygon_m {
-            e.f32(p[0] as f32);
-            e.f32(p[1] as f32);
-            e.f32(0.0);
-        }
+        encode_polygon(&mut self.encoder, stamp_s, frame_id, polygon_m);
         self.write_encoded(ch, stamp_s)
     }
 
@@ -292,6 +286,24 @@ impl McapRecorder {
             .sync_all()
             .map_err(|source| WriteError::Io { path, source })
     }
+}
+
+/// Encodes a `geometry_msgs/msg/PolygonStamped` (CDR) into `e`: the vertices at z = 0.
+pub fn encode_polygon(e: &mut Encoder, stamp_s: f64, frame_id: &str, polygon_m: &[[f64; 2]]) {
+    e.reset();
+    e.header(stamp_s, frame_id);
+    e.sequence_len(polygon_m.len());
+    for p in polygon_m {
+        e.f32(p[0] as f32);
+        e.f32(p[1] as f32);
+        e.f32(0.0);
+    }
+}
+
+/// The log time of a stamp in ns (0 for stamps before the epoch).
+pub fn stamp_ns(stamp_s: f64) -> u64 {
+    let (sec, nsec) = super::cdr::split_stamp(stamp_s);
+    (i64::from(sec) * 1_000_000_000 + i64::from(nsec)).max(0) as u64
 }
 
 /// Encodes a `nav_msgs/msg/Odometry` (CDR) into `e`.

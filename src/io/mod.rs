@@ -6,6 +6,7 @@
 pub mod bag;
 pub mod bfpc;
 pub mod cdr;
+pub mod db3_write;
 pub mod depth;
 pub mod mcap_read;
 pub mod mcap_write;

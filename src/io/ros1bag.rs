@@ -319,7 +319,7 @@ impl Ros1Store {
                 .bad(at, format!("connection {conn} is not defined"))
         })?;
         let t = &mut self.topics[c.topic];
-        t.message_count = Some(t.message_count.unwrap_or(0) + n);
+        t.message_count = Some(t.message_count.unwrap_or(0).saturating_add(n));
         Ok(())
     }
 
