@@ -1285,3 +1285,44 @@ fn db3_writer_round_trips_through_sqlite_and_reader() {
         ("geometry_msgs/msg/PolygonStamped".into(), Some(4))
     );
 }
+
+#[test]
+fn split_rosbag2_directories_read_their_files_in_order() {
+    let dir = tempfile::tempdir().unwrap();
+    for (k, name) in ["run_0.mcap", "run_1.mcap"].iter().enumerate() {
+        let mut rec = McapRecorder::create(&dir.path().join(name)).unwrap();
+        for i in 0..3 {
+            let n = k * 3 + i;
+            rec.write_cloud("/points", "lidar", n as f64, &test_cloud(n, 10))
+                .unwrap();
+        }
+        rec.finish().unwrap();
+    }
+    std::fs::write(
+        dir.path().join("metadata.yaml"),
+        "rosbag2_bagfile_information:\n  version: 5\n  storage_identifier: mcap\n  \
+         relative_file_paths:\n    - run_0.mcap\n    - run_1.mcap\n  compression_format: \"\"\n  \
+         compression_mode: \"\"\n",
+    )
+    .unwrap();
+    let source = recordings::open(dir.path(), &OpenOptions::default())
+        .unwrap()
+        .unwrap();
+    let d: BTreeMap<String, String> = source
+        .describe()
+        .into_iter()
+        .filter(|(k, _)| k != "topic" && k != "storage file")
+        .collect();
+    assert_eq!(d["format"], "rosbag2 MCAP (2 files)");
+    assert_eq!(d["frames"], "6");
+    let frames: Vec<Frame> = source.map(|f| f.unwrap()).collect();
+    assert_eq!(frames.len(), 6);
+    for (n, f) in frames.iter().enumerate() {
+        assert_eq!(f.stamp_s, n as f64);
+        assert_eq!(f.cloud, test_cloud(n, 10));
+    }
+    // A listed file that is missing is an error naming it.
+    std::fs::remove_file(dir.path().join("run_1.mcap")).unwrap();
+    let err = read_all(dir.path(), &OpenOptions::default()).unwrap_err();
+    assert!(err.to_string().contains("run_1.mcap"), "{err}");
+}

@@ -5,7 +5,10 @@
 //! and the `--topic` option; gives a [`FrameSource`] of the chosen topic's frames, decoded one message
 //! at a time: `sensor_msgs/PointCloud2` ([`super::pointcloud2`]) or a depth `sensor_msgs/Image` with its
 //! `sensor_msgs/CameraInfo` ([`super::depth`]). Stamps come from the message header, or from the bag's
-//! receive time when the header stamp is zero; `describe()` says which.
+//! receive time when the header stamp is zero; `describe()` says which. Without `--topic`, the
+//! suitable topics are the PointCloud2 ones and the Image topics named `*depth*` that have a
+//! CameraInfo topic (in the same namespace, else the bag's only one); exactly one must exist. When
+//! no topic can be read the source still describes the bag, and its first `next()` is the error.
 
 use std::path::Path;
 

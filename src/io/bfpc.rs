@@ -6,8 +6,9 @@
 //! point (x right, y forward, z up, metres) from the nested scanlines → points → returns form or the
 //! packed form (big-endian float32 arrays). Field numbers are in `SENSORS.md`; unknown fields are
 //! skipped, as protobuf requires. Gaps in the frame ids are counted and listed by `describe()`, not
-//! hidden. Frames are decoded one at a time; a message may be no longer than
-//! [`super::bag::decompressed_limit`] of the file size.
+//! hidden: `describe()` scans the file once (on its first call, without keeping points) for the
+//! frame count, ids, gaps and time span. Frames are decoded one at a time; a message may be no
+//! longer than [`super::bag::decompressed_limit`] of the file size.
 
 use std::cell::OnceCell;
 use std::fs::File;
