@@ -12,6 +12,7 @@ pub mod mcap_read;
 pub mod mcap_write;
 pub mod pcd;
 pub mod pointcloud2;
+mod protobuf;
 pub mod recordings;
 pub mod ros1bag;
 pub mod sqlite3;

@@ -466,6 +466,13 @@ mod tests {
         assert_eq!(c.points, vec![[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]);
         assert_eq!(c.organized, Some((2, 2)));
         assert_eq!(d.zero_invalid, 2);
+        // Organized but dense: zeros are real points.
+        let m = message(2, 2, &xyz, false, 12, 28, &data, true);
+        PointCloud2::parse(&m, Encoding::Cdr)
+            .unwrap()
+            .decode_into(&mut c)
+            .unwrap();
+        assert_eq!(c.len(), 4);
         // Unorganized: zeros are real points.
         let m = message(1, 4, &xyz, false, 12, 48, &[0u8; 48], false);
         PointCloud2::parse(&m, Encoding::Cdr)
