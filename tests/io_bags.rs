@@ -1013,6 +1013,13 @@ fn depth_png_directory_deprojects_exactly() {
         "file,stamp_s\ndepth_0000.png,10.5\ndepth_0001.png,10.6\n",
     )
     .unwrap();
+    let source = recordings::open(dir.path(), &OpenOptions::default())
+        .unwrap()
+        .unwrap();
+    let d: BTreeMap<String, String> = source.describe().into_iter().collect();
+    assert_eq!(d["frames"], "2");
+    assert_eq!(d["intrinsics"], "4x3 fx 2 fy 4 cx 1.5 cy 1");
+    assert_eq!(d["time span"], "10.500000000 .. 10.600000000 s (0.100 s)");
     let frames = read_all(dir.path(), &OpenOptions::default()).unwrap();
     assert_eq!(frames.len(), 2);
     assert_eq!(frames[0].stamp_s, 10.5);

@@ -456,6 +456,17 @@ impl FrameSource for DepthDirSource {
                 },
             ),
         ];
+        if let Some(s) = &self.stamps
+            && let (Some(a), Some(b)) = (
+                s.values().copied().reduce(f64::min),
+                s.values().copied().reduce(f64::max),
+            )
+        {
+            out.push((
+                "time span".into(),
+                format!("{a:.9} .. {b:.9} s ({:.3} s)", b - a),
+            ));
+        }
         if self.next > 0 {
             out.push((
                 "invalid pixels".into(),
