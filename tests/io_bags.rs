@@ -342,6 +342,7 @@ fn bfpc_frames_are_consistent_and_the_gap_is_reported() {
     assert_eq!(checked, 116_412);
     assert_eq!(far, 8);
     assert_eq!(source.missing_frames(), &[(558_029, 558_029)]);
+    assert_eq!(source.missing_frame_count(), 1);
     // One gap of two periods (244 ms), the others one period (122.17 ms).
     let periods: Vec<f64> = stamps
         .windows(2)
@@ -1012,6 +1013,13 @@ fn depth_png_directory_deprojects_exactly() {
         "file,stamp_s\ndepth_0000.png,10.5\ndepth_0001.png,10.6\n",
     )
     .unwrap();
+    let source = recordings::open(dir.path(), &OpenOptions::default())
+        .unwrap()
+        .unwrap();
+    let d: BTreeMap<String, String> = source.describe().into_iter().collect();
+    assert_eq!(d["frames"], "2");
+    assert_eq!(d["intrinsics"], "4x3 fx 2 fy 4 cx 1.5 cy 1");
+    assert_eq!(d["time span"], "10.500000000 .. 10.600000000 s (0.100 s)");
     let frames = read_all(dir.path(), &OpenOptions::default()).unwrap();
     assert_eq!(frames.len(), 2);
     assert_eq!(frames[0].stamp_s, 10.5);
@@ -1241,4 +1249,87 @@ fn hostile_length_fields_are_refused_without_allocating() {
     .unwrap();
     let err = msg.decode_into(&mut PointCloud::default()).unwrap_err();
     assert!(err.what.contains("data holds 12 bytes"), "{err}");
+}
+
+#[test]
+fn db3_writer_round_trips_through_sqlite_and_reader() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("run.db3");
+    let mut rec = startrack::io::db3_write::Db3Recorder::create(&path).unwrap();
+    for i in 0..4 {
+        let stamp = 7.0 + i as f64 * 0.5;
+        rec.write_cloud("/points", "lidar", stamp, &test_cloud(i, 20 + i))
+            .unwrap();
+        rec.write_odometry("/truth", "floor", stamp, &OdometryData::default())
+            .unwrap();
+        rec.write_polygon("/contour", "floor", stamp, &[[0.0, 1.0], [2.0, 3.0]])
+            .unwrap();
+    }
+    rec.finish().unwrap();
+    let conn = rusqlite::Connection::open(&path).unwrap();
+    let n: i64 = conn
+        .query_row("SELECT COUNT(*) FROM messages", [], |r| r.get(0))
+        .unwrap();
+    assert_eq!(n, 12);
+    let def: String = conn
+        .query_row(
+            "SELECT encoded_message_definition FROM message_definitions WHERE topic_type = 'nav_msgs/msg/Odometry'",
+            [],
+            |r| r.get(0),
+        )
+        .unwrap();
+    assert!(def.contains("MSG: geometry_msgs/PoseWithCovariance"));
+    let frames = read_all(&path, &OpenOptions::default()).unwrap();
+    assert_eq!(frames.len(), 4);
+    for (i, f) in frames.iter().enumerate() {
+        assert_eq!(f.cloud, test_cloud(i, 20 + i));
+        assert_eq!(f.stamp_s, 7.0 + i as f64 * 0.5);
+    }
+    let store = recordings::open_bag(&path).unwrap().unwrap();
+    let t = topic_table(store.as_ref());
+    assert_eq!(
+        t["/contour"],
+        ("geometry_msgs/msg/PolygonStamped".into(), Some(4))
+    );
+}
+
+#[test]
+fn split_rosbag2_directories_read_their_files_in_order() {
+    let dir = tempfile::tempdir().unwrap();
+    for (k, name) in ["run_0.mcap", "run_1.mcap"].iter().enumerate() {
+        let mut rec = McapRecorder::create(&dir.path().join(name)).unwrap();
+        for i in 0..3 {
+            let n = k * 3 + i;
+            rec.write_cloud("/points", "lidar", n as f64, &test_cloud(n, 10))
+                .unwrap();
+        }
+        rec.finish().unwrap();
+    }
+    std::fs::write(
+        dir.path().join("metadata.yaml"),
+        "rosbag2_bagfile_information:\n  version: 5\n  storage_identifier: mcap\n  \
+         relative_file_paths:\n    - run_0.mcap\n    - run_1.mcap\n  compression_format: \"\"\n  \
+         compression_mode: \"\"\n",
+    )
+    .unwrap();
+    let source = recordings::open(dir.path(), &OpenOptions::default())
+        .unwrap()
+        .unwrap();
+    let d: BTreeMap<String, String> = source
+        .describe()
+        .into_iter()
+        .filter(|(k, _)| k != "topic" && k != "storage file")
+        .collect();
+    assert_eq!(d["format"], "rosbag2 MCAP (2 files)");
+    assert_eq!(d["frames"], "6");
+    let frames: Vec<Frame> = source.map(|f| f.unwrap()).collect();
+    assert_eq!(frames.len(), 6);
+    for (n, f) in frames.iter().enumerate() {
+        assert_eq!(f.stamp_s, n as f64);
+        assert_eq!(f.cloud, test_cloud(n, 10));
+    }
+    // A listed file that is missing is an error naming it.
+    std::fs::remove_file(dir.path().join("run_1.mcap")).unwrap();
+    let err = read_all(dir.path(), &OpenOptions::default()).unwrap_err();
+    assert!(err.to_string().contains("run_1.mcap"), "{err}");
 }

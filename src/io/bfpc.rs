@@ -6,8 +6,9 @@
 //! point (x right, y forward, z up, metres) from the nested scanlines → points → returns form or the
 //! packed form (big-endian float32 arrays). Field numbers are in `SENSORS.md`; unknown fields are
 //! skipped, as protobuf requires. Gaps in the frame ids are counted and listed by `describe()`, not
-//! hidden. Frames are decoded one at a time; a message may be no longer than
-//! [`super::bag::decompressed_limit`] of the file size.
+//! hidden: `describe()` scans the file once (on its first call, without keeping points) for the
+//! frame count, ids, gaps and time span. Frames are decoded one at a time; a message may be no
+//! longer than [`super::bag::decompressed_limit`] of the file size.
 
 use std::cell::OnceCell;
 use std::fs::File;
@@ -17,115 +18,9 @@ use std::path::{Path, PathBuf};
 use flate2::bufread::MultiGzDecoder;
 
 use super::bag::decompressed_limit;
+use super::protobuf::{Value, Wire, bytes, float, varint};
 use super::{FrameSource, ReadError};
 use crate::cloud::{Frame, PointCloud};
-
-/// A protobuf wire value.
-#[derive(Debug, Clone, Copy)]
-enum Value<'a> {
-    Varint(u64),
-    Fixed64,
-    Bytes(&'a [u8]),
-    Fixed32(u32),
-}
-
-/// Reads the fields of one protobuf message.
-struct Wire<'a> {
-    buf: &'a [u8],
-    pos: usize,
-}
-
-impl<'a> Wire<'a> {
-    fn new(buf: &'a [u8]) -> Self {
-        Self { buf, pos: 0 }
-    }
-
-    fn varint(&mut self) -> Result<u64, String> {
-        let mut v = 0u64;
-        for i in 0..10 {
-            let b = *self
-                .buf
-                .get(self.pos)
-                .ok_or("message ends inside a varint")?;
-            self.pos += 1;
-            v |= u64::from(b & 0x7f) << (7 * i);
-            if b & 0x80 == 0 {
-                return Ok(v);
-            }
-        }
-        Err("varint longer than 10 bytes".into())
-    }
-
-    fn take(&mut self, n: usize) -> Result<&'a [u8], String> {
-        let end = self
-            .pos
-            .checked_add(n)
-            .filter(|&e| e <= self.buf.len())
-            .ok_or_else(|| {
-                format!(
-                    "field of {n} bytes overruns the message ({} bytes left)",
-                    self.buf.len() - self.pos
-                )
-            })?;
-        let out = &self.buf[self.pos..end];
-        self.pos = end;
-        Ok(out)
-    }
-
-    /// The next (field number, value), `None` at the end of the message.
-    fn next_field(&mut self) -> Result<Option<(u64, Value<'a>)>, String> {
-        if self.pos >= self.buf.len() {
-            return Ok(None);
-        }
-        let key = self.varint()?;
-        let (field, wire) = (key >> 3, key & 7);
-        let v = match wire {
-            0 => Value::Varint(self.varint()?),
-            1 => {
-                self.take(8)?;
-                Value::Fixed64
-            }
-            2 => {
-                let n = self.varint()?;
-                let n = usize::try_from(n).map_err(|_| format!("length {n} too large"))?;
-                Value::Bytes(self.take(n)?)
-            }
-            5 => {
-                let b = self.take(4)?;
-                Value::Fixed32(u32::from_le_bytes(b.try_into().expect("4 bytes taken")))
-            }
-            w => {
-                return Err(format!(
-                    "field {field}: wire type {w} is not used by these messages"
-                ));
-            }
-        };
-        Ok(Some((field, v)))
-    }
-}
-
-fn float(v: Value) -> Result<f32, String> {
-    match v {
-        Value::Fixed32(b) => Ok(f32::from_bits(b)),
-        other => Err(format!("expected a float, found {other:?}")),
-    }
-}
-
-fn varint(v: Value) -> Result<u64, String> {
-    match v {
-        Value::Varint(n) => Ok(n),
-        other => Err(format!("expected a varint, found {other:?}")),
-    }
-}
-
-fn bytes(v: Value<'_>) -> Result<&[u8], String> {
-    match v {
-        Value::Bytes(b) => Ok(b),
-        other => Err(format!(
-            "expected a length-delimited field, found {other:?}"
-        )),
-    }
-}
 
 /// One return with its measurement, for checks against the cartesian point.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -188,7 +83,6 @@ fn decode_scanline(buf: &[u8], detail: bool, out: &mut BfpcFrame) -> Result<(), 
 }
 
 fn decode_point(buf: &[u8], detail: bool, out: &mut BfpcFrame) -> Result<(), String> {
-    let first = out.points.len();
     let mut direction = (f32::NAN, f32::NAN);
     let mut w = Wire::new(buf);
     let first_return = out.returns.len();
@@ -214,7 +108,6 @@ fn decode_point(buf: &[u8], detail: bool, out: &mut BfpcFrame) -> Result<(), Str
             _ => {}
         }
     }
-    let _ = first;
     for r in &mut out.returns[first_return..] {
         r.azimuth_rad = direction.0;
         r.elevation_rad = direction.1;
@@ -416,7 +309,7 @@ struct Gaps {
 impl Gaps {
     fn see(&mut self, id: u64) {
         match self.last {
-            Some(last) if id > last + 1 => self.missing.push((last + 1, id - 1)),
+            Some(last) if id > last.saturating_add(1) => self.missing.push((last + 1, id - 1)),
             Some(last) if id <= last => self.out_of_order += 1,
             _ => {}
         }
@@ -424,12 +317,16 @@ impl Gaps {
     }
 
     fn missing_count(&self) -> u64 {
-        self.missing.iter().map(|(a, b)| b - a + 1).sum()
+        self.missing
+            .iter()
+            .fold(0u64, |n, (a, b)| n.saturating_add(b - a).saturating_add(1))
     }
 }
 
 fn describe_missing(missing: &[(u64, u64)]) -> String {
-    let n: u64 = missing.iter().map(|(a, b)| b - a + 1).sum();
+    let n = missing
+        .iter()
+        .fold(0u64, |n, (a, b)| n.saturating_add(b - a).saturating_add(1));
     if n == 0 {
         return "0".into();
     }
@@ -458,12 +355,12 @@ fn read_header(stream: &mut MessageStream, buf: &mut Vec<u8>) -> Result<(), Read
         ));
     }
     let mut w = Wire::new(buf);
-    while let Some((_, v)) = w
+    // The header's content (device, client) is not needed; its structure is checked.
+    while w
         .next_field()
         .map_err(|e| ReadError::malformed(&stream.path, "message 0 (header)", e))?
-    {
-        let _ = v;
-    }
+        .is_some()
+    {}
     Ok(())
 }
 
@@ -516,7 +413,7 @@ pub fn scan(path: &Path) -> Result<BfpcSummary, ReadError> {
         s.last_id = Some(id);
         s.start_ns = Some(s.start_ns.map_or(t, |a| a.min(t)));
         s.end_ns = Some(s.end_ns.map_or(t, |b| b.max(t)));
-        s.returns += returns;
+        s.returns = s.returns.saturating_add(returns);
     }
     s.missing = gaps.missing;
     Ok(s)
@@ -557,6 +454,11 @@ impl BfpcSource {
     /// Missing frame ids seen so far, as inclusive ranges.
     pub fn missing_frames(&self) -> &[(u64, u64)] {
         &self.gaps.missing
+    }
+
+    /// The number of missing frame ids seen so far.
+    pub fn missing_frame_count(&self) -> u64 {
+        self.gaps.missing_count()
     }
 
     /// The next frame with full detail (returns with range and direction), for checks and tools.
@@ -674,7 +576,6 @@ impl FrameSource for BfpcSource {
                     self.frames
                 ),
             ));
-            let _ = self.gaps.missing_count();
         }
         if self.gaps.out_of_order > 0 {
             out.push((
@@ -797,13 +698,5 @@ mod tests {
         assert_eq!(g.missing, vec![(5, 5), (7, 8)]);
         assert_eq!(g.missing_count(), 3);
         assert_eq!(describe_missing(&g.missing), "3 (ids 5, 7-8)");
-    }
-
-    #[test]
-    fn hostile_lengths_are_errors() {
-        let mut w = Wire::new(&[0x12, 0xff, 0xff, 0xff, 0xff, 0x0f]);
-        assert!(w.next_field().is_err());
-        let mut w = Wire::new(&[0x80; 11]);
-        assert!(w.next_field().is_err());
     }
 }
