@@ -112,8 +112,15 @@ impl LidarModel {
                 "lidar.range_sigma_m, min_range_m must be ≥ 0 and dropout in [0, 1]".into(),
             );
         }
-        if self.line_rate_hz / self.rate_hz < 2.0 || self.hfov_deg / self.spacing_deg > 1e5 {
-            return Err("lidar: at least 2 lines per frame and at most 1e5 pulses per line".into());
+        let (lines, per_line) = (
+            self.line_rate_hz / self.rate_hz,
+            self.hfov_deg / self.spacing_deg,
+        );
+        if !(2.0..=1e5).contains(&lines) || per_line > 1e5 || lines * per_line > 1e7 {
+            return Err(
+                "lidar: 2 to 1e5 lines per frame, at most 1e5 pulses per line and 1e7 per frame"
+                    .into(),
+            );
         }
         let t = &self.max_elevation_deg;
         let ok = !t.is_empty()

@@ -24,7 +24,7 @@ use crate::io::truth::TruthRow;
 /// The sensor being simulated, with its static scene cast.
 #[derive(Debug, Clone)]
 enum SensorSim {
-    Stereo(StereoSim),
+    Stereo(Box<StereoSim>),
     Lidar(LidarSim),
 }
 
@@ -56,11 +56,11 @@ impl Simulator {
         let model = scenario.robot.model()?;
         let scene = scenario.scene.primitives();
         let sensor = match kind {
-            Sensor::D435i => SensorSim::Stereo(StereoSim::new(
+            Sensor::D435i => SensorSim::Stereo(Box::new(StereoSim::new(
                 scenario.stereo.clone(),
                 world_from_sensor,
                 &scene,
-            )),
+            ))),
             Sensor::Cube1 => SensorSim::Lidar(LidarSim::new(
                 scenario.lidar.clone(),
                 world_from_sensor,

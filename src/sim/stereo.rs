@@ -162,6 +162,9 @@ impl StereoModel {
                 return Err(format!("stereo.{k} must be in [0, 1], got {v}"));
             }
         }
+        if self.width_px > 8192 || self.height_px > 8192 {
+            return Err("stereo.width_px / height_px must be at most 8192".into());
+        }
         if !self.cx_px.is_finite() || !self.cy_px.is_finite() {
             return Err("stereo.cx_px / cy_px must be finite".into());
         }
@@ -178,6 +181,9 @@ pub struct StereoSim {
     sensor_from_world: Isometry3<f64>,
     /// Static depth per pixel (row-major), +∞ where no surface.
     static_depth_m: Vec<f32>,
+    /// [`analyse_row`] of the static image.
+    static_valid: Vec<bool>,
+    static_far_m: Vec<f32>,
 }
 
 impl StereoSim {
@@ -198,12 +204,28 @@ impl StereoSim {
                 }
             }
         });
+        // Validity and flying-pixel partners of the static image: rows the robot does not touch
+        // (nor their neighbours) reuse them every frame.
+        let mut static_valid = vec![false; w * h];
+        let mut static_far_m = vec![0.0f32; w * h];
+        static_valid
+            .par_chunks_mut(w)
+            .zip(static_far_m.par_chunks_mut(w))
+            .enumerate()
+            .for_each(|(v, (valid, far))| {
+                let row = |v: usize| &depth[v * w..(v + 1) * w];
+                let above = (v > 0).then(|| row(v - 1));
+                let below = (v + 1 < h).then(|| row(v + 1));
+                analyse_row(&model, row(v), above, below, valid, far);
+            });
         Self {
             model,
             origin_world: origin,
             world_from_sensor_rot: rot,
             sensor_from_world: world_from_sensor.inverse(),
             static_depth_m: depth,
+            static_valid,
+            static_far_m,
         }
     }
 
@@ -262,27 +284,24 @@ impl StereoSim {
                 noise.ray((w * h + b) as u64).uniform(Channel::Block) < m.block_hole_probability
             })
             .collect();
-        let mut valid = vec![false; w];
-        let fb = m.fx_px * m.baseline_m;
+        let mut valid_buf = vec![false; w];
+        let mut far_buf = vec![0.0f32; w];
         let (z_min, z_max) = (m.min_depth_m(), m.max_depth_m);
         let (inv_fx, inv_fy) = (1.0 / m.fx_px, 1.0 / m.fy_px);
         for v in 0..h {
             let (z_row, l_row) = row(v);
-            // Right-to-left pass: the right imager sees pixel u at u − d; it is hidden when a pixel
-            // further right lands at or left of that spot.
-            let mut min_right = f64::INFINITY;
-            for u in (0..w).rev() {
-                let z = z_row[u] as f64;
-                valid[u] = false;
-                if !(z >= z_min && z <= z_max) {
-                    continue;
-                }
-                let ur = u as f64 - fb / z;
-                valid[u] = ur >= 0.0 && ur <= min_right + 0.25;
-                min_right = min_right.min(ur);
-            }
-            let above = (v > 0).then(|| row(v - 1).0);
-            let below = (v + 1 < h).then(|| row(v + 1).0);
+            // Rows whose depth or neighbours the robot changed are analysed afresh.
+            let (valid, far): (&[bool], &[f32]) = if rect.is_some() && v + 1 >= v0 && v <= v1 {
+                let above = (v > 0).then(|| row(v - 1).0);
+                let below = (v + 1 < h).then(|| row(v + 1).0);
+                analyse_row(m, z_row, above, below, &mut valid_buf, &mut far_buf);
+                (&valid_buf, &far_buf)
+            } else {
+                (
+                    &self.static_valid[v * w..(v + 1) * w],
+                    &self.static_far_m[v * w..(v + 1) * w],
+                )
+            };
             let block_row = &block_hole[(v / BLOCK_PX) * blocks_x..(v / BLOCK_PX + 1) * blocks_x];
             let dy = (v as f64 - m.cy_px) * inv_fy;
             let (mut pair_u, mut pair) = (usize::MAX, (0.0, 0.0));
@@ -300,30 +319,9 @@ impl StereoSim {
                 }
                 let mut z = z_row[u] as f64;
                 let mut lab = l_row.map_or(0, |l| l[u]);
-                // Flying pixel: the farthest finite neighbour beyond the jump threshold.
-                let jump = m.edge_jump_m.max(0.05 * z);
-                let mut far = z;
-                let mut consider = |zn: f32| {
-                    let zn = zn as f64;
-                    if zn.is_finite() && zn - z > jump && zn > far {
-                        far = zn;
-                    }
-                };
-                if u > 0 {
-                    consider(z_row[u - 1]);
-                }
-                if u + 1 < w {
-                    consider(z_row[u + 1]);
-                }
-                if let Some(a) = above {
-                    consider(a[u]);
-                }
-                if let Some(b) = below {
-                    consider(b[u]);
-                }
-                if far > z && draws.uniform(Channel::Flying) < m.flying_probability {
+                if far[u] > 0.0 && draws.uniform(Channel::Flying) < m.flying_probability {
                     let mix = 0.05 + 0.9 * draws.uniform(Channel::FlyingMix);
-                    z += mix * (far - z);
+                    z += mix * (far[u] as f64 - z);
                     lab = 0;
                 }
                 // Pixels 2k and 2k + 1 share one Box–Muller draw (keyed by pixel 2k).
@@ -375,6 +373,60 @@ impl StereoSim {
         let (u0, u1) = (clamp(umin.floor() - 1.0, w), clamp(umax.ceil() + 2.0, w));
         let (v0, v1) = (clamp(vmin.floor() - 1.0, h), clamp(vmax.ceil() + 2.0, h));
         (u0 < u1 && v0 < v1).then_some((u0, u1, v0, v1))
+    }
+}
+
+/// Per pixel of one row: whether both imagers see it (`valid`) and the depth of the farthest
+/// neighbour beyond a depth jump, the other end of a flying pixel (`far_m`, 0 when none).
+///
+/// Right-to-left pass: the right imager sees pixel u at u − d, d = f·B/z; the pixel is outside the
+/// right image when u − d < 0 (the left band) and hidden when a pixel further right lands at or left
+/// of u − d (the occlusion shadow).
+fn analyse_row(
+    m: &StereoModel,
+    z_row: &[f32],
+    above: Option<&[f32]>,
+    below: Option<&[f32]>,
+    valid: &mut [bool],
+    far_m: &mut [f32],
+) {
+    let w = z_row.len();
+    let fb = m.fx_px * m.baseline_m;
+    let (z_min, z_max) = (m.min_depth_m(), m.max_depth_m);
+    let mut min_right = f64::INFINITY;
+    for u in (0..w).rev() {
+        let z = z_row[u] as f64;
+        valid[u] = false;
+        far_m[u] = 0.0;
+        if !(z >= z_min && z <= z_max) {
+            continue;
+        }
+        let ur = u as f64 - fb / z;
+        valid[u] = ur >= 0.0 && ur <= min_right + 0.25;
+        min_right = min_right.min(ur);
+        let jump = m.edge_jump_m.max(0.05 * z);
+        let mut far = z;
+        let mut consider = |zn: f32| {
+            let zn = zn as f64;
+            if zn.is_finite() && zn - z > jump && zn > far {
+                far = zn;
+            }
+        };
+        if u > 0 {
+            consider(z_row[u - 1]);
+        }
+        if u + 1 < w {
+            consider(z_row[u + 1]);
+        }
+        if let Some(a) = above {
+            consider(a[u]);
+        }
+        if let Some(b) = below {
+            consider(b[u]);
+        }
+        if far > z {
+            far_m[u] = far as f32;
+        }
     }
 }
 
