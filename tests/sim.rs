@@ -499,3 +499,59 @@ fn cube_pulses_see_the_robot_at_their_own_time() {
     let smear = fast - slow;
     assert!((0.02..0.05).contains(&smear), "{smear}");
 }
+
+#[test]
+fn culled_robot_recast_equals_a_full_cast_of_scene_and_robot() {
+    use startrack::sim::noise::NoiseKey;
+    use startrack::sim::robot::RobotShape;
+    use startrack::sim::stereo::StereoSim;
+    use startrack::sim::trajectory::Segment;
+    let shape = RobotShape::new(&startrack::RobotModel::turtlebot4());
+    let key = NoiseKey { seed: 3 };
+    // D435i: per-frame recast of the robot's pixel rectangle against casting every pixel at the
+    // scene with the robot in it. Same pixels, same noise draws: identical points.
+    let cam = preset(Sensor::D435i, "turn");
+    let world_from_cam = cam.sensor.pose.world_from_sensor(Sensor::D435i);
+    let scene = cam.scene.primitives();
+    let fast = StereoSim::new(cam.stereo.clone(), world_from_cam, &scene);
+    for t in [0.0, 5.0, 9.0, 13.0] {
+        let robot = shape.pose(&cam.trajectory.state_at(t).pose);
+        let mut all = scene.clone();
+        all.extend_from_slice(&robot.primitives);
+        let brute = StereoSim::new(cam.stereo.clone(), world_from_cam, &all);
+        let a = fast.frame(7, Some(&robot), &key);
+        let b = brute.frame(7, None, &key);
+        assert_eq!(a.points, b.points, "t {t}");
+        assert!(
+            a.labels
+                .as_ref()
+                .unwrap()
+                .iter()
+                .filter(|&&l| l == 1)
+                .count()
+                > 1000
+        );
+    }
+    // Cube: a robot standing still (zero-length path), so every pulse time sees the same pose.
+    let mut cube = preset(Sensor::Cube1, "straight");
+    cube.trajectory.segments = vec![Segment::Straight { length_m: 0.0 }];
+    cube.trajectory.start_m = [2.2, 0.4];
+    let world_from_cube = cube.sensor.pose.world_from_sensor(Sensor::Cube1);
+    let fast = startrack::sim::lidar::LidarSim::new(cube.lidar.clone(), world_from_cube, &scene);
+    let robot = shape.pose(&cube.trajectory.state_at(0.0).pose);
+    let mut all = scene.clone();
+    all.extend_from_slice(&robot.primitives);
+    let brute = startrack::sim::lidar::LidarSim::new(cube.lidar.clone(), world_from_cube, &all);
+    let a = fast.frame(2, 0.0, Some((&shape, &cube.trajectory)), &key);
+    let b = brute.frame(2, 0.0, None, &key);
+    assert_eq!(a.points, b.points);
+    assert!(
+        a.labels
+            .as_ref()
+            .unwrap()
+            .iter()
+            .filter(|&&l| l == 1)
+            .count()
+            > 300
+    );
+}
