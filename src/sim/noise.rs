@@ -2,7 +2,7 @@
 //!
 //! Takes the key and gives uniforms in [0, 1) and standard normals, with no state: frames and rays
 //! can be simulated in any order on any number of threads and give identical output. The hash is
-//! SplitMix64 (Steele, Lea & Flood 2014): a frame's stream starts at a hashed (seed, frame), ray `i`
+//! SplitMix64 (Steele, Lea & Flood 2014), normals by Acklam's inverse normal CDF: a frame's stream starts at a hashed (seed, frame), ray `i`
 //! takes that stream's `i`-th output, and each channel of a ray hashes that once more.
 
 /// The draw channels: each random decision for one ray uses its own.
@@ -87,22 +87,62 @@ impl RayNoise {
         to_unit(self.bits(channel))
     }
 
-    /// A standard normal: Box–Muller on the two 32-bit halves of one draw.
+    /// A standard normal: the inverse normal CDF of one keyed uniform (Acklam's rational
+    /// approximation, relative error < 1.2e-9; no logarithm outside the 5 % tails).
     #[inline]
     pub fn normal(&self) -> f64 {
-        self.normal_pair().0
+        // A uniform in the open interval (0, 1).
+        let u = ((self.bits(Channel::Range) >> 11) as f64 + 0.5) * (1.0 / (1u64 << 53) as f64);
+        inverse_normal_cdf(u)
     }
+}
 
-    /// Two independent standard normals (both Box–Muller outputs of one draw), for callers that
-    /// share one draw between two rays.
-    #[inline]
-    pub fn normal_pair(&self) -> (f64, f64) {
-        let b = self.bits(Channel::Range);
-        let u1 = ((b >> 32) as f64 + 1.0) * (1.0 / 4_294_967_296.0); // (0, 1]
-        let u2 = (b & 0xFFFF_FFFF) as f64 * (1.0 / 4_294_967_296.0);
-        let r = (-2.0 * u1.ln()).sqrt();
-        let (s, c) = (std::f64::consts::TAU * u2).sin_cos();
-        (r * c, r * s)
+/// Φ⁻¹(p) for p in (0, 1) (P. J. Acklam's algorithm).
+#[inline]
+pub fn inverse_normal_cdf(p: f64) -> f64 {
+    const A: [f64; 6] = [
+        -3.969_683_028_665_376e1,
+        2.209_460_984_245_205e2,
+        -2.759_285_104_469_687e2,
+        1.383_577_518_672_69e2,
+        -3.066_479_806_614_716e1,
+        2.506_628_277_459_239,
+    ];
+    const B: [f64; 5] = [
+        -5.447_609_879_822_406e1,
+        1.615_858_368_580_409e2,
+        -1.556_989_798_598_866e2,
+        6.680_131_188_771_972e1,
+        -1.328_068_155_288_572e1,
+    ];
+    const C: [f64; 6] = [
+        -7.784_894_002_430_293e-3,
+        -3.223_964_580_411_365e-1,
+        -2.400_758_277_161_838,
+        -2.549_732_539_343_734,
+        4.374_664_141_464_968,
+        2.938_163_982_698_783,
+    ];
+    const D: [f64; 4] = [
+        7.784_695_709_041_462e-3,
+        3.224_671_290_700_398e-1,
+        2.445_134_137_142_996,
+        3.754_408_661_907_416,
+    ];
+    const P_LOW: f64 = 0.02425;
+    let tail = |q: f64| {
+        (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5])
+            / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
+    };
+    if p < P_LOW {
+        tail((-2.0 * p.ln()).sqrt())
+    } else if p > 1.0 - P_LOW {
+        -tail((-2.0 * (1.0 - p).ln()).sqrt())
+    } else {
+        let q = p - 0.5;
+        let r = q * q;
+        (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * q
+            / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
     }
 }
 
@@ -130,14 +170,18 @@ mod tests {
             "{mean} {var}"
         );
         assert!((kurt - 3.0).abs() < 0.1, "{kurt}");
-        // The pair's second output is a normal too, uncorrelated with the first.
-        let (mut t2, mut c) = (0.0, 0.0);
-        for i in 0..n {
-            let (a, b) = f.ray(i).normal_pair();
-            t2 += b * b;
-            c += a * b;
+        // Known quantiles.
+        for (p, z) in [
+            (0.5, 0.0),
+            (0.975, 1.959_963_984_540_054),
+            (0.01, -2.326_347_874_040_841),
+            (1e-6, -4.753_424_308_822_899),
+        ] {
+            assert!(
+                (inverse_normal_cdf(p) - z).abs() < 1e-8 * z.abs().max(1.0),
+                "{p}"
+            );
         }
-        assert!((t2 / n as f64 - 1.0).abs() < 0.02 && (c / n as f64).abs() < 0.01);
         let b = |seed: u64, frame: u64, ray: u64| {
             NoiseKey { seed }.frame(frame).ray(ray).bits(Channel::Range)
         };

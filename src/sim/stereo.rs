@@ -304,7 +304,6 @@ impl StereoSim {
             };
             let block_row = &block_hole[(v / BLOCK_PX) * blocks_x..(v / BLOCK_PX + 1) * blocks_x];
             let dy = (v as f64 - m.cy_px) * inv_fy;
-            let (mut pair_u, mut pair) = (usize::MAX, (0.0, 0.0));
             for u in 0..w {
                 let draws = noise.ray((v * w + u) as u64);
                 let keep = valid[u]
@@ -324,13 +323,7 @@ impl StereoSim {
                     z += mix * (far[u] as f64 - z);
                     lab = 0;
                 }
-                // Pixels 2k and 2k + 1 share one Box–Muller draw (keyed by pixel 2k).
-                if pair_u != u / 2 {
-                    pair_u = u / 2;
-                    pair = noise.ray((v * w + 2 * pair_u) as u64).normal_pair();
-                }
-                let n = if u % 2 == 0 { pair.0 } else { pair.1 };
-                let noisy = z + m.depth_rms_m(z) * n;
+                let noisy = z + m.depth_rms_m(z) * draws.normal();
                 // Round to the depth unit (a cast, not libm's round: depths are positive).
                 let zq = ((noisy / m.depth_unit_m).max(0.0) + 0.5) as u64 as f64 * m.depth_unit_m;
                 if !(zq >= z_min && zq <= z_max) {
