@@ -44,30 +44,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if !(args.gate_m.is_finite() && args.gate_m > 0.0) {
         bail!("--gate-m must be a positive number, got {}", args.gate_m);
     }
-    let (robot, robot_source) = load_robot(args.robot.as_deref(), &args.truth)?;
-    let truth = eval::read_truth(&args.truth)?;
-    let tracks = eval::read_tracks(&args.tracks)?;
-    let detections = args
-        .detections
-        .as_deref()
-        .map(eval::read_detections)
-        .transpose()?;
     let options = EvalOptions {
         min_visible_points: args.min_visible_points,
         gate_m: args.gate_m,
         ..EvalOptions::default()
     };
-    let mut metrics = eval::evaluate(&truth, &tracks, detections.as_deref(), &robot, &options)
-        .with_context(|| {
-            format!(
-                "evaluating {} against {}",
-                args.tracks.display(),
-                args.truth.display()
-            )
-        })?;
-    if let Some(path) = &args.summary {
-        metrics.attach_summary(&eval::read_summary(path)?);
-    }
+    let files = RunFiles {
+        truth: &args.truth,
+        tracks: &args.tracks,
+        detections: args.detections.as_deref(),
+        summary: args.summary.as_deref(),
+    };
+    let (metrics, robot, robot_source) = evaluate_files(&files, args.robot.as_deref(), &options)?;
     println!("robot: {} ({robot_source})", robot.name);
     print!("{}", eval::format_metrics(&metrics));
     if let Some(out) = &args.json {
@@ -76,6 +64,38 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         println!("wrote {}", out.display());
     }
     Ok(())
+}
+
+/// The files of one run to evaluate.
+pub struct RunFiles<'a> {
+    pub truth: &'a Path,
+    pub tracks: &'a Path,
+    pub detections: Option<&'a Path>,
+    pub summary: Option<&'a Path>,
+}
+
+/// Reads a run's files and evaluates them; also returns the robot used and where it came from.
+pub fn evaluate_files(
+    files: &RunFiles,
+    robot: Option<&Path>,
+    options: &EvalOptions,
+) -> anyhow::Result<(eval::Metrics, RobotModel, String)> {
+    let (robot, robot_source) = load_robot(robot, files.truth)?;
+    let truth = eval::read_truth(files.truth)?;
+    let tracks = eval::read_tracks(files.tracks)?;
+    let detections = files.detections.map(eval::read_detections).transpose()?;
+    let mut metrics = eval::evaluate(&truth, &tracks, detections.as_deref(), &robot, options)
+        .with_context(|| {
+            format!(
+                "evaluating {} against {}",
+                files.tracks.display(),
+                files.truth.display()
+            )
+        })?;
+    if let Some(path) = files.summary {
+        metrics.attach_summary(&eval::read_summary(path)?);
+    }
+    Ok((metrics, robot, robot_source))
 }
 
 /// The robot model and where it came from.

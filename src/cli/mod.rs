@@ -7,5 +7,6 @@ pub mod detect;
 pub mod eval;
 pub mod filter;
 pub mod info;
+pub mod pipeline;
 pub mod simulate;
 pub mod track;

@@ -1,8 +1,125 @@
-//! `startrack track` (to be written).
+//! `startrack track INPUT --sensor S --out DIR`: detection and tracking over a recording ->
+//! detections.csv, tracks.csv, summary.json; `--truth` evaluates in the same run, `--mcap` writes the
+//! points, tracks and contours for a viewer.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use startrack::RobotModel;
+use startrack::eval::{self, EvalOptions};
+use startrack::io::{OpenOptions, open_input};
+
+use super::common::SensorArgs;
+use super::eval::{RunFiles, evaluate_files};
+use super::pipeline::{self, RunOptions};
 
 #[derive(clap::Args, Debug)]
-pub struct Args {}
+pub struct Args {
+    /// A directory of .pcd/.ply frames (or one holding `frames/`), or a single recording file.
+    pub input: PathBuf,
+    #[command(flatten)]
+    pub sensor: SensorArgs,
+    /// Output directory (created if missing).
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// The point-cloud topic to read from a bag (default: the only one).
+    #[arg(long, value_name = "NAME")]
+    pub topic: Option<String>,
+    /// Evaluate against this truth.csv; without a value, the truth.csv in INPUT (or beside its
+    /// frames folder).
+    #[arg(long, value_name = "CSV", num_args = 0..=1)]
+    #[allow(clippy::option_option)]
+    pub truth: Option<Option<PathBuf>>,
+    /// Also write the input points (in the floor frame), each track (`nav_msgs/msg/Odometry` on
+    /// /startrack/track) and its contour (`geometry_msgs/msg/PolygonStamped` on /startrack/contour).
+    #[arg(long, value_name = "OUT.mcap")]
+    pub mcap: Option<PathBuf>,
+}
 
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("`startrack track` is not implemented yet")
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let config = args.sensor.load()?;
+    let truth = match &args.truth {
+        None => None,
+        Some(None) => Some(find_truth(&args.input)?),
+        Some(Some(p)) => Some(p.clone()),
+    };
+    let robot = match &config.target.urdf {
+        Some(urdf) => RobotModel::from_urdf_file(urdf)?,
+        None => RobotModel::turtlebot4(),
+    };
+    let options = OpenOptions {
+        rate_hz: config.sensor.rate_hz,
+        topic: args.topic.clone(),
+    };
+    let source = open_input(&args.input, &options)
+        .with_context(|| format!("opening {}", args.input.display()))?;
+    let bar = std::io::stderr().is_terminal().then(|| {
+        let bar = indicatif::ProgressBar::new_spinner();
+        bar.set_message("tracking");
+        bar
+    });
+    let run_options = RunOptions {
+        out: &args.out,
+        mcap: args.mcap.clone(),
+        keep_cloud_near: None,
+    };
+    let result = pipeline::run(source, &config, &robot, &run_options, |i| {
+        if let Some(bar) = &bar {
+            bar.set_position(i as u64 + 1);
+        }
+    })
+    .with_context(|| format!("tracking {}", args.input.display()));
+    if let Some(bar) = &bar {
+        bar.finish_and_clear();
+    }
+    let result = result?;
+    let s = &result.summary;
+    println!(
+        "{} frames, robot detected in {} ({:.1} %), {:.2} ms per frame (median); wrote {}",
+        s.frames,
+        s.detected_frames,
+        100.0 * s.detected_fraction,
+        s.latency_ms.total.median,
+        args.out.display()
+    );
+    if let Some(truth) = truth {
+        let files = RunFiles {
+            truth: &truth,
+            tracks: &args.out.join("tracks.csv"),
+            detections: Some(&args.out.join("detections.csv")),
+            summary: Some(&args.out.join("summary.json")),
+        };
+        let (metrics, _, _) = evaluate_files(
+            &files,
+            config.target.urdf.as_deref(),
+            &EvalOptions::default(),
+        )?;
+        print!("{}", eval::format_metrics(&metrics));
+        let path = args.out.join("eval.json");
+        let text = serde_json::to_string_pretty(&metrics).context("serialising the metrics")?;
+        std::fs::write(&path, text + "\n")
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
+}
+
+/// truth.csv in INPUT, or beside the frames folder INPUT names.
+fn find_truth(input: &Path) -> anyhow::Result<PathBuf> {
+    let dir = if input.is_dir() {
+        input
+    } else {
+        input.parent().unwrap_or(Path::new("."))
+    };
+    let candidates = [dir.join("truth.csv"), dir.join("../truth.csv")];
+    candidates
+        .iter()
+        .find(|p| p.is_file())
+        .cloned()
+        .with_context(|| {
+            format!(
+                "--truth: no truth.csv in {} or its parent; give the file",
+                dir.display()
+            )
+        })
 }

@@ -5,25 +5,25 @@
 //! frames or one such file ([`frames_dir`], with [`pcd`] and [`ply`] reading the files). Every error
 //! names the file and where in it.
 
-pub mod frames_dir;
-mod lzf;
-pub mod detections;
-pub mod pcd;
-pub mod ply;
-pub mod tracks;
-pub mod truth;
 pub mod bag;
 pub mod bfpc;
 pub mod cdr;
 pub mod db3_write;
 pub mod depth;
+pub mod detections;
+pub mod frames_dir;
+mod lzf;
 pub mod mcap_read;
 pub mod mcap_write;
+pub mod pcd;
+pub mod ply;
 pub mod pointcloud2;
 mod protobuf;
 pub mod recordings;
 pub mod ros1bag;
 pub mod sqlite3;
+pub mod tracks;
+pub mod truth;
 
 use std::path::{Path, PathBuf};
 

@@ -1,0 +1,318 @@
+//! Detection and tracking over a stream of frames, writing detections.csv, tracks.csv, summary.json
+//! and optionally an MCAP: what `startrack track` and `startrack demo` share.
+//!
+//! Latency is measured here, in the binary: the library never reads a clock.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::Context;
+use nalgebra::Vector3;
+use serde::Serialize;
+use startrack::detect::{Detector, FrameDetection, PriorSource};
+use startrack::io::ReadError;
+use startrack::io::detections::DetectionsWriter;
+use startrack::io::mcap_write::{McapRecorder, OdometryData, topics};
+use startrack::io::tracks::TracksWriter;
+use startrack::track::{TrackOutput, TrackStatus, Tracker};
+use startrack::{Config, FloorFrame, Frame, PointCloud, RobotModel};
+
+/// Where a run writes, besides `out/detections.csv`, `out/tracks.csv` and `out/summary.json`.
+pub struct RunOptions<'a> {
+    pub out: &'a Path,
+    /// Also write the input points, tracks and contours as a rosbag2 MCAP here.
+    pub mcap: Option<PathBuf>,
+    /// Keep one frame's cloud and detection for a detection figure (the frame nearest this index
+    /// with a detection).
+    pub keep_cloud_near: Option<usize>,
+}
+
+/// Median and 95th percentile of one stage's per-frame latency.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Latency {
+    pub median: f64,
+    pub p95: f64,
+}
+
+impl Latency {
+    fn of(samples_ms: &mut [f64]) -> Self {
+        if samples_ms.is_empty() {
+            return Self {
+                median: 0.0,
+                p95: 0.0,
+            };
+        }
+        samples_ms.sort_by(f64::total_cmp);
+        let at = |q: f64| samples_ms[((samples_ms.len() - 1) as f64 * q).round() as usize];
+        Self {
+            median: at(0.5),
+            p95: at(0.95),
+        }
+    }
+}
+
+/// Per-stage latency summary, in milliseconds.
+#[derive(Debug, Clone, Serialize)]
+pub struct Latencies {
+    pub detect: Latency,
+    pub track: Latency,
+    pub total: Latency,
+}
+
+/// What `summary.json` holds.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    pub frames: usize,
+    pub detected_frames: usize,
+    /// Detected frames / frames: how the paper counts its 98 % / 91 % (no truth needed).
+    pub detected_fraction: f64,
+    pub latency_ms: Latencies,
+    /// The fitted ground plane `[a, b, c, d]` in the sensor frame.
+    pub ground_plane: Option<[f64; 4]>,
+    pub config: Config,
+}
+
+/// One frame's points and the robot's, kept for a detection figure.
+pub struct KeptFrame {
+    pub index: usize,
+    pub cloud: PointCloud,
+    pub robot_points: Vec<[f32; 3]>,
+    pub floor: FloorFrame,
+}
+
+/// What a run leaves in memory for the demo's figures.
+pub struct RunResult {
+    pub summary: Summary,
+    /// Per frame: the contour points fed to the tracker (floor frame).
+    pub contours: Vec<Vec<[f64; 2]>>,
+    pub kept: Option<KeptFrame>,
+}
+
+/// Detects and tracks every frame of `frames`, writing the run's files into `options.out`.
+///
+/// Rows already written are flushed before an error is returned.
+pub fn run<I>(
+    frames: I,
+    config: &Config,
+    robot: &RobotModel,
+    options: &RunOptions,
+    mut on_frame: impl FnMut(usize),
+) -> anyhow::Result<RunResult>
+where
+    I: Iterator<Item = Result<Frame, ReadError>>,
+{
+    let out = options.out;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let mut detections = DetectionsWriter::create(&out.join("detections.csv"))?;
+    let tracks_path = out.join("tracks.csv");
+    let mut tracks = TracksWriter::create(&tracks_path, config.tracker.test_angles)
+        .with_context(|| format!("creating {}", tracks_path.display()))?;
+    let mut mcap = match &options.mcap {
+        Some(p) => Some(McapRecorder::create(p)?),
+        None => None,
+    };
+    let mut tracker = Tracker::new(&config.tracker, robot).context("setting up the tracker")?;
+    let mut detector: Option<Detector> = None;
+    let mut state = RunState::default();
+    let mut kept: Option<KeptFrame> = None;
+
+    let result = (|| -> anyhow::Result<()> {
+        for (index, frame) in frames.enumerate() {
+            let frame = frame.with_context(|| format!("reading frame {index}"))?;
+            let detector = match &mut detector {
+                Some(d) => d,
+                None => detector.insert(init_detector(config, &frame, index)?),
+            };
+            let t0 = Instant::now();
+            let found = detector.detect(&frame.cloud);
+            let t1 = Instant::now();
+            let floor = *detector.floor();
+            let contour = found
+                .detection
+                .as_ref()
+                .map(|d| tracker.contour(d, &floor, frame.stamp_s));
+            let output = tracker
+                .step(
+                    index,
+                    frame.stamp_s,
+                    contour.as_ref().map(|c| c.points.as_slice()),
+                )
+                .with_context(|| format!("tracking frame {index}"))?;
+            let t2 = Instant::now();
+            if let Some(failure) = &output.failure {
+                eprintln!("startrack: warning: frame {index}: track restarted: {failure}");
+            }
+            detections.write_row(index, frame.stamp_s, found.detection.as_ref())?;
+            tracks
+                .write(&output)
+                .with_context(|| format!("writing {}", tracks_path.display()))?;
+            if let Some(m) = &mut mcap {
+                write_mcap_frame(m, &frame, &floor, &output, config)?;
+            }
+            state.record(&found, t1 - t0, t2 - t1);
+            state.contours.push(
+                contour
+                    .map(|c| c.points.iter().map(|p| [p.x, p.y]).collect())
+                    .unwrap_or_default(),
+            );
+            if let (Some(near), Some(d)) = (options.keep_cloud_near, &found.detection)
+                && kept
+                    .as_ref()
+                    .is_none_or(|k| k.index.abs_diff(near) > index.abs_diff(near))
+            {
+                kept = Some(KeptFrame {
+                    index,
+                    cloud: frame.cloud.clone(),
+                    robot_points: d.points.clone(),
+                    floor,
+                });
+            }
+            on_frame(index);
+        }
+        Ok(())
+    })();
+    // Keep what was written, whatever happened.
+    let flushed = detections
+        .flush()
+        .map_err(anyhow::Error::from)
+        .and_then(|()| {
+            tracks
+                .flush()
+                .with_context(|| format!("writing {}", tracks_path.display()))
+        });
+    let finished = match mcap {
+        Some(m) => m.finish().map_err(anyhow::Error::from),
+        None => Ok(()),
+    };
+    result?;
+    flushed?;
+    finished?;
+    if state.frames == 0 {
+        anyhow::bail!("the input holds no frame");
+    }
+
+    let summary = Summary {
+        frames: state.frames,
+        detected_frames: state.detected,
+        detected_fraction: state.detected as f64 / state.frames as f64,
+        latency_ms: Latencies {
+            detect: Latency::of(&mut state.detect_ms),
+            track: Latency::of(&mut state.track_ms),
+            total: Latency::of(&mut state.total_ms),
+        },
+        ground_plane: detector.as_ref().map(|d| d.plane().coefficients()),
+        config: config.clone(),
+    };
+    let summary_path = out.join("summary.json");
+    let text = serde_json::to_string_pretty(&summary).expect("a Summary always serialises");
+    std::fs::write(&summary_path, text + "\n")
+        .with_context(|| format!("writing {}", summary_path.display()))?;
+    Ok(RunResult {
+        summary,
+        contours: state.contours,
+        kept,
+    })
+}
+
+#[derive(Default)]
+struct RunState {
+    frames: usize,
+    detected: usize,
+    detect_ms: Vec<f64>,
+    track_ms: Vec<f64>,
+    total_ms: Vec<f64>,
+    contours: Vec<Vec<[f64; 2]>>,
+}
+
+impl RunState {
+    fn record(
+        &mut self,
+        found: &FrameDetection,
+        detect: std::time::Duration,
+        track: std::time::Duration,
+    ) {
+        self.frames += 1;
+        self.detected += usize::from(found.detection.is_some());
+        let (d, t) = (detect.as_secs_f64() * 1e3, track.as_secs_f64() * 1e3);
+        self.detect_ms.push(d);
+        self.track_ms.push(t);
+        self.total_ms.push(d + t);
+    }
+}
+
+fn init_detector(config: &Config, frame: &Frame, index: usize) -> anyhow::Result<Detector> {
+    let d = Detector::new(config, &frame.cloud)
+        .with_context(|| format!("initialising the detector on frame {index} (ground plane)"))?;
+    let prior = d.prior();
+    if let PriorSource::Urdf(path) = &prior.source
+        && !prior.meshes.is_empty()
+    {
+        eprintln!(
+            "startrack: warning: {}: mesh collisions left out of the prior: {}",
+            path.display(),
+            prior.meshes.join(", ")
+        );
+    }
+    Ok(d)
+}
+
+/// The frame's points (moved into the floor frame, so that they share a frame with the tracks in a
+/// viewer), the track as Odometry and its contour as a polygon.
+fn write_mcap_frame(
+    m: &mut McapRecorder,
+    frame: &Frame,
+    floor: &FloorFrame,
+    output: &TrackOutput,
+    config: &Config,
+) -> anyhow::Result<()> {
+    const FRAME_ID: &str = "floor";
+    let points = frame
+        .cloud
+        .points
+        .iter()
+        .map(|p| {
+            let q = floor.to_floor(&Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64));
+            [q.x as f32, q.y as f32, q.z as f32]
+        })
+        .collect();
+    let cloud = PointCloud {
+        points,
+        labels: frame.cloud.labels.clone(),
+        organized: None,
+    };
+    m.write_cloud(topics::POINTS, FRAME_ID, frame.stamp_s, &cloud)?;
+    if output.status == TrackStatus::None {
+        return Ok(());
+    }
+    let Some(e) = &output.estimate else {
+        return Ok(());
+    };
+    let (p, v, cov) = (e.position(), e.velocity(), e.pos_cov());
+    m.write_odometry(
+        topics::TRACK,
+        FRAME_ID,
+        frame.stamp_s,
+        &OdometryData {
+            x_m: p.x,
+            y_m: p.y,
+            heading_rad: output.heading_rad.unwrap_or_else(|| e.psi()),
+            vx_mps: v.x,
+            vy_mps: v.y,
+            yaw_rate_rps: e.yaw_rate(),
+            position_cov_m2: Some([[cov[(0, 0)], cov[(0, 1)]], [cov[(1, 0)], cov[(1, 1)]]]),
+            child_frame_id: "robot".into(),
+        },
+    )?;
+    let n = config.tracker.test_angles;
+    let polygon: Vec<[f64; 2]> = e
+        .radii()
+        .iter()
+        .enumerate()
+        .map(|(i, r)| {
+            let a = e.psi() + std::f64::consts::TAU * i as f64 / n as f64;
+            [p.x + r * a.cos(), p.y + r * a.sin()]
+        })
+        .collect();
+    m.write_polygon(topics::CONTOUR, FRAME_ID, frame.stamp_s, &polygon)?;
+    Ok(())
+}
