@@ -471,6 +471,84 @@ fn write_then_read_round_trips() {
 }
 
 #[test]
+fn reading_a_file_equals_reading_its_bytes() {
+    for name in PCD_FILES {
+        let from_file = read_pcd_file(&pcl(name)).unwrap();
+        assert_eq!(
+            from_file,
+            read_pcd_bytes(&bytes(name), &pcl(name)).unwrap(),
+            "{name}"
+        );
+    }
+    // A labelled binary file of several stream blocks (13-byte points do not divide 64 KiB), with
+    // NaN points spread through it, and cut short.
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let n = 20_000;
+    let points: Vec<[f32; 3]> = (0..n)
+        .map(|i| {
+            let nan = if i % 7 == 3 { f32::NAN } else { 0.0 };
+            [rng.random_range(-5.0f32..5.0), nan, i as f32]
+        })
+        .collect();
+    let labels: Vec<u8> = (0..n).map(|i| (i % 3) as u8).collect();
+    let cloud = PointCloud {
+        points,
+        labels: Some(labels),
+        organized: None,
+    };
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("nan.pcd");
+    write_file(&path, &cloud).unwrap();
+    let b = std::fs::read(&path).unwrap();
+    let from_file = read_pcd_file(&path).unwrap();
+    assert_eq!(from_file, read_pcd_bytes(&b, &path).unwrap());
+    assert_eq!(
+        from_file.dropped_non_finite,
+        (0..n).filter(|i| i % 7 == 3).count()
+    );
+    assert_eq!(from_file.cloud.len() + from_file.dropped_non_finite, n);
+    for (p, l) in from_file
+        .cloud
+        .points
+        .iter()
+        .zip(from_file.cloud.labels.as_ref().unwrap())
+    {
+        assert_eq!(*l, (p[2] as usize % 3) as u8, "label follows its point");
+    }
+    // A header longer than the 64 KiB first read: 20 000 one-byte padding fields.
+    let pads = 20_000;
+    let mut long = format!(
+        "VERSION 0.7\nFIELDS x y z{}\nSIZE 4 4 4{}\nTYPE F F F{}\nWIDTH 3\nHEIGHT 1\nPOINTS 3\nDATA binary\n",
+        " _".repeat(pads),
+        " 1".repeat(pads),
+        " U".repeat(pads)
+    )
+    .into_bytes();
+    assert!(long.len() > 64 * 1024);
+    for i in 0..3 {
+        for v in [i as f32, 1.0, 2.0] {
+            long.extend_from_slice(&v.to_le_bytes());
+        }
+        long.extend(std::iter::repeat_n(0xEE, pads));
+    }
+    let long_path = tmp.path().join("long.pcd");
+    std::fs::write(&long_path, &long).unwrap();
+    let from_file = read_pcd_file(&long_path).unwrap();
+    assert_eq!(
+        from_file.cloud.points,
+        vec![[0.0, 1.0, 2.0], [1.0, 1.0, 2.0], [2.0, 1.0, 2.0]]
+    );
+    for cut in [b.len() - 1, b.len() - 13, 100_000, 300, 10] {
+        std::fs::write(&path, &b[..cut]).unwrap();
+        let from_file = read_pcd_file(&path).unwrap_err().to_string();
+        assert_eq!(
+            from_file,
+            read_pcd_bytes(&b[..cut], &path).unwrap_err().to_string()
+        );
+    }
+}
+
+#[test]
 fn open_input_reads_the_pcl_folder_as_frames() {
     let source = open_input(&pcl(""), &OpenOptions::default()).unwrap();
     let describe = source.describe();

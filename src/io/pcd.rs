@@ -8,7 +8,7 @@
 //! bytes that are really there before anything is allocated.
 
 use std::fmt;
-use std::io::Write;
+use std::io::{Read, Write};
 use std::path::Path;
 
 use super::ReadError;
@@ -84,12 +84,19 @@ impl FieldType {
     }
 }
 
+/// The first 4 bytes of `b` (one bounds check, one load).
+#[inline]
 fn bytes4(b: &[u8]) -> [u8; 4] {
-    [b[0], b[1], b[2], b[3]]
+    let mut a = [0; 4];
+    a.copy_from_slice(&b[..4]);
+    a
 }
 
+#[inline]
 fn bytes8(b: &[u8]) -> [u8; 8] {
-    [b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]
+    let mut a = [0; 8];
+    a.copy_from_slice(&b[..8]);
+    a
 }
 
 /// One field of a PCD header: name, type and COUNT (values per point).
@@ -175,16 +182,82 @@ impl Column {
     fn f64_at(self, data: &[u8], i: usize) -> f64 {
         self.ty.read_f64(&data[self.base + i * self.step..])
     }
-
-    fn f32_at(self, data: &[u8], i: usize) -> f32 {
-        f32::from_le_bytes(bytes4(&data[self.base + i * self.step..]))
-    }
 }
 
 /// Reads the PCD file at `path`.
+///
+/// Binary files are streamed through a small buffer straight into the cloud (one large allocation,
+/// not two); the other encodings are read whole.
 pub fn read_pcd_file(path: &Path) -> Result<PcdCloud, ReadError> {
-    let bytes = std::fs::read(path).map_err(|e| ReadError::io(path, e))?;
-    read_pcd_bytes(&bytes, path)
+    let io = |e| ReadError::io(path, e);
+    let mut file = std::fs::File::open(path).map_err(io)?;
+    let file_len = file.metadata().map_err(io)?.len();
+    let mut buf = Vec::with_capacity(STREAM_BLOCK_BYTES);
+    (&mut file)
+        .take(STREAM_BLOCK_BYTES as u64)
+        .read_to_end(&mut buf)
+        .map_err(io)?;
+    let whole_file = buf.len() as u64 >= file_len;
+    let header = match read_header(&buf, path) {
+        // The DATA line ends inside the buffer (a cut `DATA binary_compressed` must not pass).
+        Ok(h)
+            if h.encoding == PcdEncoding::Binary && buf.get(h.data_offset - 1) == Some(&b'\n') =>
+        {
+            h
+        }
+        Err(e) if whole_file => return Err(e),
+        _ => {
+            file.read_to_end(&mut buf).map_err(io)?;
+            return read_pcd_bytes(&buf, path);
+        }
+    };
+    let need = data_size(&header, path)?;
+    let present = file_len.saturating_sub(header.data_offset as u64);
+    if need as u64 > present {
+        return Err(truncated_binary(&header, need, present, path));
+    }
+    let mut cloud = PointCloud::default();
+    cloud.points.reserve_exact(header.points);
+    let columns = aos_columns(&header);
+    let block_points = (STREAM_BLOCK_BYTES / header.point_size).max(1);
+    buf.drain(..header.data_offset);
+    let mut left = header.points;
+    while left > 0 {
+        let whole = (buf.len() / header.point_size).min(left);
+        let used = whole * header.point_size;
+        decode_columns(whole, header.point_size, &buf[..used], columns, &mut cloud);
+        left -= whole;
+        buf.drain(..used);
+        let want = left.min(block_points) * header.point_size;
+        if want > buf.len() {
+            let start = buf.len();
+            buf.resize(want, 0);
+            file.read_exact(&mut buf[start..]).map_err(io)?;
+        }
+    }
+    let dropped_non_finite = drop_non_finite(&mut cloud);
+    if header.height > 1 {
+        cloud.organized = Some((header.width, header.height));
+    }
+    Ok(PcdCloud {
+        cloud,
+        dropped_non_finite,
+        header,
+    })
+}
+
+/// The buffer size for streaming binary data from a file (below glibc's mmap threshold).
+const STREAM_BLOCK_BYTES: usize = 64 * 1024;
+
+fn truncated_binary(header: &PcdHeader, need: usize, present: u64, path: &Path) -> ReadError {
+    ReadError::malformed(
+        path,
+        format!("byte {}", header.data_offset),
+        format!(
+            "binary data truncated: {} points x {} bytes = {need} bytes declared, {present} present",
+            header.points, header.point_size
+        ),
+    )
 }
 
 /// Reads a PCD file from its bytes; `path` names it in errors.
@@ -207,24 +280,17 @@ pub fn read_pcd_bytes(bytes: &[u8], path: &Path) -> Result<PcdCloud, ReadError> 
         PcdEncoding::Binary => {
             let need = data_size(&header, path)?;
             if need > data.len() {
-                return Err(ReadError::malformed(
-                    path,
-                    format!("byte {}", header.data_offset),
-                    format!(
-                        "binary data truncated: {} points x {} bytes = {need} bytes declared, {} present",
-                        header.points,
-                        header.point_size,
-                        data.len()
-                    ),
-                ));
+                return Err(truncated_binary(&header, need, data.len() as u64, path));
             }
             let columns = aos_columns(&header);
-            decode_columns(&header, &data[..need], columns, &mut cloud)
+            decode_columns(header.points, header.point_size, data, columns, &mut cloud);
+            drop_non_finite(&mut cloud)
         }
         PcdEncoding::BinaryCompressed => {
             let raw = decompress(&header, data, path)?;
             let columns = soa_columns(&header);
-            decode_columns(&header, &raw, columns, &mut cloud)
+            decode_columns(header.points, header.point_size, &raw, columns, &mut cloud);
+            drop_non_finite(&mut cloud)
         }
     };
     if header.height > 1 {
@@ -546,50 +612,64 @@ fn soa_columns(header: &PcdHeader) -> ([Column; 3], Option<Column>) {
     (header.xyz.map(column), header.label.map(column))
 }
 
-/// Decodes columns of data holding all `header.points` points into `cloud`; returns the non-finite count.
+/// Appends the `n` points of `data` (and their labels) to `cloud`, finite or not.
 fn decode_columns(
-    header: &PcdHeader,
+    n: usize,
+    point_size: usize,
     data: &[u8],
     (xyz, label): ([Column; 3], Option<Column>),
     cloud: &mut PointCloud,
-) -> usize {
-    if xyz.iter().all(|c| c.ty == FieldType::F32) {
-        // The fast path of nearly every real file: three f32 reads per point.
-        let [cx, cy, cz] = xyz;
-        decode_points(header.points, data, label, cloud, |i| {
-            [cx.f32_at(data, i), cy.f32_at(data, i), cz.f32_at(data, i)]
-        })
+) {
+    let f32_le = |b: &[u8]| f32::from_le_bytes(bytes4(b));
+    // Every point is decoded, then the non-finite ones removed in one pass: the decoding loops have
+    // exact lengths, so they run without per-point capacity checks.
+    let [cx, cy, cz] = xyz;
+    if xyz
+        .iter()
+        .all(|c| c.ty == FieldType::F32 && c.step == point_size)
+    {
+        // The fast path of binary files: point after point, three f32 at fixed offsets.
+        let [ox, oy, oz] = xyz.map(|c| c.base);
+        let points = data.chunks_exact(point_size).take(n);
+        cloud
+            .points
+            .extend(points.map(|b| [f32_le(&b[ox..]), f32_le(&b[oy..]), f32_le(&b[oz..])]));
+    } else if xyz.iter().all(|c| c.ty == FieldType::F32 && c.step == 4) {
+        // The fast path of binary_compressed files: three f32 blocks walked in step.
+        let [xs, ys, zs] = xyz.map(|c| data[c.base..c.base + 4 * n].chunks_exact(4));
+        let points = xs.zip(ys).zip(zs);
+        cloud
+            .points
+            .extend(points.map(|((x, y), z)| [f32_le(x), f32_le(y), f32_le(z)]));
     } else {
-        decode_points(header.points, data, label, cloud, |i| {
-            xyz.map(|c| c.f64_at(data, i) as f32)
-        })
+        let at = |c: Column, i: usize| c.f64_at(data, i) as f32;
+        cloud
+            .points
+            .extend((0..n).map(|i| [at(cx, i), at(cy, i), at(cz, i)]));
+    }
+    if let Some(c) = label {
+        let labels = cloud.labels.get_or_insert_with(Vec::new);
+        labels.extend((0..n).map(|i| saturate_label(c.f64_at(data, i))));
     }
 }
 
-/// Pushes the finite points `point(0..n)` (and their labels) into `cloud`; returns the non-finite count.
-fn decode_points(
-    n: usize,
-    data: &[u8],
-    label: Option<Column>,
-    cloud: &mut PointCloud,
-    point: impl Fn(usize) -> [f32; 3],
-) -> usize {
-    cloud.points.reserve_exact(n);
-    let mut labels = label.map(|_| Vec::with_capacity(n));
-    let mut dropped = 0;
-    for i in 0..n {
-        let p = point(i);
-        if !p.iter().all(|v| v.is_finite()) {
-            dropped += 1;
-            continue;
-        }
-        cloud.points.push(p);
-        if let (Some(labels), Some(c)) = (&mut labels, label) {
-            labels.push(saturate_label(c.f64_at(data, i)));
-        }
+fn is_finite(p: &[f32; 3]) -> bool {
+    p[0].is_finite() && p[1].is_finite() && p[2].is_finite()
+}
+
+/// Removes the points with a non-finite coordinate (and their labels); returns how many.
+fn drop_non_finite(cloud: &mut PointCloud) -> usize {
+    let before = cloud.points.len();
+    let finite = cloud.points.iter().filter(|p| is_finite(p)).count();
+    if finite == before {
+        return 0;
     }
-    cloud.labels = labels;
-    dropped
+    if let Some(labels) = &mut cloud.labels {
+        let mut points = cloud.points.iter();
+        labels.retain(|_| points.next().is_some_and(is_finite));
+    }
+    cloud.points.retain(is_finite);
+    before - finite
 }
 
 /// A label value as u8: clamped to 0..=255 (NaN becomes 0), so large PCL labels stay non-robot.
