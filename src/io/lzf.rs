@@ -85,14 +85,13 @@ pub(crate) fn decompress_into(
                 });
             }
             let start = out.len() - distance;
-            if distance >= len {
-                out.extend_from_within(start..start + len);
-            } else {
-                // Overlapping copy: the run repeats the last `distance` bytes.
-                for k in 0..len {
-                    let b = out[start + k];
-                    out.push(b);
-                }
+            // An overlapping reference repeats the last `distance` bytes: copy from `start` in
+            // chunks that keep the copied length a multiple of `distance` (d, 2d, 4d, ...).
+            let mut copied = 0;
+            while copied < len {
+                let chunk = (len - copied).min(distance + copied);
+                out.extend_from_within(start..start + chunk);
+                copied += chunk;
             }
         }
     }
