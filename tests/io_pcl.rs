@@ -581,6 +581,16 @@ fn open_input_on_one_file_and_on_other_things() {
         e.to_string().contains("README.md") && e.to_string().contains(".pcd or .ply"),
         "{e}"
     );
+    let with_topic = OpenOptions {
+        topic: Some("/points".into()),
+        ..Default::default()
+    };
+    let e = open_input(&table, &with_topic).err().expect("an error");
+    assert!(
+        e.to_string()
+            .contains("topic `/points` given, but this is not a bag"),
+        "{e}"
+    );
     let missing = pcl("missing.pcd");
     let e = open_input(&missing, &OpenOptions::default())
         .err()

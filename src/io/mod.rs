@@ -105,6 +105,14 @@ pub fn open_input(path: &Path, options: &OpenOptions) -> Result<Box<dyn FrameSou
         return Ok(source);
     }
     let metadata = std::fs::metadata(path).map_err(|e| ReadError::io(path, e))?;
+    if let Some(topic) = &options.topic {
+        return Err(ReadError::Input {
+            path: path.to_path_buf(),
+            what: format!(
+                "topic `{topic}` given, but this is not a bag (topics apply to bags only)"
+            ),
+        });
+    }
     if metadata.is_dir() {
         return Ok(Box::new(frames_dir::FramesDir::open(path, options)?));
     }
