@@ -200,9 +200,15 @@ impl FramesDir {
                 what: "no .pcd or .ply frames (expected a directory of frames, a directory holding a frames/ folder, a .pcd/.ply file, or a recording)".into(),
             });
         }
+        // The frames folder, then the directory holding it (INPUT itself, or the parent when INPUT is
+        // a folder named `frames`).
         let mut candidates = vec![dir.join(TIMESTAMPS_FILE)];
         if dir != path {
             candidates.push(path.join(TIMESTAMPS_FILE));
+        } else if dir.file_name() == Some(OsStr::new("frames"))
+            && let Some(parent) = dir.parent()
+        {
+            candidates.push(parent.join(TIMESTAMPS_FILE));
         }
         let (stamps_s, stamps_from) = match candidates.into_iter().find(|c| c.is_file()) {
             Some(csv) => {
@@ -323,7 +329,9 @@ fn list_frames(dir: &Path) -> Result<Vec<PathBuf>, ReadError> {
 }
 
 /// Reads `timestamps.csv` (`file,stamp_s`): one finite stamp per frame file, never going backwards in
-/// name order. Every row must name an existing frame and every frame must have a row.
+/// name order. Every row must name an existing frame and every frame must have a row. `file` is
+/// relative to the frames folder (a path relative to the CSV's own folder, `frames/000.pcd`, is
+/// accepted too).
 fn read_timestamps(csv_path: &Path, dir: &Path, files: &[PathBuf]) -> Result<Vec<f64>, ReadError> {
     let bad = |at: String, what: String| ReadError::malformed(csv_path, at, what);
     let mut reader = csv::ReaderBuilder::new()
@@ -362,8 +370,11 @@ fn read_timestamps(csv_path: &Path, dir: &Path, files: &[PathBuf]) -> Result<Vec
             .ok()
             .filter(|s: &f64| s.is_finite())
             .ok_or_else(|| bad(at(), format!("stamp_s `{stamp}` is not a finite number")))?;
-        let full = dir.join(file);
-        let Some(&i) = index.get(full.as_path()) else {
+        let beside_csv = csv_path.parent().map(|p| p.join(file));
+        let found = index
+            .get(dir.join(file).as_path())
+            .or_else(|| beside_csv.and_then(|f| index.get(f.as_path())));
+        let Some(&i) = found else {
             return Err(bad(
                 at(),
                 format!(
@@ -466,13 +477,24 @@ mod tests {
         frames(&tmp.path().join("frames"));
         std::fs::write(
             tmp.path().join(TIMESTAMPS_FILE),
-            "file,stamp_s\nc.ply,3.5\na.pcd,1.25\n./b.pcd,1.25\n",
+            "file,stamp_s\nc.ply,3.5\na.pcd,1.25\nframes/b.pcd,1.25\n",
+        )
+        .unwrap();
+        // INPUT the directory holding frames/, or frames/ itself: the same stamps.
+        for input in [tmp.path().to_path_buf(), tmp.path().join("frames")] {
+            let source = FramesDir::open(&input, &OpenOptions::default()).unwrap();
+            assert!(source.describe()[3].1.ends_with(TIMESTAMPS_FILE));
+            let stamps: Vec<f64> = read_all(source).iter().map(|f| f.stamp_s).collect();
+            assert_eq!(stamps, vec![1.25, 1.25, 3.5]);
+        }
+        // A timestamps.csv inside frames/ comes first.
+        std::fs::write(
+            tmp.path().join("frames").join(TIMESTAMPS_FILE),
+            "file,stamp_s\n./a.pcd,0\nb.pcd,1\nc.ply,2\n",
         )
         .unwrap();
         let source = FramesDir::open(tmp.path(), &OpenOptions::default()).unwrap();
-        assert!(source.describe()[3].1.ends_with(TIMESTAMPS_FILE));
-        let stamps: Vec<f64> = read_all(source).iter().map(|f| f.stamp_s).collect();
-        assert_eq!(stamps, vec![1.25, 1.25, 3.5]);
+        assert_eq!(source.stamps_s(), &[0.0, 1.0, 2.0]);
     }
 
     #[test]
