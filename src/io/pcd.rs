@@ -81,10 +81,11 @@ pub fn read_pcd_file(path: &Path) -> Result<PcdCloud, ReadError> {
     let block_points = (STREAM_BLOCK_BYTES / header.point_size).max(1);
     buf.drain(..header.data_offset);
     let mut left = header.points;
+    let mut non_finite = false;
     while left > 0 {
         let whole = (buf.len() / header.point_size).min(left);
         let used = whole * header.point_size;
-        decode_columns(whole, header.point_size, &buf[..used], columns, &mut cloud);
+        non_finite |= decode_columns(whole, header.point_size, &buf[..used], columns, &mut cloud);
         left -= whole;
         buf.drain(..used);
         let want = left.min(block_points) * header.point_size;
@@ -94,7 +95,11 @@ pub fn read_pcd_file(path: &Path) -> Result<PcdCloud, ReadError> {
             file.read_exact(&mut buf[start..]).map_err(io)?;
         }
     }
-    let dropped_non_finite = drop_non_finite(&mut cloud);
+    let dropped_non_finite = if non_finite {
+        drop_non_finite(&mut cloud)
+    } else {
+        0
+    };
     if header.height > 1 {
         cloud.organized = Some((header.width, header.height));
     }
@@ -142,14 +147,20 @@ pub fn read_pcd_bytes(bytes: &[u8], path: &Path) -> Result<PcdCloud, ReadError> 
                 return Err(truncated_binary(&header, need, data.len() as u64, path));
             }
             let columns = aos_columns(&header);
-            decode_columns(header.points, header.point_size, data, columns, &mut cloud);
-            drop_non_finite(&mut cloud)
+            if decode_columns(header.points, header.point_size, data, columns, &mut cloud) {
+                drop_non_finite(&mut cloud)
+            } else {
+                0
+            }
         }
         PcdEncoding::BinaryCompressed => {
             let raw = decompress(&header, data, path)?;
             let columns = soa_columns(&header);
-            decode_columns(header.points, header.point_size, &raw, columns, &mut cloud);
-            drop_non_finite(&mut cloud)
+            if decode_columns(header.points, header.point_size, &raw, columns, &mut cloud) {
+                drop_non_finite(&mut cloud)
+            } else {
+                0
+            }
         }
     };
     if header.height > 1 {
@@ -196,14 +207,16 @@ fn soa_columns(header: &PcdHeader) -> ([Column; 3], Option<Column>) {
     (header.xyz.map(column), header.label.map(column))
 }
 
-/// Appends the `n` points of `data` (and their labels) to `cloud`, finite or not.
+/// Appends the `n` points of `data` (and their labels) to `cloud`, finite or not; true when one of
+/// them is not finite.
 fn decode_columns(
     n: usize,
     point_size: usize,
     data: &[u8],
     (xyz, label): ([Column; 3], Option<Column>),
     cloud: &mut PointCloud,
-) {
+) -> bool {
+    let mut non_finite = false;
     let f32_le = |b: &[u8]| f32::from_le_bytes(bytes4(b));
     // Every point is decoded, then the non-finite ones removed in one pass: the decoding loops have
     // exact lengths, so they run without per-point capacity checks.
@@ -215,30 +228,38 @@ fn decode_columns(
         // The fast path of binary files: point after point, three f32 at fixed offsets.
         let [ox, oy, oz] = xyz.map(|c| c.base);
         let points = data.chunks_exact(point_size).take(n);
-        cloud
-            .points
-            .extend(points.map(|b| [f32_le(&b[ox..]), f32_le(&b[oy..]), f32_le(&b[oz..])]));
+        cloud.points.extend(points.map(|b| {
+            let p = [f32_le(&b[ox..]), f32_le(&b[oy..]), f32_le(&b[oz..])];
+            non_finite |= !is_finite(&p);
+            p
+        }));
     } else if xyz.iter().all(|c| c.ty == FieldType::F32 && c.step == 4) {
         // The fast path of binary_compressed files: three f32 blocks walked in step.
         let [xs, ys, zs] = xyz.map(|c| data[c.base..c.base + 4 * n].chunks_exact(4));
         let points = xs.zip(ys).zip(zs);
-        cloud
-            .points
-            .extend(points.map(|((x, y), z)| [f32_le(x), f32_le(y), f32_le(z)]));
+        cloud.points.extend(points.map(|((x, y), z)| {
+            let p = [f32_le(x), f32_le(y), f32_le(z)];
+            non_finite |= !is_finite(&p);
+            p
+        }));
     } else {
         let at = |c: Column, i: usize| c.f64_at(data, i) as f32;
-        cloud
-            .points
-            .extend((0..n).map(|i| [at(cx, i), at(cy, i), at(cz, i)]));
+        cloud.points.extend((0..n).map(|i| {
+            let p = [at(cx, i), at(cy, i), at(cz, i)];
+            non_finite |= !is_finite(&p);
+            p
+        }));
     }
     if let Some(c) = label {
         let labels = cloud.labels.get_or_insert_with(Vec::new);
         labels.extend((0..n).map(|i| saturate_label(c.f64_at(data, i))));
     }
+    non_finite
 }
 
 fn is_finite(p: &[f32; 3]) -> bool {
-    p[0].is_finite() && p[1].is_finite() && p[2].is_finite()
+    // Non-short-circuiting: branch-free in the decoding loops.
+    p[0].is_finite() & p[1].is_finite() & p[2].is_finite()
 }
 
 /// Removes the points with a non-finite coordinate (and their labels); returns how many.
