@@ -121,6 +121,9 @@ fn pack(k: [i64; 3]) -> u64 {
     ((k[0] as u64) << (2 * AXIS_BITS)) | ((k[1] as u64) << AXIS_BITS) | k[2] as u64
 }
 
+/// Squared distance in f64 of two f32 points (the oracle's metric; the grid computes the same in
+/// f64 columns).
+#[cfg(test)]
 #[inline]
 fn dist2(a: &[f32; 3], b: &[f32; 3]) -> f64 {
     let dx = f64::from(a[0]) - f64::from(b[0]);
@@ -164,6 +167,10 @@ pub struct Dbscan {
     cell_cluster: Vec<i32>,
     // Per point in cell order.
     sorted: Vec<[f32; 3]>,
+    // The same as f64 columns, for vectorised distance counts.
+    sx: Vec<f64>,
+    sy: Vec<f64>,
+    sz: Vec<f64>,
     sorted_index: Vec<u32>,
     sorted_core: Vec<bool>,
     // Column offsets (dx, dy) of the current stencil, nearest first.
@@ -212,6 +219,9 @@ impl Dbscan {
             parent: Vec::new(),
             cell_cluster: Vec::new(),
             sorted: Vec::new(),
+            sx: Vec::new(),
+            sy: Vec::new(),
+            sz: Vec::new(),
             sorted_index: Vec::new(),
             sorted_core: Vec::new(),
             stencil: Vec::new(),
@@ -405,6 +415,10 @@ impl Dbscan {
         self.cursor.extend_from_slice(&self.start[..cells]);
         self.sorted.clear();
         self.sorted.resize(points.len(), [0.0; 3]);
+        for column in [&mut self.sx, &mut self.sy, &mut self.sz] {
+            column.clear();
+            column.resize(points.len(), 0.0);
+        }
         self.sorted_index.clear();
         self.sorted_index.resize(points.len(), 0);
         for (i, p) in points.iter().enumerate() {
@@ -412,6 +426,9 @@ impl Dbscan {
             let pos = self.cursor[r] as usize;
             self.cursor[r] += 1;
             self.sorted[pos] = *p;
+            self.sx[pos] = f64::from(p[0]);
+            self.sy[pos] = f64::from(p[1]);
+            self.sz[pos] = f64::from(p[2]);
             self.sorted_index[pos] = i as u32;
         }
         // Column (x, y) -> its index; its cells are contiguous in sorted order.
@@ -495,13 +512,13 @@ impl Dbscan {
 
     /// The squared distances from `p` to the nearest and farthest points of cell `q`'s box.
     #[inline]
-    fn box_dist2(&self, p: &[f32; 3], q: usize) -> (f64, f64) {
+    fn box_dist2(&self, p: &[f64; 3], q: usize) -> (f64, f64) {
         let corner = &self.cell_lo[q];
         let (mut near, mut far) = (0.0, 0.0);
         for i in 0..3 {
             let lo = corner[i];
             let hi = lo + self.cell_m;
-            let v = f64::from(p[i]);
+            let v = p[i];
             let n = if v < lo {
                 lo - v
             } else if v > hi {
@@ -518,6 +535,36 @@ impl Dbscan {
 
     fn cell_points(&self, q: usize) -> std::ops::Range<usize> {
         self.start[q] as usize..self.start[q + 1] as usize
+    }
+
+    #[inline]
+    fn point(&self, j: usize) -> [f64; 3] {
+        [self.sx[j], self.sy[j], self.sz[j]]
+    }
+
+    /// The number of points of `range` within eps of `p` (a branch-free loop the compiler vectorises).
+    #[inline]
+    fn count_within(&self, p: &[f64; 3], range: std::ops::Range<usize>, eps2: f64) -> usize {
+        let xs = &self.sx[range.clone()];
+        let ys = &self.sy[range.clone()];
+        let zs = &self.sz[range];
+        xs.iter()
+            .zip(ys)
+            .zip(zs)
+            .map(|((x, y), z)| {
+                let (dx, dy, dz) = (x - p[0], y - p[1], z - p[2]);
+                usize::from(dx * dx + dy * dy + dz * dz <= eps2)
+            })
+            .sum()
+    }
+
+    /// The first core point of `range` within eps of `p`.
+    #[inline]
+    fn core_within(&self, p: &[f64; 3], range: std::ops::Range<usize>, eps2: f64) -> Option<usize> {
+        range.into_iter().find(|&s| {
+            let (dx, dy, dz) = (self.sx[s] - p[0], self.sy[s] - p[1], self.sz[s] - p[2]);
+            self.sorted_core[s] && dx * dx + dy * dy + dz * dz <= eps2
+        })
     }
 
     fn neighbours(&self, r: usize) -> &[u32] {
@@ -552,7 +599,7 @@ impl Dbscan {
                 continue;
             }
             for j in own.clone() {
-                let p = self.sorted[j];
+                let p = self.point(j);
                 let mut count = own.len();
                 for &q in self.neighbours(r) {
                     if count >= min_points {
@@ -562,22 +609,14 @@ impl Dbscan {
                     let cell = self.cell_points(q);
                     if cell.len() <= 2 {
                         // Checking one or two points costs less than the box test.
-                        for s in cell {
-                            if dist2(&p, &self.sorted[s]) <= eps2 {
-                                count += 1;
-                            }
-                        }
+                        count += self.count_within(&p, cell, eps2);
                         continue;
                     }
                     let (near, far) = self.box_dist2(&p, q);
                     if far <= far_eps2 {
-                        count += self.cell_points(q).len();
+                        count += cell.len();
                     } else if near <= near_eps2 {
-                        for s in self.cell_points(q) {
-                            if dist2(&p, &self.sorted[s]) <= eps2 {
-                                count += 1;
-                            }
-                        }
+                        count += self.count_within(&p, cell, eps2);
                     }
                 }
                 if count >= min_points {
@@ -606,14 +645,12 @@ impl Dbscan {
             if !self.sorted_core[i] {
                 continue;
             }
-            let p = &self.sorted[i];
-            if self.box_dist2(p, b).0 > near_eps2 {
+            let p = self.point(i);
+            if self.box_dist2(&p, b).0 > near_eps2 {
                 continue;
             }
-            for j in self.cell_points(b) {
-                if self.sorted_core[j] && dist2(p, &self.sorted[j]) <= eps2 {
-                    return true;
-                }
+            if self.core_within(&p, self.cell_points(b), eps2).is_some() {
+                return true;
             }
         }
         false
@@ -679,17 +716,15 @@ impl Dbscan {
                     labels[i] = self.cell_cluster[r];
                     continue;
                 }
-                let p = &self.sorted[j];
-                'search: for &q in self.neighbours(r) {
+                let p = self.point(j);
+                for &q in self.neighbours(r) {
                     let q = q as usize;
-                    if !self.has_core[q] || self.box_dist2(p, q).0 > near_eps2 {
+                    if !self.has_core[q] || self.box_dist2(&p, q).0 > near_eps2 {
                         continue;
                     }
-                    for s in self.cell_points(q) {
-                        if self.sorted_core[s] && dist2(p, &self.sorted[s]) <= eps2 {
-                            labels[i] = self.cell_cluster[q];
-                            break 'search;
-                        }
+                    if self.core_within(&p, self.cell_points(q), eps2).is_some() {
+                        labels[i] = self.cell_cluster[q];
+                        break;
                     }
                 }
             }
@@ -719,19 +754,13 @@ impl Dbscan {
                 continue;
             }
             for j in self.cell_points(r) {
-                let p = self.sorted[j];
-                let mut count = 0;
-                let cells =
-                    std::iter::once(r).chain(self.neighbours(r).iter().map(|&q| q as usize));
-                'count: for q in cells {
-                    for s in self.cell_points(q) {
-                        if dist2(&p, &self.sorted[s]) <= eps2 {
-                            count += 1;
-                            if count >= min_points {
-                                break 'count;
-                            }
-                        }
+                let p = self.point(j);
+                let mut count = self.count_within(&p, self.cell_points(r), eps2);
+                for &q in self.neighbours(r) {
+                    if count >= min_points {
+                        break;
                     }
+                    count += self.count_within(&p, self.cell_points(q as usize), eps2);
                 }
                 if count >= min_points {
                     core[j] = true;
@@ -758,7 +787,7 @@ impl Dbscan {
                 if !self.sorted_core[j] {
                     continue;
                 }
-                let p = self.sorted[j];
+                let p = self.point(j);
                 // Pairs inside the cell once (s > j), and each neighbour cell pair once (q > r).
                 let later = (j + 1)..self.start[r + 1] as usize;
                 let others = self
@@ -768,7 +797,8 @@ impl Dbscan {
                     .filter(|&q| q > r && self.has_core[q])
                     .flat_map(|q| self.cell_points(q));
                 for s in later.chain(others) {
-                    if self.sorted_core[s] && dist2(&p, &self.sorted[s]) <= eps2 {
+                    let (dx, dy, dz) = (self.sx[s] - p[0], self.sy[s] - p[1], self.sz[s] - p[2]);
+                    if self.sorted_core[s] && dx * dx + dy * dy + dz * dz <= eps2 {
                         let (a, b) = (
                             Self::find_root(&mut parent, j as u32),
                             Self::find_root(&mut parent, s as u32),
@@ -808,19 +838,17 @@ impl Dbscan {
                 if self.sorted_core[j] {
                     continue;
                 }
-                let p = self.sorted[j];
+                let p = self.point(j);
                 let cells =
                     std::iter::once(r).chain(self.neighbours(r).iter().map(|&q| q as usize));
-                'search: for q in cells {
+                for q in cells {
                     if !self.has_core[q] {
                         continue;
                     }
-                    for s in self.cell_points(q) {
-                        if self.sorted_core[s] && dist2(&p, &self.sorted[s]) <= eps2 {
-                            let root = Self::find_root(&mut parent, s as u32) as usize;
-                            labels[self.sorted_index[j] as usize] = root_cluster[root];
-                            break 'search;
-                        }
+                    if let Some(s) = self.core_within(&p, self.cell_points(q), eps2) {
+                        let root = Self::find_root(&mut parent, s as u32) as usize;
+                        labels[self.sorted_index[j] as usize] = root_cluster[root];
+                        break;
                     }
                 }
             }
