@@ -163,6 +163,8 @@ pub struct Dbscan {
     nbr_scratch: Vec<(i64, u32)>,
     stencil_ranges: Vec<(u32, u32)>,
     has_core: Vec<bool>,
+    /// Per cell, the bounds (lo, hi) of its core points.
+    core_bounds: Vec<([f64; 3], [f64; 3])>,
     parent: Vec<u32>,
     cell_cluster: Vec<i32>,
     // Per point in cell order.
@@ -216,6 +218,7 @@ impl Dbscan {
             nbr_scratch: Vec::new(),
             stencil_ranges: Vec::new(),
             has_core: Vec::new(),
+            core_bounds: Vec::new(),
             parent: Vec::new(),
             cell_cluster: Vec::new(),
             sorted: Vec::new(),
@@ -646,7 +649,14 @@ impl Dbscan {
                 continue;
             }
             let p = self.point(i);
-            if self.box_dist2(&p, b).0 > near_eps2 {
+            let (lo, hi) = &self.core_bounds[b];
+            let gap2: f64 = (0..3)
+                .map(|k| {
+                    let g = (lo[k] - p[k]).max(p[k] - hi[k]).max(0.0);
+                    g * g
+                })
+                .sum();
+            if gap2 > near_eps2 {
                 continue;
             }
             if self.core_within(&p, self.cell_points(b), eps2).is_some() {
@@ -656,8 +666,39 @@ impl Dbscan {
         false
     }
 
+    /// The squared distance between the core-point bounds of cells `a` and `b`.
+    fn bounds_dist2(&self, a: usize, b: usize) -> f64 {
+        let ((alo, ahi), (blo, bhi)) = (&self.core_bounds[a], &self.core_bounds[b]);
+        (0..3)
+            .map(|i| {
+                let gap = (blo[i] - ahi[i]).max(alo[i] - bhi[i]).max(0.0);
+                gap * gap
+            })
+            .sum()
+    }
+
     fn merge_cells(&mut self) {
         let cells = self.keys.len();
+        let mut bounds = std::mem::take(&mut self.core_bounds);
+        bounds.clear();
+        for r in 0..cells {
+            let mut lo = [f64::INFINITY; 3];
+            let mut hi = [f64::NEG_INFINITY; 3];
+            if self.has_core[r] {
+                for j in self.cell_points(r) {
+                    if self.sorted_core[j] {
+                        let p = self.point(j);
+                        for i in 0..3 {
+                            lo[i] = lo[i].min(p[i]);
+                            hi[i] = hi[i].max(p[i]);
+                        }
+                    }
+                }
+            }
+            bounds.push((lo, hi));
+        }
+        self.core_bounds = bounds;
+        let near_eps2 = self.eps_m * self.eps_m * (1.0 + 1e-9);
         let mut parent = std::mem::take(&mut self.parent);
         parent.clear();
         parent.extend(0..cells as u32);
@@ -672,7 +713,7 @@ impl Dbscan {
                 }
                 let ra = Self::find_root(&mut parent, a as u32);
                 let rb = Self::find_root(&mut parent, b as u32);
-                if ra != rb && self.cores_touch(a, b) {
+                if ra != rb && self.bounds_dist2(a, b) <= near_eps2 && self.cores_touch(a, b) {
                     let (lo, hi) = (ra.min(rb), ra.max(rb));
                     parent[hi as usize] = lo;
                 }
