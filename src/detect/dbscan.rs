@@ -301,22 +301,43 @@ impl Dbscan {
         // The fine grid (side eps/√3) pays off when its cells hold many points (dense-cell
         // shortcuts); for sparse clouds its 124-cell neighbourhoods cost more than they save, and a
         // grid of side eps with point-level work is faster.
-        self.use_grid(false);
+        // Core flags always come from the coarse grid (side eps, point-level counts in vectorised
+        // loops). Clusters of a sparse cloud then come from a point-level union-find there; for a
+        // dense one that costs too much, and the fine grid (side eps/√3, where a cell's core points
+        // are all within eps of each other) merges whole cells instead.
+        self.use_grid(true);
         self.assign_cells(points)?;
-        let dense = points.len() >= 4 * self.unsorted_keys.len();
+        let dense = points.len() >= 12 * self.unsorted_keys.len();
         self.dense_path = dense;
-        if !dense {
-            self.use_grid(true);
-            self.assign_cells(points)?;
-        }
         self.sort_cells(points);
         self.find_neighbour_cells();
+        self.find_core_points_sparse();
         if dense {
-            self.find_core_points();
+            let mut by_input = std::mem::take(&mut self.core);
+            by_input.clear();
+            by_input.resize(points.len(), false);
+            for (pos, &i) in self.sorted_index.iter().enumerate() {
+                by_input[i as usize] = self.sorted_core[pos];
+            }
+            self.use_grid(false);
+            self.assign_cells(points)?;
+            self.sort_cells(points);
+            self.find_neighbour_cells();
+            self.has_core.clear();
+            self.has_core.resize(self.keys.len(), false);
+            self.sorted_core.clear();
+            self.sorted_core.resize(points.len(), false);
+            for r in 0..self.keys.len() {
+                for pos in self.cell_points(r) {
+                    let core = by_input[self.sorted_index[pos] as usize];
+                    self.sorted_core[pos] = core;
+                    self.has_core[r] |= core;
+                }
+            }
+            self.core = by_input;
             self.merge_cells();
             self.label_points();
         } else {
-            self.find_core_points_sparse();
             self.cluster_points_sparse();
         }
         self.build_members();
