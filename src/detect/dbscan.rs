@@ -7,13 +7,22 @@
 //! is a border point of one such core point's cluster (which one, when several, is unspecified); the rest
 //! is noise.
 //!
-//! The fast route (Gunawan's grid DBSCAN): cells of side eps/√3, so any two points of one cell are within
-//! eps. A cell holding ≥ min_points points is all core without a distance check; other points count
-//! their neighbours from whole cell totals where a neighbour cell lies wholly within eps, checking points
-//! only in the cells the eps-ball cuts, and stop at min_points. Clusters are unions of cells (union-find),
-//! merged when some core pair across two cells is within eps. Cells are found by an open-addressing hash
-//! of their packed index, then sorted so that a grid column's cells are contiguous; all scratch lives in
-//! [`Dbscan`] and is reused from frame to frame.
+//! The fast route, on two grids. The coarse grid (side eps, 27-cell neighbourhoods) decides core points:
+//! each point counts the points within eps in its own and the 26 surrounding cells, in branch-free loops
+//! over f64 coordinate columns, stopping at min_points (a cell whose whole neighbourhood holds fewer
+//! points is skipped without a distance check). The fine grid (side eps/√3, so any two points of one
+//! cell are within eps) merges clusters: a cell's core points are one component, cells are unions
+//! (union-find) merged when some core pair across two cells is within eps, and a border point in a cell
+//! with a core point belongs to that cell's cluster. Which work runs depends on the density, measured
+//! as points per coarse cell:
+//! - sparse (< 12, a LiDAR at metres): core flags and a point-level union-find on the coarse grid;
+//! - dense (≥ 12, a depth camera's surfaces): coarse core flags, then the fine grid merges cells;
+//! - very dense (≥ 60): everything on the fine grid with its shortcuts: a cell of ≥ min_points points
+//!   is all core without a distance check, and other points count whole neighbour cells that lie
+//!   wholly within eps of them from cell totals, checking points only in the cells the eps-ball cuts.
+//!
+//! Cells are found by an open-addressing hash of their packed index, then sorted so that a grid
+//! column's cells are contiguous; all scratch lives in [`Dbscan`] and is reused from frame to frame.
 
 /// The label of a noise point.
 pub const NOISE: i32 = -1;
@@ -24,6 +33,10 @@ const AXIS_MASK: u64 = (1 << AXIS_BITS) - 1;
 /// Cell indices start at this offset so that the ±2 neighbour stencil never goes below zero.
 const PAD: i64 = 2;
 const EMPTY: u64 = u64::MAX;
+/// Mean points per coarse cell from which the fine grid's dense-cell shortcuts decide core points.
+const VERY_DENSE: usize = 60;
+/// Mean points per coarse cell from which clusters are merged on the fine grid.
+const DENSE: usize = 12;
 
 /// Why a cloud cannot be clustered.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -179,8 +192,8 @@ pub struct Dbscan {
     stencil: Vec<(i64, i64)>,
     // Point-level union-find of the sparse path.
     point_parent: Vec<u32>,
-    /// Whether the last call took the fine-grid (dense) path.
-    dense_path: bool,
+    /// The path of the last call: 0 sparse, 1 dense, 2 very dense (for tests).
+    path: u8,
     // Clusters' members (input indices, ascending), CSR.
     member_start: Vec<u32>,
     members: Vec<u32>,
@@ -229,7 +242,7 @@ impl Dbscan {
             sorted_core: Vec::new(),
             stencil: Vec::new(),
             point_parent: Vec::new(),
-            dense_path: false,
+            path: 0,
             member_start: Vec::new(),
             members: Vec::new(),
             clusters: 0,
@@ -307,8 +320,21 @@ impl Dbscan {
         // are all within eps of each other) merges whole cells instead.
         self.use_grid(true);
         self.assign_cells(points)?;
-        let dense = points.len() >= 12 * self.unsorted_keys.len();
-        self.dense_path = dense;
+        let dense = points.len() >= DENSE * self.unsorted_keys.len();
+        let very_dense = points.len() >= VERY_DENSE * self.unsorted_keys.len();
+        self.path = u8::from(dense) + u8::from(very_dense);
+        if very_dense {
+            // Most fine cells hold ≥ min_points points: their shortcuts beat counting.
+            self.use_grid(false);
+            self.assign_cells(points)?;
+            self.sort_cells(points);
+            self.find_neighbour_cells();
+            self.find_core_points();
+            self.merge_cells();
+            self.label_points();
+            self.build_members();
+            return Ok(self.clusters);
+        }
         self.sort_cells(points);
         self.find_neighbour_cells();
         self.find_core_points_sparse();
@@ -959,8 +985,8 @@ pub(crate) mod tests {
     use rand_chacha::ChaCha8Rng;
 
     thread_local! {
-        /// How often each path ran in this thread's oracle checks: [sparse, dense].
-        static PATHS: std::cell::RefCell<[usize; 2]> = const { std::cell::RefCell::new([0; 2]) };
+        /// How often each path ran in this thread's oracle checks: [sparse, dense, very dense].
+        static PATHS: std::cell::RefCell<[usize; 3]> = const { std::cell::RefCell::new([0; 3]) };
     }
 
     /// O(n²) DBSCAN: (labels, core flags), clusters numbered in order of their first core point.
@@ -1012,7 +1038,7 @@ pub(crate) mod tests {
     ) -> (usize, usize, usize) {
         let mut dbscan = Dbscan::new(eps_m, min_points).unwrap();
         let clusters = dbscan.cluster(points).unwrap();
-        PATHS.with(|p| p.borrow_mut()[usize::from(dbscan.dense_path)] += 1);
+        PATHS.with(|p| p.borrow_mut()[usize::from(dbscan.path)] += 1);
         let (want, want_core) = brute_force(points, eps_m, min_points);
         let got = dbscan.labels();
         assert_eq!(dbscan.is_core(), &want_core[..], "core flags");
