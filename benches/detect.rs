@@ -4,8 +4,9 @@
 //!   (fx = fy = 425, cx = 422, cy = 239, 0.5 m up, level; floor, a wall at 3.5 m beyond the area, the
 //!   robot as a cylinder r 0.17 h 0.35 at 1.5 m, one robot-sized box inside the area, 1 cm depth noise).
 //!   Target ≤ 5 ms (stretch 2 ms). Stages are timed separately below it.
-//! - `dbscan/cropped_frame`: DBSCAN (eps 0.03, 30) on that frame's ~200k cropped points, floor included.
-//!   Target ≤ 40 ms (stretch 20 ms).
+//! - `dbscan/cropped_frame`: DBSCAN (eps 0.03, 30) on that frame's cropped points, floor included
+//!   (~139k), and `dbscan/cropped_frame_wall_inside` on the same frame with the wall at 2.45 m, inside
+//!   the area (~200k+). Target ≤ 40 ms for ~200k (stretch 20 ms).
 //! - `detect/cube_20k`: the whole detection on a ~20k-point Cube-like frame. Target ≤ 0.3 ms.
 //!
 //! Run: `cargo bench --bench detect`. The point counts of each stage are printed once.
@@ -212,6 +213,31 @@ fn benches(c: &mut Criterion) {
         b.iter(|| {
             dbscan
                 .cluster(std::hint::black_box(&cropped))
+                .expect("in range")
+        })
+    });
+    // ~200k points: the same frame with the wall moved into the area (2.45 m), cropped, floor kept.
+    let mut walled = camera_scene();
+    walled.solids[2] = Solid::WallX { x_m: 2.45 };
+    let walled = camera_frame(&walled, &Pose::camera(0.5, 0.0), &D435I_848, 0.01, 10.0, 2);
+    let cropped_200k: Vec<[f32; 3]> = walled
+        .points
+        .iter()
+        .filter(|p| area.contains(p))
+        .copied()
+        .collect();
+    let k = dbscan.cluster(&cropped_200k).expect("in range");
+    eprintln!(
+        "dbscan/cropped_frame_wall_inside: {} points, {k} clusters",
+        cropped_200k.len()
+    );
+    cpu_median("cpu/dbscan/cropped_frame_wall_inside", 7, 3, || {
+        std::hint::black_box(dbscan.cluster(&cropped_200k).expect("in range"));
+    });
+    c.bench_function("dbscan/cropped_frame_wall_inside", |b| {
+        b.iter(|| {
+            dbscan
+                .cluster(std::hint::black_box(&cropped_200k))
                 .expect("in range")
         })
     });

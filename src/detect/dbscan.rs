@@ -15,8 +15,10 @@
 //! (union-find) merged when some core pair across two cells is within eps, and a border point in a cell
 //! with a core point belongs to that cell's cluster. Which work runs depends on the density, measured
 //! as points per coarse cell:
-//! - sparse (< 12, a LiDAR at metres): core flags and a point-level union-find on the coarse grid;
-//! - dense (≥ 12, a depth camera's surfaces): coarse core flags, then the fine grid merges cells;
+//! - sparse (< 12, a LiDAR at metres, and fewer than half the points core): core flags and a
+//!   point-level union-find on the coarse grid;
+//! - dense (≥ 12, or at least half the points core: a depth camera's surfaces): coarse core flags,
+//!   then the fine grid merges cells;
 //! - very dense (≥ 60): everything on the fine grid with its shortcuts: a cell of ≥ min_points points
 //!   is all core without a distance check, and other points count whole neighbour cells that lie
 //!   wholly within eps of them from cell totals, checking points only in the cells the eps-ball cuts.
@@ -338,6 +340,11 @@ impl Dbscan {
         self.sort_cells(points);
         self.find_neighbour_cells();
         self.find_core_points_sparse();
+        // Mostly core points make the point-level union-find quadratic in the cell population;
+        // merging fine cells is then cheaper even at moderate density.
+        let cores = self.sorted_core.iter().filter(|&&c| c).count();
+        let dense = dense || 2 * cores >= points.len();
+        self.path = self.path.max(u8::from(dense));
         if dense {
             let mut by_input = std::mem::take(&mut self.core);
             by_input.clear();
