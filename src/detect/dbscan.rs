@@ -177,6 +177,9 @@ pub struct Dbscan {
     nbrs: Vec<u32>,
     nbr_scratch: Vec<(i64, u32)>,
     stencil_ranges: Vec<(u32, u32)>,
+    /// Whether the neighbour lists hold only later cells.
+    forward_only: bool,
+    nbr_scratch_cells: Vec<u32>,
     has_core: Vec<bool>,
     /// Per cell, the bounds (lo, hi) of its core points.
     core_bounds: Vec<([f64; 3], [f64; 3])>,
@@ -232,6 +235,8 @@ impl Dbscan {
             nbrs: Vec::new(),
             nbr_scratch: Vec::new(),
             stencil_ranges: Vec::new(),
+            forward_only: false,
+            nbr_scratch_cells: Vec::new(),
             has_core: Vec::new(),
             core_bounds: Vec::new(),
             parent: Vec::new(),
@@ -330,7 +335,7 @@ impl Dbscan {
             self.use_grid(false);
             self.assign_cells(points)?;
             self.sort_cells(points);
-            self.find_neighbour_cells();
+            self.find_neighbour_cells(false);
             self.find_core_points();
             self.merge_cells();
             self.label_points();
@@ -338,7 +343,7 @@ impl Dbscan {
             return Ok(self.clusters);
         }
         self.sort_cells(points);
-        self.find_neighbour_cells();
+        self.find_neighbour_cells(false);
         self.find_core_points_sparse();
         // Mostly core points make the point-level union-find quadratic in the cell population;
         // merging fine cells is then cheaper even at moderate density.
@@ -355,7 +360,7 @@ impl Dbscan {
             self.use_grid(false);
             self.assign_cells(points)?;
             self.sort_cells(points);
-            self.find_neighbour_cells();
+            self.find_neighbour_cells(true);
             self.has_core.clear();
             self.has_core.resize(self.keys.len(), false);
             self.sorted_core.clear();
@@ -514,7 +519,11 @@ impl Dbscan {
     /// Lists each cell's non-empty neighbour cells (the 5×5×5 or 3×3×3 stencil without itself), nearest
     /// columns first so that neighbour counting tends to stop early (a full sort by offset cost more
     /// than it saved).
-    fn find_neighbour_cells(&mut self) {
+    ///
+    /// With `forward`, only the neighbours after the cell in sorted order (half the stencil): all
+    /// that merging needs.
+    fn find_neighbour_cells(&mut self, forward: bool) {
+        self.forward_only = forward;
         self.nbr_start.clear();
         self.nbrs.clear();
         self.nbr_start.push(0);
@@ -528,6 +537,9 @@ impl Dbscan {
             if own_column != cached_column {
                 ranges.clear();
                 for &(dx, dy) in &self.stencil {
+                    if forward && (dx < 0 || (dx == 0 && dy < 0)) {
+                        continue;
+                    }
                     let column = pack([kx + dx, ky + dy, 0]) >> AXIS_BITS;
                     ranges.push(match self.columns.get(column) {
                         Some(c) => self.column_range[c as usize],
@@ -555,7 +567,7 @@ impl Dbscan {
                         break;
                     }
                     let q = a as usize + first + i;
-                    if q != r {
+                    if q > r || (q < r && !forward) {
                         scratch.push((0, q as u32));
                     }
                 }
@@ -565,6 +577,26 @@ impl Dbscan {
         }
         self.stencil_ranges = ranges;
         self.nbr_scratch = scratch;
+    }
+
+    /// All non-empty neighbour cells of `r`, looked up afresh (for the few cells that need the
+    /// backward half when the lists are forward only).
+    fn all_neighbours(&self, r: usize, out: &mut Vec<u32>) {
+        out.clear();
+        let [kx, ky, kz] = unpack(self.keys[r]);
+        for &(dx, dy) in &self.stencil {
+            let column = pack([kx + dx, ky + dy, 0]) >> AXIS_BITS;
+            let Some(c) = self.columns.get(column) else {
+                continue;
+            };
+            let (a, b) = self.column_range[c as usize];
+            for q in a as usize..b as usize {
+                let z = (self.keys[q] & AXIS_MASK) as i64;
+                if q != r && (z - kz).abs() <= self.reach {
+                    out.push(q as u32);
+                }
+            }
+        }
     }
 
     /// The squared distances from `p` to the nearest and farthest points of cell `q`'s box.
@@ -802,7 +834,16 @@ impl Dbscan {
         let mut core = std::mem::take(&mut self.core);
         core.clear();
         core.resize(n, false);
+        let mut around = std::mem::take(&mut self.nbr_scratch_cells);
         for r in 0..self.keys.len() {
+            if !self.has_core[r] {
+                if self.forward_only {
+                    self.all_neighbours(r, &mut around);
+                } else {
+                    around.clear();
+                    around.extend_from_slice(self.neighbours(r));
+                }
+            }
             for j in self.cell_points(r) {
                 let i = self.sorted_index[j] as usize;
                 core[i] = self.sorted_core[j];
@@ -812,7 +853,7 @@ impl Dbscan {
                     continue;
                 }
                 let p = self.point(j);
-                for &q in self.neighbours(r) {
+                for &q in &around {
                     let q = q as usize;
                     if !self.has_core[q] || self.box_dist2(&p, q).0 > near_eps2 {
                         continue;
@@ -824,6 +865,7 @@ impl Dbscan {
                 }
             }
         }
+        self.nbr_scratch_cells = around;
         self.labels = labels;
         self.core = core;
     }
