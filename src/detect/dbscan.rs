@@ -792,16 +792,19 @@ impl Dbscan {
             if !self.has_core[a] {
                 continue;
             }
+            // a's root, kept current through its own unions (roots only ever move to smaller
+            // indices, and only a's unions change a's root while a is processed).
+            let mut ra = Self::find_root(&mut parent, a as u32);
             for &b in self.neighbours(a) {
                 let b = b as usize;
                 if b < a || !self.has_core[b] {
                     continue;
                 }
-                let ra = Self::find_root(&mut parent, a as u32);
                 let rb = Self::find_root(&mut parent, b as u32);
                 if ra != rb && self.bounds_dist2(a, b) <= near_eps2 && self.cores_touch(a, b) {
                     let (lo, hi) = (ra.min(rb), ra.max(rb));
                     parent[hi as usize] = lo;
+                    ra = lo;
                 }
             }
         }
