@@ -1,0 +1,221 @@
+//! The fine grid's work (cells of side eps/√3, any two points of one cell within eps): core points with
+//! the dense-cell and whole-cell shortcuts, cell merging by union-find, and labels.
+
+use super::{Dbscan, NOISE};
+
+impl Dbscan {
+    /// Core flags on the fine grid: dense cells are all core; other points count whole neighbour cells
+    /// wholly within eps from their totals and check points only where the eps-ball cuts a cell.
+    pub(super) fn find_core_points(&mut self) {
+        let eps2 = self.eps_m * self.eps_m;
+        // Margins against rounding at cell boundaries (relative 1e-9, far above f64 error).
+        let (near_eps2, far_eps2) = (eps2 * (1.0 + 1e-9), eps2 * (1.0 - 1e-9));
+        let min_points = self.min_points;
+        let mut core = std::mem::take(&mut self.sorted_core);
+        core.clear();
+        core.resize(self.sorted.len(), false);
+        self.has_core.clear();
+        self.has_core.resize(self.keys.len(), false);
+        for r in 0..self.keys.len() {
+            let own = self.cell_points(r);
+            if own.len() >= min_points {
+                core[own.clone()].fill(true);
+                self.has_core[r] = true;
+                continue;
+            }
+            // Even all points of all neighbour cells are too few: no core point here.
+            let reachable: usize = own.len()
+                + self
+                    .neighbours(r)
+                    .iter()
+                    .map(|&q| self.cell_points(q as usize).len())
+                    .sum::<usize>();
+            if reachable < min_points {
+                continue;
+            }
+            for j in own.clone() {
+                let p = self.point(j);
+                let mut count = own.len();
+                for &q in self.neighbours(r) {
+                    if count >= min_points {
+                        break;
+                    }
+                    let q = q as usize;
+                    let cell = self.cell_points(q);
+                    if cell.len() <= 2 {
+                        // Checking one or two points costs less than the box test.
+                        count += self.count_within(&p, cell, eps2);
+                        continue;
+                    }
+                    let (near, far) = self.box_dist2(&p, q);
+                    if far <= far_eps2 {
+                        count += cell.len();
+                    } else if near <= near_eps2 {
+                        count += self.count_within(&p, cell, eps2);
+                    }
+                }
+                if count >= min_points {
+                    core[j] = true;
+                    self.has_core[r] = true;
+                }
+            }
+        }
+        self.sorted_core = core;
+    }
+
+    pub(super) fn find_root(parent: &mut [u32], mut a: u32) -> u32 {
+        while parent[a as usize] != a {
+            let up = parent[parent[a as usize] as usize];
+            parent[a as usize] = up;
+            a = up;
+        }
+        a
+    }
+
+    /// True when some core point of cell `a` lies within eps of some core point of cell `b`.
+    pub(super) fn cores_touch(&self, a: usize, b: usize) -> bool {
+        let eps2 = self.eps_m * self.eps_m;
+        let near_eps2 = eps2 * (1.0 + 1e-9);
+        for i in self.cell_points(a) {
+            if !self.sorted_core[i] {
+                continue;
+            }
+            let p = self.point(i);
+            let (lo, hi) = &self.core_bounds[b];
+            let gap2: f64 = (0..3)
+                .map(|k| {
+                    let g = (lo[k] - p[k]).max(p[k] - hi[k]).max(0.0);
+                    g * g
+                })
+                .sum();
+            if gap2 > near_eps2 {
+                continue;
+            }
+            if self.core_within(&p, self.cell_points(b), eps2).is_some() {
+                return true;
+            }
+        }
+        false
+    }
+
+    /// The squared distance between the core-point bounds of cells `a` and `b`.
+    pub(super) fn bounds_dist2(&self, a: usize, b: usize) -> f64 {
+        let ((alo, ahi), (blo, bhi)) = (&self.core_bounds[a], &self.core_bounds[b]);
+        (0..3)
+            .map(|i| {
+                let gap = (blo[i] - ahi[i]).max(alo[i] - bhi[i]).max(0.0);
+                gap * gap
+            })
+            .sum()
+    }
+
+    pub(super) fn merge_cells(&mut self) {
+        let cells = self.keys.len();
+        let mut bounds = std::mem::take(&mut self.core_bounds);
+        bounds.clear();
+        for r in 0..cells {
+            let mut lo = [f64::INFINITY; 3];
+            let mut hi = [f64::NEG_INFINITY; 3];
+            if self.has_core[r] {
+                for j in self.cell_points(r) {
+                    if self.sorted_core[j] {
+                        let p = self.point(j);
+                        for i in 0..3 {
+                            lo[i] = lo[i].min(p[i]);
+                            hi[i] = hi[i].max(p[i]);
+                        }
+                    }
+                }
+            }
+            bounds.push((lo, hi));
+        }
+        self.core_bounds = bounds;
+        let near_eps2 = self.eps_m * self.eps_m * (1.0 + 1e-9);
+        let mut parent = std::mem::take(&mut self.parent);
+        parent.clear();
+        parent.extend(0..cells as u32);
+        for a in 0..cells {
+            if !self.has_core[a] {
+                continue;
+            }
+            // a's root, kept current through its own unions (roots only ever move to smaller
+            // indices, and only a's unions change a's root while a is processed).
+            let mut ra = Self::find_root(&mut parent, a as u32);
+            for &b in self.neighbours(a) {
+                let b = b as usize;
+                if b < a || !self.has_core[b] {
+                    continue;
+                }
+                let rb = Self::find_root(&mut parent, b as u32);
+                if ra != rb && self.bounds_dist2(a, b) <= near_eps2 && self.cores_touch(a, b) {
+                    let (lo, hi) = (ra.min(rb), ra.max(rb));
+                    parent[hi as usize] = lo;
+                    ra = lo;
+                }
+            }
+        }
+        // Cluster indices in sorted cell order.
+        self.cell_cluster.clear();
+        self.cell_cluster.resize(cells, NOISE);
+        let mut clusters = 0i32;
+        for a in 0..cells {
+            if !self.has_core[a] {
+                continue;
+            }
+            let root = Self::find_root(&mut parent, a as u32) as usize;
+            if self.cell_cluster[root] == NOISE {
+                self.cell_cluster[root] = clusters;
+                clusters += 1;
+            }
+            self.cell_cluster[a] = self.cell_cluster[root];
+        }
+        self.parent = parent;
+        self.clusters = clusters as usize;
+    }
+
+    pub(super) fn label_points(&mut self) {
+        let eps2 = self.eps_m * self.eps_m;
+        let near_eps2 = eps2 * (1.0 + 1e-9);
+        let n = self.sorted.len();
+        let mut labels = std::mem::take(&mut self.labels);
+        labels.clear();
+        labels.resize(n, NOISE);
+        let mut core = std::mem::take(&mut self.core);
+        core.clear();
+        core.resize(n, false);
+        let mut around = std::mem::take(&mut self.nbr_scratch_cells);
+        for r in 0..self.keys.len() {
+            if !self.has_core[r] {
+                if self.forward_only {
+                    self.all_neighbours(r, &mut around);
+                } else {
+                    around.clear();
+                    around.extend_from_slice(self.neighbours(r));
+                }
+            }
+            for j in self.cell_points(r) {
+                let i = self.sorted_index[j] as usize;
+                core[i] = self.sorted_core[j];
+                if self.has_core[r] {
+                    // Core, or a border point within eps of its own cell's core points.
+                    labels[i] = self.cell_cluster[r];
+                    continue;
+                }
+                let p = self.point(j);
+                for &q in &around {
+                    let q = q as usize;
+                    if !self.has_core[q] || self.box_dist2(&p, q).0 > near_eps2 {
+                        continue;
+                    }
+                    if self.core_within(&p, self.cell_points(q), eps2).is_some() {
+                        labels[i] = self.cell_cluster[q];
+                        break;
+                    }
+                }
+            }
+        }
+        self.nbr_scratch_cells = around;
+        self.labels = labels;
+        self.core = core;
+    }
+}

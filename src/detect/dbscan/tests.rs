@@ -1,0 +1,286 @@
+//! DBSCAN against an O(n²) oracle on random clouds, edge cases, and order invariance (proptest).
+use super::*;
+use proptest::prelude::*;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+thread_local! {
+    /// How often each path ran in this thread's oracle checks: [sparse, dense, very dense].
+    static PATHS: std::cell::RefCell<[usize; 3]> = const { std::cell::RefCell::new([0; 3]) };
+}
+
+/// O(n²) DBSCAN: (labels, core flags), clusters numbered in order of their first core point.
+pub(crate) fn brute_force(
+    points: &[[f32; 3]],
+    eps_m: f64,
+    min_points: usize,
+) -> (Vec<i32>, Vec<bool>) {
+    let n = points.len();
+    let eps2 = eps_m * eps_m;
+    let nbrs: Vec<Vec<usize>> = (0..n)
+        .map(|i| {
+            (0..n)
+                .filter(|&j| dist2(&points[i], &points[j]) <= eps2)
+                .collect()
+        })
+        .collect();
+    let core: Vec<bool> = nbrs.iter().map(|v| v.len() >= min_points).collect();
+    let mut labels = vec![NOISE; n];
+    let mut next = 0;
+    for s in 0..n {
+        if !core[s] || labels[s] != NOISE {
+            continue;
+        }
+        let mut stack = vec![s];
+        labels[s] = next;
+        while let Some(i) = stack.pop() {
+            for &j in &nbrs[i] {
+                if labels[j] == NOISE {
+                    labels[j] = next;
+                    if core[j] {
+                        stack.push(j);
+                    }
+                }
+            }
+        }
+        next += 1;
+    }
+    (labels, core)
+}
+
+/// Asserts the grid result equals the brute force one: same core points, same noise, the same
+/// partition of core points, and every border point in the cluster of a core point within eps.
+/// Returns (clusters, noise points, border points) so callers can check the case was not trivial.
+pub(crate) fn assert_matches_brute_force(
+    points: &[[f32; 3]],
+    eps_m: f64,
+    min_points: usize,
+) -> (usize, usize, usize) {
+    let mut dbscan = Dbscan::new(eps_m, min_points).unwrap();
+    let clusters = dbscan.cluster(points).unwrap();
+    PATHS.with(|p| p.borrow_mut()[usize::from(dbscan.path)] += 1);
+    let (want, want_core) = brute_force(points, eps_m, min_points);
+    let got = dbscan.labels();
+    assert_eq!(dbscan.is_core(), &want_core[..], "core flags");
+    let want_clusters = want.iter().copied().max().map_or(0, |m| (m + 1) as usize);
+    assert_eq!(clusters, want_clusters, "cluster count");
+    let mut map = vec![NOISE; clusters];
+    let mut back = vec![NOISE; clusters];
+    for i in 0..points.len() {
+        assert_eq!(got[i] == NOISE, want[i] == NOISE, "noise flag of point {i}");
+        if want_core[i] {
+            let (g, w) = (got[i] as usize, want[i] as usize);
+            assert!(
+                map[w] == NOISE || map[w] == g as i32,
+                "core partition differs"
+            );
+            assert!(
+                back[g] == NOISE || back[g] == w as i32,
+                "core partition differs"
+            );
+            map[w] = g as i32;
+            back[g] = w as i32;
+        }
+    }
+    let eps2 = eps_m * eps_m;
+    for i in 0..points.len() {
+        if got[i] != NOISE && !want_core[i] {
+            let ok = (0..points.len())
+                .any(|j| want_core[j] && got[j] == got[i] && dist2(&points[i], &points[j]) <= eps2);
+            assert!(
+                ok,
+                "border point {i} is not near a core point of its cluster"
+            );
+        }
+    }
+    // Members list the labels.
+    let mut total = 0;
+    for k in 0..clusters {
+        for &m in dbscan.members(k) {
+            assert_eq!(got[m as usize], k as i32);
+        }
+        total += dbscan.members(k).len();
+    }
+    assert_eq!(total, got.iter().filter(|&&l| l != NOISE).count());
+    let noise = got.iter().filter(|&&l| l == NOISE).count();
+    let border = (0..points.len())
+        .filter(|&i| got[i] != NOISE && !want_core[i])
+        .count();
+    (clusters, noise, border)
+}
+
+/// Gaussian blobs of various densities plus uniform noise in a 1 m cube.
+pub(crate) fn random_cloud(
+    seed: u64,
+    blobs: usize,
+    per_blob: usize,
+    noise: usize,
+) -> Vec<[f32; 3]> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut out = Vec::new();
+    for _ in 0..blobs {
+        let c = [
+            rng.random::<f64>(),
+            rng.random::<f64>(),
+            rng.random::<f64>(),
+        ];
+        let sigma = rng.random_range(0.01..0.06);
+        for _ in 0..per_blob {
+            // Box-Muller per axis.
+            let p: [f32; 3] = std::array::from_fn(|i| {
+                let (u1, u2): (f64, f64) = (rng.random_range(1e-12..1.0), rng.random());
+                let g = (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos();
+                (c[i] + sigma * g) as f32
+            });
+            out.push(p);
+        }
+    }
+    for _ in 0..noise {
+        out.push([rng.random(), rng.random(), rng.random()]);
+    }
+    out
+}
+
+#[test]
+fn empty_cloud_has_no_cluster() {
+    let mut d = Dbscan::new(0.03, 30).unwrap();
+    assert_eq!(d.cluster(&[]).unwrap(), 0);
+    assert!(d.labels().is_empty() && d.members(0).is_empty());
+}
+
+#[test]
+fn one_point() {
+    let mut d = Dbscan::new(0.03, 1).unwrap();
+    assert_eq!(d.cluster(&[[1.0, 2.0, 3.0]]).unwrap(), 1);
+    assert_eq!(d.labels(), &[0]);
+    let mut d = Dbscan::new(0.03, 2).unwrap();
+    assert_eq!(d.cluster(&[[1.0, 2.0, 3.0]]).unwrap(), 0);
+    assert_eq!(d.labels(), &[NOISE]);
+}
+
+#[test]
+fn bad_parameters_and_huge_extents_are_errors() {
+    assert!(Dbscan::new(0.0, 3).is_err());
+    assert!(Dbscan::new(f64::NAN, 3).is_err());
+    assert!(Dbscan::new(0.1, 0).is_err());
+    let mut d = Dbscan::new(0.03, 2).unwrap();
+    let far = [[0.0, 0.0, 0.0], [1e9, 0.0, 0.0]];
+    assert!(matches!(d.cluster(&far), Err(DbscanError::TooLarge { .. })));
+    // Still usable afterwards.
+    assert_eq!(d.cluster(&[[0.0; 3], [0.01, 0.0, 0.0]]).unwrap(), 1);
+}
+
+#[test]
+fn self_is_counted_and_eps_is_inclusive() {
+    // Three points 0.03 apart on a line: the middle has 3 neighbours (itself included).
+    let pts = [[0.0, 0.0, 0.0], [0.03, 0.0, 0.0], [0.06, 0.0, 0.0]];
+    let mut d = Dbscan::new(0.0300001, 3).unwrap();
+    assert_eq!(d.cluster(&pts).unwrap(), 1);
+    assert_eq!(d.is_core(), &[false, true, false]);
+    assert_eq!(d.labels(), &[0, 0, 0]);
+    let mut d = Dbscan::new(0.0300001, 4).unwrap();
+    assert_eq!(d.cluster(&pts).unwrap(), 0);
+}
+
+#[test]
+fn duplicates_in_one_cell() {
+    let pts = vec![[0.5f32, 0.5, 0.5]; 40];
+    let mut d = Dbscan::new(0.03, 30).unwrap();
+    assert_eq!(d.cluster(&pts).unwrap(), 1);
+    assert!(d.is_core().iter().all(|&c| c));
+    assert_eq!(d.members(0).len(), 40);
+}
+
+#[test]
+fn matches_brute_force_on_random_clouds() {
+    let (mut multi, mut noise, mut border) = (0, 0, 0);
+    for seed in 0..6u64 {
+        let pts = random_cloud(seed, 6, 250, 400);
+        for (eps, min_points) in [(0.03, 30), (0.02, 5), (0.05, 10), (0.08, 60), (0.01, 2)] {
+            let (k, n, b) = assert_matches_brute_force(&pts, eps, min_points);
+            multi += usize::from(k > 1);
+            noise += n;
+            border += b;
+        }
+    }
+    // The cases exercise several clusters, noise and border points.
+    assert!(
+        multi >= 20 && noise > 1000 && border > 100,
+        "{multi} {noise} {border}"
+    );
+}
+
+#[test]
+fn matches_brute_force_on_a_dense_surface() {
+    // A 3.5 mm grid on two planes, like a depth camera's view of a box at 1.5 m.
+    let mut pts = Vec::new();
+    for i in 0..60 {
+        for j in 0..60 {
+            pts.push([i as f32 * 0.0035, j as f32 * 0.0035, 1.5]);
+            pts.push([0.0, i as f32 * 0.0035, 1.5 + j as f32 * 0.0035]);
+        }
+    }
+    pts.extend(
+        random_cloud(9, 0, 0, 300)
+            .iter()
+            .map(|p| [p[0] * 0.3, p[1] * 0.3, 1.4 + p[2] * 0.3]),
+    );
+    let (k, _, _) = assert_matches_brute_force(&pts, 0.03, 30);
+    assert_eq!(k, 1);
+    let (_, noise, border) = assert_matches_brute_force(&pts, 0.01, 25);
+    assert!(noise >= 250 && border > 0, "{noise} {border}");
+}
+
+#[test]
+fn buffers_are_reused_across_frames() {
+    let mut d = Dbscan::new(0.03, 10).unwrap();
+    let big = random_cloud(1, 5, 400, 200);
+    let small = random_cloud(2, 2, 100, 50);
+    d.cluster(&big).unwrap();
+    let cap = (
+        d.sorted.capacity(),
+        d.nbrs.capacity(),
+        d.table.slots.capacity(),
+    );
+    d.cluster(&small).unwrap();
+    d.cluster(&big).unwrap();
+    assert_eq!(
+        cap,
+        (
+            d.sorted.capacity(),
+            d.nbrs.capacity(),
+            d.table.slots.capacity()
+        )
+    );
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(32))]
+    /// Core and noise sets do not depend on the order of the points; clusters equal up to border points.
+    #[test]
+    fn core_and_noise_do_not_depend_on_order(seed in 0u64..10_000, shuffle in 0u64..10_000,
+                                             eps in 0.02f64..0.07, min_points in 2usize..40) {
+        let pts = random_cloud(seed, 4, 150, 200);
+        let mut order: Vec<usize> = (0..pts.len()).collect();
+        let mut rng = ChaCha8Rng::seed_from_u64(shuffle);
+        for i in (1..order.len()).rev() {
+            order.swap(i, rng.random_range(0..=i));
+        }
+        let shuffled: Vec<[f32; 3]> = order.iter().map(|&i| pts[i]).collect();
+        let mut a = Dbscan::new(eps, min_points).unwrap();
+        let mut b = Dbscan::new(eps, min_points).unwrap();
+        let ka = a.cluster(&pts).unwrap();
+        let kb = b.cluster(&shuffled).unwrap();
+        prop_assert_eq!(ka, kb);
+        let mut map = vec![NOISE; ka];
+        for (new, &old) in order.iter().enumerate() {
+            prop_assert_eq!(a.is_core()[old], b.is_core()[new]);
+            prop_assert_eq!(a.labels()[old] == NOISE, b.labels()[new] == NOISE);
+            if a.is_core()[old] {
+                let (la, lb) = (a.labels()[old] as usize, b.labels()[new]);
+                prop_assert!(map[la] == NOISE || map[la] == lb);
+                map[la] = lb;
+            }
+        }
+    }
+}
