@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use rayon::prelude::*;
 use startrack::Sensor;
+use startrack::io::mcap_write::{McapRecorder, OdometryData, topics};
 use startrack::io::pcd;
 use startrack::io::truth::{StampRow, TruthRow, write_timestamps, write_truth};
 use startrack::sim::{Resolution, Scenario, Scene, Simulator, StereoModel, Trajectory};
@@ -43,9 +44,29 @@ pub struct Args {
     /// D435i: keep invalid pixels as NaN points (an organized width × height cloud).
     #[arg(long)]
     pub organized: bool,
+    /// Output format: `pcd` (DIR/frames/NNNNNN.pcd) or `mcap` (DIR/run.mcap, a rosbag2 MCAP with the
+    /// points as sensor_msgs/msg/PointCloud2 on /points, in the sensor frame, and the truth as
+    /// nav_msgs/msg/Odometry on /truth, in the floor frame).
+    #[arg(long, value_enum, default_value_t = Format::Pcd)]
+    pub format: Format,
     /// Rerun a saved `scenario.toml` (the options above then override its values).
     #[arg(long, value_name = "FILE", conflicts_with_all = ["sensor", "trajectory"])]
     pub scenario: Option<PathBuf>,
+}
+
+/// How `simulate` writes the frames.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    Pcd,
+    Mcap,
+}
+
+/// The ROS frame ids the sensors' drivers use.
+fn sensor_frame_id(sensor: Sensor) -> &'static str {
+    match sensor {
+        Sensor::Cube1 => "lidar",
+        Sensor::D435i => "camera_depth_optical_frame",
+    }
 }
 
 fn build_scenario(args: &Args) -> anyhow::Result<Scenario> {
@@ -84,12 +105,35 @@ fn build_scenario(args: &Args) -> anyhow::Result<Scenario> {
     Ok(s)
 }
 
+/// The truth as Odometry: pose and twist in the floor frame, no covariance (it is exact).
+fn truth_odometry(t: &TruthRow) -> OdometryData {
+    OdometryData {
+        x_m: t.x_m,
+        y_m: t.y_m,
+        heading_rad: t.heading_rad,
+        vx_mps: t.vx_mps,
+        vy_mps: t.vy_mps,
+        yaw_rate_rps: 0.0,
+        position_cov_m2: None,
+        child_frame_id: "robot".into(),
+    }
+}
+
 pub fn run(args: Args) -> anyhow::Result<()> {
     let scenario = build_scenario(&args)?;
     let sim = Simulator::new(&scenario).context("preparing the simulation")?;
     let frames_dir = args.out.join("frames");
-    std::fs::create_dir_all(&frames_dir)
-        .with_context(|| format!("creating {}", frames_dir.display()))?;
+    let dir = if args.format == Format::Pcd {
+        &frames_dir
+    } else {
+        &args.out
+    };
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let mut mcap = match args.format {
+        Format::Pcd => None,
+        Format::Mcap => Some(McapRecorder::create(&args.out.join("run.mcap"))?),
+    };
+    let frame_id = sensor_frame_id(scenario.sensor.kind);
     let scenario_path = args.out.join("scenario.toml");
     std::fs::write(&scenario_path, scenario.to_toml())
         .with_context(|| format!("writing {}", scenario_path.display()))?;
@@ -106,30 +150,43 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut stamps: Vec<StampRow> = Vec::with_capacity(n);
     let batch = 32;
     for start in (0..n).step_by(batch) {
-        let rows: Vec<anyhow::Result<(StampRow, TruthRow)>> = (start..(start + batch).min(n))
+        let rows: Vec<anyhow::Result<(StampRow, TruthRow, Option<startrack::PointCloud>)>> = (start
+            ..(start + batch).min(n))
             .into_par_iter()
             .map(|i| {
                 let (frame, row) = sim.frame(i);
                 let file = format!("{i:06}.pcd");
-                pcd::write_file(&frames_dir.join(&file), &frame.cloud)?;
-                Ok((
-                    StampRow {
-                        file,
-                        stamp_s: frame.stamp_s,
-                    },
-                    row,
-                ))
+                let cloud = match args.format {
+                    Format::Pcd => {
+                        pcd::write_file(&frames_dir.join(&file), &frame.cloud)?;
+                        None
+                    }
+                    Format::Mcap => Some(frame.cloud),
+                };
+                let stamp = StampRow {
+                    file,
+                    stamp_s: frame.stamp_s,
+                };
+                Ok((stamp, row, cloud))
             })
             .collect();
         for r in rows {
-            let (s, t) = r?;
+            let (s, t, cloud) = r?;
+            if let (Some(m), Some(cloud)) = (&mut mcap, cloud) {
+                m.write_cloud(topics::POINTS, frame_id, s.stamp_s, &cloud)?;
+                m.write_odometry(topics::TRUTH, "floor", t.stamp_s, &truth_odometry(&t))?;
+            }
             stamps.push(s);
             truth.push(t);
         }
         bar.inc((n - start).min(batch) as u64);
     }
     bar.finish_and_clear();
-    write_timestamps(&args.out.join("timestamps.csv"), &stamps)?;
+    if let Some(m) = mcap {
+        m.finish()?;
+    } else {
+        write_timestamps(&args.out.join("timestamps.csv"), &stamps)?;
+    }
     write_truth(&args.out.join("truth.csv"), &truth)?;
     let visible = truth.iter().filter(|t| t.visible_points >= 50).count();
     println!(
