@@ -1,0 +1,249 @@
+//! The binary end to end on a short simulated Cube run: simulate (PCD and MCAP), info, detect,
+//! track with --truth and --mcap, eval, config; and clear errors for bad input.
+
+use std::path::Path;
+use std::process::Command;
+
+fn startrack(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_startrack"))
+        .args(args)
+        .output()
+        .expect("the startrack binary runs")
+}
+
+fn ok(args: &[&str]) -> String {
+    let out = startrack(args);
+    assert!(
+        out.status.success(),
+        "startrack {args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).expect("UTF-8 output")
+}
+
+fn csv_rows(path: &Path) -> Vec<Vec<String>> {
+    let text = std::fs::read_to_string(path).expect("the CSV exists");
+    text.lines()
+        .map(|l| l.split(',').map(str::to_string).collect())
+        .collect()
+}
+
+#[test]
+fn simulate_track_and_evaluate_a_cube_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = dir.path().join("sim");
+    let s = sim.to_str().unwrap();
+    ok(&[
+        "simulate",
+        "--sensor",
+        "cube1",
+        "--trajectory",
+        "straight",
+        "--out",
+        s,
+        "--duration-s",
+        "4",
+    ]);
+    let frames = std::fs::read_dir(sim.join("frames")).unwrap().count();
+    assert!(frames >= 15, "{frames} frames for 4 s at 4.4 Hz");
+
+    let info = ok(&["info", s]);
+    assert!(info.contains(&format!("frames: {frames}")), "{info}");
+
+    let out = dir.path().join("out");
+    let o = out.to_str().unwrap();
+    let mcap = dir.path().join("run.mcap");
+    let stdout = ok(&[
+        "track",
+        s,
+        "--sensor",
+        "cube1",
+        "--out",
+        o,
+        "--truth",
+        "--mcap",
+        mcap.to_str().unwrap(),
+    ]);
+    assert!(stdout.contains("detection rate"), "{stdout}");
+
+    // One row per input frame in each CSV, with the DESIGN.md headers.
+    let detections = csv_rows(&out.join("detections.csv"));
+    assert_eq!(
+        detections[0].join(","),
+        "frame,stamp_s,detected,cost,points,x_m,y_m,z_m,l1_m,l2_m,l3_m"
+    );
+    assert_eq!(detections.len(), frames + 1);
+    let tracks = csv_rows(&out.join("tracks.csv"));
+    assert_eq!(&tracks[0][..4], ["frame", "stamp_s", "status", "x_m"]);
+    assert_eq!(tracks[0].last().unwrap(), "r9_m");
+    assert_eq!(tracks.len(), frames + 1);
+
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["frames"], frames);
+    let fraction = summary["detected_fraction"].as_f64().unwrap();
+    let detected = detections[1..].iter().filter(|r| r[2] == "true").count();
+    assert!((fraction - detected as f64 / frames as f64).abs() < 1e-12);
+    for stage in ["detect", "track", "total"] {
+        assert!(summary["latency_ms"][stage]["median"].as_f64().unwrap() >= 0.0);
+    }
+    let eval: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("eval.json")).unwrap()).unwrap();
+    assert_eq!(eval["frames"], frames);
+
+    // The MCAP holds the points, the track and its contour, readable with the mcap crate.
+    let bytes = std::fs::read(&mcap).unwrap();
+    let mut counts = std::collections::BTreeMap::new();
+    for message in mcap::MessageStream::new(&bytes).unwrap() {
+        let message = message.unwrap();
+        let schema = message.channel.schema.as_ref().unwrap();
+        assert_eq!(schema.encoding, "ros2msg");
+        assert_eq!(message.channel.message_encoding, "cdr");
+        *counts
+            .entry((message.channel.topic.clone(), schema.name.clone()))
+            .or_insert(0usize) += 1;
+    }
+    let count = |topic: &str, ty: &str| counts.get(&(topic.to_string(), ty.to_string())).copied();
+    assert_eq!(
+        count("/points", "sensor_msgs/msg/PointCloud2"),
+        Some(frames)
+    );
+    let tracked = tracks[1..].iter().filter(|r| r[2] != "none").count();
+    assert_eq!(
+        count("/startrack/track", "nav_msgs/msg/Odometry").unwrap_or(0),
+        tracked
+    );
+    assert_eq!(
+        count("/startrack/contour", "geometry_msgs/msg/PolygonStamped").unwrap_or(0),
+        tracked
+    );
+
+    // `eval` on the same files agrees with `track --truth`.
+    let eval_out = dir.path().join("eval2.json");
+    ok(&[
+        "eval",
+        "--truth",
+        sim.join("truth.csv").to_str().unwrap(),
+        "--tracks",
+        out.join("tracks.csv").to_str().unwrap(),
+        "--detections",
+        out.join("detections.csv").to_str().unwrap(),
+        "--summary",
+        out.join("summary.json").to_str().unwrap(),
+        "--json",
+        eval_out.to_str().unwrap(),
+    ]);
+    let eval2: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(eval_out).unwrap()).unwrap();
+    assert_eq!(eval2["detection_rate"], eval["detection_rate"]);
+    assert_eq!(eval2["position_rmse_m"], eval["position_rmse_m"]);
+}
+
+#[test]
+fn simulated_mcap_reads_back_the_same_points_as_the_pcd_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let (pcd, mcap) = (dir.path().join("pcd"), dir.path().join("mcap"));
+    for (out, format) in [(&pcd, "pcd"), (&mcap, "mcap")] {
+        ok(&[
+            "simulate",
+            "--sensor",
+            "cube1",
+            "--trajectory",
+            "turn",
+            "--duration-s",
+            "1.5",
+            "--seed",
+            "7",
+            "--out",
+            out.to_str().unwrap(),
+            "--format",
+            format,
+        ]);
+    }
+    let options = startrack::io::OpenOptions::default();
+    let a: Vec<_> = startrack::io::open_input(&pcd, &options)
+        .unwrap()
+        .map(Result::unwrap)
+        .collect();
+    let b: Vec<_> = startrack::io::open_input(&mcap.join("run.mcap"), &options)
+        .unwrap()
+        .map(Result::unwrap)
+        .collect();
+    assert!(a.len() >= 6);
+    assert_eq!(a.len(), b.len());
+    for (fa, fb) in a.iter().zip(&b) {
+        assert_eq!(fa.cloud.points, fb.cloud.points);
+        assert!(
+            (fa.stamp_s - fb.stamp_s).abs() < 1e-9,
+            "{} vs {}",
+            fa.stamp_s,
+            fb.stamp_s
+        );
+    }
+    assert_eq!(
+        std::fs::read(pcd.join("truth.csv")).unwrap(),
+        std::fs::read(mcap.join("truth.csv")).unwrap()
+    );
+}
+
+#[test]
+fn config_prints_a_preset_that_reads_back() {
+    let text = ok(&["config", "--sensor", "d435i"]);
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("c.toml");
+    std::fs::write(&path, &text).unwrap();
+    let again = ok(&[
+        "config",
+        "--sensor",
+        "d435i",
+        "--config",
+        path.to_str().unwrap(),
+    ]);
+    assert_eq!(text, again);
+    std::fs::write(&path, "[cluster]\neps = 0.05\n").unwrap();
+    let out = startrack(&[
+        "config",
+        "--sensor",
+        "d435i",
+        "--config",
+        path.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("eps") && err.contains("c.toml"), "{err}");
+}
+
+#[test]
+fn bad_inputs_are_one_line_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("nothing-here");
+    let out = startrack(&[
+        "track",
+        missing.to_str().unwrap(),
+        "--sensor",
+        "cube1",
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.starts_with("startrack: error:") && err.contains("nothing-here"),
+        "{err}"
+    );
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    // A cloud file that is not a point cloud.
+    let bad = dir.path().join("bad.pcd");
+    std::fs::write(&bad, "VERSION 0.7\nFIELDS x y\n").unwrap();
+    let out = startrack(&[
+        "detect",
+        bad.to_str().unwrap(),
+        "--sensor",
+        "d435i",
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("bad.pcd"), "{err}");
+}
