@@ -91,6 +91,9 @@ fn simulate_track_and_evaluate_a_cube_run() {
         serde_json::from_str(&std::fs::read_to_string(out.join("eval.json")).unwrap()).unwrap();
     assert_eq!(eval["frames"], frames);
 
+    let svg = std::fs::read_to_string(out.join("tracks.svg")).unwrap();
+    assert!(roxmltree::Document::parse(&svg).is_ok() && svg.contains("true path"));
+
     // The MCAP holds the points, the track and its contour, readable with the mcap crate.
     let bytes = std::fs::read(&mcap).unwrap();
     let mut counts = std::collections::BTreeMap::new();

@@ -1,5 +1,5 @@
 //! `startrack track INPUT --sensor S --out DIR`: detection and tracking over a recording ->
-//! detections.csv, tracks.csv, summary.json; `--truth` evaluates in the same run, `--mcap` writes the
+//! detections.csv, tracks.csv, summary.json, tracks.svg; `--truth` evaluates in the same run, `--mcap` writes the
 //! points, tracks and contours for a viewer.
 
 use std::io::IsTerminal;
@@ -9,6 +9,7 @@ use anyhow::Context;
 use startrack::RobotModel;
 use startrack::eval::{self, EvalOptions};
 use startrack::io::{OpenOptions, open_input};
+use startrack::plot;
 
 use super::common::SensorArgs;
 use super::eval::{RunFiles, evaluate_files};
@@ -83,6 +84,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         s.latency_ms.total.median,
         args.out.display()
     );
+    let truth_rows = match &truth {
+        Some(path) => eval::read_truth(path)?,
+        None => Vec::new(),
+    };
+    write_figure(&args, &result.contours, &truth_rows, &robot)?;
     if let Some(truth) = truth {
         let files = RunFiles {
             truth: &truth,
@@ -101,6 +107,35 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         std::fs::write(&path, text + "\n")
             .with_context(|| format!("writing {}", path.display()))?;
     }
+    Ok(())
+}
+
+/// `tracks.svg`: the estimated path and shapes (and the truth, when given) in the floor frame.
+fn write_figure(
+    args: &Args,
+    contours: &[Vec<[f64; 2]>],
+    truth: &[eval::TruthRow],
+    robot: &RobotModel,
+) -> anyhow::Result<()> {
+    let tracks = eval::read_tracks(&args.out.join("tracks.csv"))?;
+    let measurements: Vec<plot::FramePoints> = contours
+        .iter()
+        .enumerate()
+        .map(|(frame, points_m)| plot::FramePoints { frame, points_m })
+        .collect();
+    let title = format!("{}: {}", args.sensor.sensor, args.input.display());
+    plot::plot_tracking(
+        &args.out.join("tracks.svg"),
+        &plot::TrackingFigure {
+            title: &title,
+            truth,
+            tracks: &tracks,
+            measurements: &measurements,
+            robot,
+            show_frames: &[],
+            contour: EvalOptions::default().contour,
+        },
+    )?;
     Ok(())
 }
 
