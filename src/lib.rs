@@ -21,3 +21,8 @@ pub use config::{Config, Sensor};
 pub use detect::Detection;
 pub use geometry::{FloorFrame, Plane};
 pub use robot::RobotModel;
+
+/// The README's code blocks, compiled and run as doctests.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctests;
