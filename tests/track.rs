@@ -708,7 +708,8 @@ fn heading_comes_from_the_velocity_when_moving() {
 
 #[test]
 fn tracks_csv_round_trip() {
-    use startrack::io::tracks::{TracksWriter, read_tracks, tracks_header};
+    use startrack::eval::read_tracks;
+    use startrack::io::tracks::{TracksWriter, tracks_header};
     use startrack::track::{TrackStatus, Tracker};
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("tracks.csv");
@@ -739,20 +740,23 @@ fn tracks_csv_round_trip() {
     let rows = read_tracks(&path).unwrap();
     assert_eq!(rows.len(), 4);
     assert_eq!(rows[0].status, TrackStatus::None);
-    assert!(rows[0].state.is_none());
+    assert!(rows[0].x_m.is_none() && rows[0].radii_m.is_empty());
     assert_eq!(rows[3].status, TrackStatus::Coasting);
     for (row, out) in rows.iter().zip(&outputs).skip(1) {
         let e = out.estimate.as_ref().unwrap();
-        let s = row.state.as_ref().unwrap();
+        let s = row;
         assert_eq!(row.frame, out.frame);
         assert_eq!(row.stamp_s, out.stamp_s);
-        assert_eq!((s.x_m, s.y_m, s.psi_rad), (e.x[0], e.x[1], e.psi()));
-        assert_eq!(s.heading_rad, out.heading_rad.unwrap());
+        assert_eq!(
+            (s.x_m, s.y_m, s.psi_rad),
+            (Some(e.x[0]), Some(e.x[1]), Some(e.psi()))
+        );
+        assert_eq!(s.heading_rad, out.heading_rad);
         assert_eq!(
             (s.pxx_m2, s.pxy_m2, s.pyy_m2),
-            (e.p[(0, 0)], e.p[(0, 1)], e.p[(1, 1)])
+            (Some(e.p[(0, 0)]), Some(e.p[(0, 1)]), Some(e.p[(1, 1)]))
         );
-        assert_eq!(s.pos_std_m, e.pos_std_m());
+        assert_eq!(s.pos_std_m, Some(e.pos_std_m()));
         assert_eq!(s.radii_m, e.radii().to_vec());
     }
 }
@@ -789,7 +793,7 @@ fn filter_cli_end_to_end() {
             .status()
             .unwrap();
         assert!(status.success());
-        let rows = startrack::io::tracks::read_tracks(&out_dir.join("tracks.csv")).unwrap();
+        let rows = startrack::eval::read_tracks(&out_dir.join("tracks.csv")).unwrap();
         assert_eq!(rows.len(), 40);
         assert!(rows.iter().enumerate().all(|(i, r)| r.frame == i));
         use startrack::track::TrackStatus;
@@ -799,10 +803,10 @@ fn filter_cli_end_to_end() {
                 .all(|r| r.status == TrackStatus::Coasting)
         );
         assert!((rows[12].stamp_s - 1.2).abs() < 1e-12);
-        let last = rows[39].state.as_ref().unwrap();
+        let last = &rows[39];
         let truth = Vector2::new(1.5 + 0.2 * 3.9, 0.3);
         assert!(
-            (Vector2::new(last.x_m, last.y_m) - truth).norm() < 0.03,
+            (Vector2::new(last.x_m.unwrap(), last.y_m.unwrap()) - truth).norm() < 0.03,
             "{preset}: {last:?}"
         );
     }

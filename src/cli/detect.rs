@@ -8,11 +8,12 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 
 use anyhow::Context;
-use startrack::detect::{Detector, PriorSource};
+use startrack::detect::Detector;
 use startrack::io::detections::DetectionsWriter;
 use startrack::io::{OpenOptions, open_input};
 
 use super::common::SensorArgs;
+use super::pipeline::init_detector;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -56,22 +57,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 .with_context(|| format!("reading frame {index} of {}", args.input.display()))?;
             let d = match &mut detector {
                 Some(d) => d,
-                None => {
-                    let d = Detector::new(&config, &frame.cloud).with_context(|| {
-                        format!("initialising the detector on frame {index} (ground plane)")
-                    })?;
-                    let prior = d.prior();
-                    if let PriorSource::Urdf(path) = &prior.source
-                        && !prior.meshes.is_empty()
-                    {
-                        eprintln!(
-                            "startrack: warning: {}: mesh collisions left out of the prior: {}",
-                            path.display(),
-                            prior.meshes.join(", ")
-                        );
-                    }
-                    detector.insert(d)
-                }
+                None => detector.insert(init_detector(&config, &frame, index)?),
             };
             let result = d.detect(&frame.cloud);
             writer.write_row(index, frame.stamp_s, result.detection.as_ref())?;

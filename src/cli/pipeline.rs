@@ -240,7 +240,8 @@ impl RunState {
     }
 }
 
-fn init_detector(config: &Config, frame: &Frame, index: usize) -> anyhow::Result<Detector> {
+/// The detector, its ground plane fitted on the first frame; warns about URDF meshes the prior left out.
+pub fn init_detector(config: &Config, frame: &Frame, index: usize) -> anyhow::Result<Detector> {
     let d = Detector::new(config, &frame.cloud)
         .with_context(|| format!("initialising the detector on frame {index} (ground plane)"))?;
     let prior = d.prior();

@@ -14,39 +14,11 @@ use serde::Serialize;
 
 use super::EvalError;
 
-/// One row of `truth.csv`: the robot's true pose and velocity in the floor frame.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct TruthRow {
-    pub frame: usize,
-    pub stamp_s: f64,
-    /// The body centre (the footprint's centre).
-    pub x_m: f64,
-    pub y_m: f64,
-    pub heading_rad: f64,
-    pub vx_mps: f64,
-    pub vy_mps: f64,
-    /// Robot points in the frame.
-    pub visible_points: usize,
-}
+/// One row of `truth.csv` (written by the simulator, `io::truth`).
+pub use crate::io::truth::TruthRow;
 
 /// A track row's status.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum TrackStatus {
-    /// Updated with this frame's measurements.
-    Tracking,
-    /// Predicted only (no detection this frame).
-    Coasting,
-    /// No track: the other fields are empty.
-    None,
-}
-
-impl TrackStatus {
-    /// True for `tracking` and `coasting`: the row holds an estimate.
-    pub fn has_track(self) -> bool {
-        matches!(self, TrackStatus::Tracking | TrackStatus::Coasting)
-    }
-}
+pub use crate::track::TrackStatus;
 
 /// One row of `tracks.csv`: the tracker's estimate in the floor frame.
 #[derive(Debug, Clone, PartialEq, Serialize)]

@@ -2,7 +2,7 @@
 //!
 //! [`TracksWriter`] streams one row per input frame from [`TrackOutput`]s, with exactly the columns
 //! `frame,stamp_s,status,x_m,y_m,heading_rad,psi_rad,vx_mps,vy_mps,yaw_rate_rps,pxx_m2,pxy_m2,pyy_m2,
-//! pos_std_m,r0_m..r{N-1}_m` (empty fields when the status is `none`); [`read_tracks`] reads it back.
+//! pos_std_m,r0_m..r{N-1}_m` (empty fields when the status is `none`); `eval::read_tracks` reads it back.
 //! [`MeasurementReader`] streams `frame,stamp_s,x_m,y_m` (one row per point, frames in order) as
 //! frames of 2D points; its errors name the file and line.
 
@@ -112,115 +112,6 @@ impl<W: Write> TracksWriter<W> {
     pub fn flush(&mut self) -> std::io::Result<()> {
         self.out.flush()
     }
-}
-
-/// The estimate columns of one tracks.csv row.
-#[derive(Debug, Clone, PartialEq)]
-pub struct TrackRowState {
-    pub x_m: f64,
-    pub y_m: f64,
-    pub heading_rad: f64,
-    pub psi_rad: f64,
-    pub vx_mps: f64,
-    pub vy_mps: f64,
-    pub yaw_rate_rps: f64,
-    pub pxx_m2: f64,
-    pub pxy_m2: f64,
-    pub pyy_m2: f64,
-    pub pos_std_m: f64,
-    pub radii_m: Vec<f64>,
-}
-
-/// One row of tracks.csv.
-#[derive(Debug, Clone, PartialEq)]
-pub struct TrackRow {
-    pub frame: usize,
-    pub stamp_s: f64,
-    pub status: TrackStatus,
-    /// `None` when the status is `none`.
-    pub state: Option<TrackRowState>,
-}
-
-/// Reads a tracks.csv file.
-pub fn read_tracks(path: &Path) -> Result<Vec<TrackRow>, ReadError> {
-    let mut reader = csv::Reader::from_path(path).map_err(|e| csv_error(path, e))?;
-    let header = reader.headers().map_err(|e| csv_error(path, e))?.clone();
-    let fixed = TRACKS_COLUMNS.len();
-    let radii = header.len().saturating_sub(fixed);
-    if header.iter().take(fixed).ne(TRACKS_COLUMNS.iter().copied())
-        || header
-            .iter()
-            .skip(fixed)
-            .ne(tracks_header(radii).into_iter().skip(fixed))
-    {
-        return Err(ReadError::malformed(
-            path,
-            "line 1",
-            "header is not the tracks.csv columns (frame,stamp_s,status,...,r0_m..)",
-        ));
-    }
-    let mut rows = Vec::new();
-    for (i, record) in reader.records().enumerate() {
-        let line = i + 2;
-        let record = record.map_err(|e| csv_error(path, e))?;
-        let at = format!("line {line}");
-        let num = |col: usize| -> Result<f64, ReadError> {
-            let field = record.get(col).unwrap_or("");
-            field.parse::<f64>().map_err(|_| {
-                ReadError::malformed(
-                    path,
-                    &at,
-                    format!(
-                        "`{}` = `{field}` is not a number",
-                        header.get(col).unwrap_or("?")
-                    ),
-                )
-            })
-        };
-        let frame = record
-            .get(0)
-            .unwrap_or("")
-            .parse::<usize>()
-            .map_err(|_| ReadError::malformed(path, &at, "`frame` is not an index"))?;
-        let stamp_s = num(1)?;
-        let status = match record.get(2).unwrap_or("") {
-            "tracking" => TrackStatus::Tracking,
-            "coasting" => TrackStatus::Coasting,
-            "none" => TrackStatus::None,
-            other => {
-                return Err(ReadError::malformed(
-                    path,
-                    &at,
-                    format!("status `{other}`: expected tracking, coasting or none"),
-                ));
-            }
-        };
-        let state = if status == TrackStatus::None {
-            None
-        } else {
-            Some(TrackRowState {
-                x_m: num(3)?,
-                y_m: num(4)?,
-                heading_rad: num(5)?,
-                psi_rad: num(6)?,
-                vx_mps: num(7)?,
-                vy_mps: num(8)?,
-                yaw_rate_rps: num(9)?,
-                pxx_m2: num(10)?,
-                pxy_m2: num(11)?,
-                pyy_m2: num(12)?,
-                pos_std_m: num(13)?,
-                radii_m: (fixed..fixed + radii).map(num).collect::<Result<_, _>>()?,
-            })
-        };
-        rows.push(TrackRow {
-            frame,
-            stamp_s,
-            status,
-            state,
-        });
-    }
-    Ok(rows)
 }
 
 /// One frame of the measurement CSV: its index, stamp and points (possibly none).

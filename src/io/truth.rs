@@ -2,7 +2,7 @@
 //! writes").
 //!
 //! Takes [`TruthRow`]s (floor frame: x forward, y left, z up; (x, y) the robot's body centre, the
-//! centre of its footprint) and frame stamps, gives the CSV files, and reads `truth.csv` back.
+//! centre of its footprint) and frame stamps, gives the CSV files; `eval::read_truth` reads `truth.csv` back.
 //! Columns: `frame,stamp_s,x_m,y_m,heading_rad,vx_mps,vy_mps,visible_points` and `file,stamp_s`
 //! (`file` relative to the frames folder, e.g. `000000.pcd`).
 
@@ -54,21 +54,6 @@ pub fn write_timestamps(path: &Path, rows: &[StampRow]) -> Result<(), ReadError>
     write_rows(path, rows)
 }
 
-/// Reads `truth.csv`; the error names the line.
-pub fn read_truth(path: &Path) -> Result<Vec<TruthRow>, ReadError> {
-    let mut r = csv::Reader::from_path(path).map_err(|e| match e.into_kind() {
-        csv::ErrorKind::Io(io) => ReadError::io(path, io),
-        other => ReadError::malformed(path, "header", format!("{other:?}")),
-    })?;
-    let mut out = Vec::new();
-    for (i, row) in r.deserialize::<TruthRow>().enumerate() {
-        let row =
-            row.map_err(|e| ReadError::malformed(path, format!("line {}", i + 2), e.to_string()))?;
-        out.push(row);
-    }
-    Ok(out)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -99,7 +84,7 @@ mod tests {
         assert!(text.starts_with(
             "frame,stamp_s,x_m,y_m,heading_rad,vx_mps,vy_mps,visible_points\n0,0.0,2.0,-0.8,"
         ));
-        assert_eq!(read_truth(&p).unwrap(), rows);
+        assert_eq!(crate::eval::read_truth(&p).unwrap(), rows);
         let s = dir.path().join("timestamps.csv");
         write_timestamps(
             &s,
@@ -113,7 +98,12 @@ mod tests {
             std::fs::read_to_string(&s).unwrap(),
             "file,stamp_s\n000000.pcd,0.5\n"
         );
-        std::fs::write(&p, "frame,stamp_s\nx,1\n").unwrap();
-        assert!(read_truth(&p).unwrap_err().to_string().contains("line 2"));
+        std::fs::write(
+            &p,
+            "frame,stamp_s,x_m,y_m,heading_rad,vx_mps,vy_mps,visible_points\nx,1,0,0,0,0,0,0\n",
+        )
+        .unwrap();
+        let e = crate::eval::read_truth(&p).unwrap_err().to_string();
+        assert!(e.contains("truth.csv:2") && e.contains("frame"), "{e}");
     }
 }

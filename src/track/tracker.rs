@@ -19,8 +19,9 @@ use crate::detect::Detection;
 use crate::geometry::FloorFrame;
 use crate::robot::RobotModel;
 
-/// The state of the track after a frame.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// The state of the track after a frame (the `status` column of tracks.csv).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
 pub enum TrackStatus {
     /// Updated with this frame's points.
     Tracking,
@@ -38,6 +39,11 @@ impl TrackStatus {
             TrackStatus::Coasting => "coasting",
             TrackStatus::None => "none",
         }
+    }
+
+    /// True for `tracking` and `coasting`: there is an estimate.
+    pub fn has_track(self) -> bool {
+        matches!(self, TrackStatus::Tracking | TrackStatus::Coasting)
     }
 }
 
