@@ -127,6 +127,15 @@ pub struct GroundConfig {
     pub seed: u64,
     /// γ2: points within this distance of the fitted plane are ground, in metres.
     pub remove_m: f64,
+    /// Least-squares refits of the RANSAC winner on its inliers (γ1), each on the previous fit's
+    /// inliers (default 1: the paper refits once). More refits pull a plane tilted by clutter in the
+    /// band back onto the dominant floor.
+    pub refit_iterations: usize,
+    /// Points farther than this above the fitted plane are dropped with the ground, before
+    /// clustering, in metres (default none: the paper keeps them). Set above the robot's height, it
+    /// cuts table tops and chair seats off their legs, which then no longer join the robot's cluster.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_height_m: Option<f64>,
 }
 
 impl Default for GroundConfig {
@@ -140,6 +149,8 @@ impl Default for GroundConfig {
             sample_size: 10,
             seed: 0,
             remove_m: 0.02,
+            refit_iterations: 1,
+            max_height_m: None,
         }
     }
 }
@@ -185,6 +196,37 @@ pub struct TargetConfig {
     pub max_cost: f64,
     /// A URDF whose collision primitives give the prior features instead of `features`.
     pub urdf: Option<PathBuf>,
+    /// Which cluster is the robot: `lowest_cost` (the paper: the lowest cost J ≤ γ3 anywhere) or
+    /// `near_track` (when the caller passes a track's predicted position, only clusters whose box
+    /// centre lies within `gate_m` of it, horizontally in the floor frame, are eligible; without a
+    /// track it is `lowest_cost`). Default `lowest_cost`.
+    pub selection: Selection,
+    /// The `near_track` gate radius, in metres (default 0.3): the robot moves ≤ 0.3 m/s, so it is
+    /// well inside between two frames; clutter farther than this from the track is never chosen.
+    pub gate_m: f64,
+    /// The `near_track` gate widens by this many position stds of the predicted track (default 3), so
+    /// a coasting track whose prediction drifts still finds the robot again.
+    pub gate_std_factor: f64,
+    /// With `near_track` and no track (no hint), the robot must have J ≤ this to start one, so that a
+    /// track does not start (and stay, gated) on robot-like clutter (default none: γ3 = `max_cost`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub start_max_cost: Option<f64>,
+    /// Clusters with fewer points are not candidates (default 1: the paper keeps every cluster).
+    pub min_points: usize,
+    /// Clusters whose longest box edge l1 is shorter than this are not candidates, in metres
+    /// (default 0: the paper keeps every cluster). The robot is about 0.34 m across from any side.
+    pub min_length_m: f64,
+}
+
+/// How the detector picks the robot among the clusters (`target.selection`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Selection {
+    /// The paper: the lowest-cost cluster with J ≤ γ3.
+    LowestCost,
+    /// As `LowestCost` among the clusters within `target.gate_m` of the track's predicted position,
+    /// when there is a track.
+    NearTrack,
 }
 
 impl Default for TargetConfig {
@@ -194,13 +236,94 @@ impl Default for TargetConfig {
             weights: [0.5, 0.5, 0.5, 100.0, 2.0, 1.0, 1.0],
             max_cost: 1.0,
             urdf: None,
+            selection: Selection::LowestCost,
+            gate_m: 0.3,
+            gate_std_factor: 3.0,
+            start_max_cost: None,
+            min_points: 1,
+            min_length_m: 0.0,
         }
     }
 }
 
 impl Config {
-    /// The preset for a sensor, with the paper's values.
+    /// The preset for a sensor: the paper's values ([`Config::paper`]) with the changes measured on
+    /// the simulated default scene (issues 3 and 5), each commented with its reason and measurement.
     pub fn preset(sensor: Sensor) -> Self {
+        let mut c = Self::paper(sensor);
+        // Measured with `examples/measure.rs` (sim → detect → track → eval, default scene, seed 0).
+        //
+        // Prior: the paper's f_p (a 0.39 × 0.33 × 0.21 box, var 0.005 × weight 100 = 0.5 of the cost
+        // alone) scores the whole robot (0.35 × 0.35 × 0.34, var ≈ 0) at J ≈ 0.70, no better than a
+        // 0.23 × 0.11 × 0.09 fragment of the clutter box at (2.6, 1.0) (J ≈ 0.68). These are the
+        // features of the shipped URDF's collision box (`RobotModel::prior_features`, what
+        // `target.urdf = "assets/turtlebot4.urdf"` gives): the robot scores 0.05–0.4 on the Cube.
+        // With the paper's f_p (all other preset changes kept) Cube straight / turn: 93.8 / 96.6 %
+        // found (3 / 1 false); with these 100 / 98.3 % (0 false). Paper: [0.39, 0.33, 0.21, 0.005,
+        // 0.13, 0.08, 0.07].
+        c.target.features = [0.344, 0.342, 0.342, 0.0, 0.1176, 0.1176, 0.1170];
+        // Candidates shorter than the robot cannot be it: flat junk (0.08 × 0.04 × 0.01 m, J ≈ 1.0)
+        // and clutter fragments (0.24 × 0.17 × 0.12, J ≈ 0.84) otherwise win while the robot is
+        // merged with the chair at the start of `turn` or partly hidden; the robot's l1 is 0.33–0.42
+        // m on both sensors. Without it (all else kept): D435i straight / turn 95.5 / 93.6 %, RMSE
+        // 0.91 / 0.83 m (13 / 26 false); with it 96.4 / 96.8 %, 0.029 / 0.030 m. Paper: 0.
+        c.target.min_length_m = 0.28;
+        // γ3: the Cube's last `straight` frame (robot partly out of view, J 1.20) needs 1.5: 97.9 →
+        // 100 % found, no false detection on any run (the length and height filters keep clutter
+        // out). Paper: 1.0.
+        c.target.max_cost = 1.5;
+        // `target.selection` stays `lowest_cost` (the paper's): with the changes here
+        // `near_track` measures the same (Cube 100 / 98.3 %, D435i 96.4 / 96.5 %), so it is an
+        // option (`Detector::detect_near`, used by `startrack track`), not the default.
+        match sensor {
+            Sensor::Cube1 => {
+                // DBSCAN 0.03 m / 30 finds no core point on Cube data (~9 neighbours within 3 cm on
+                // the robot): 0 % found. 0.06 m / 8: straight 97.9 %, turn 83.1 % (0.08 / 10: turn
+                // 78 %; 0.04 / 4 and below split the robot). Paper: 0.03 / 30.
+                c.cluster.eps_m = 0.06;
+                c.cluster.min_points = 8;
+                // γ2: range noise σ 1.5 cm on rays grazing the floor leaves floor points above 2 cm
+                // that chain clusters; 0.05 m (the Cube sees the robot from above, the bumper is not
+                // needed): straight RMSE 0.0166 → 0.0123 m, IoU 0.882 → 0.913. Paper: 0.02.
+                c.ground.remove_m = 0.05;
+                // At the top of `turn` the robot passes within ~5 cm of a table leg, under the
+                // table's edge: robot, leg and table top form one 1.1 × 0.9 m cluster (frames 33–39)
+                // at every eps that keeps the robot whole (0.04–0.08). Cutting at 0.38 m (the robot
+                // is 0.34 m tall) leaves robot + leg stub (J ≤ 1.2); clusters cut by the cap (a
+                // pillar's stub) are rejected. turn 83.1 % → 98.3 %, RMSE 0.066 → 0.017 m. Paper: none.
+                c.ground.max_height_m = Some(0.38);
+                // σ_m: with the paper's 0.1 m the NEES is 0.40 on `straight` (below 0.5: the Cube's
+                // 1.5 cm noise is far below σ_m). 0.07: NEES 0.57 / 1.36; 0.06: 0.66 / 1.42 (straight
+                // / turn), RMSE 0.012 / 0.017 m. Paper: 0.1.
+                c.tracker.sigma_m_m = 0.06;
+            }
+            Sensor::D435i => {
+                // RANSAC n = 10 is unstable in this room (the ±1 m band holds walls and clutter; a
+                // clean 10-sample of ~60 % floor voxels is rare): fitted d 0.436–0.69 over seeds 0–4
+                // (true 0.5), seed 0 d = 0.667: 0 % found on `straight`. n = 3: d within 3 mm of 0.5
+                // on all seeds, straight 100 %. Iterating the inlier refit
+                // (`ground.refit_iterations = 10`) with n = 10 does not recover (d stays 0.667).
+                // Paper: 10.
+                c.ground.sample_size = 3;
+                // The height cap drops walls, the pillar and the table above the robot before
+                // DBSCAN: detection 24 → 10 ms/frame; straight / turn 99.1 / 96.0 % → 96.4 / 96.8 %
+                // found (the robot's top points near the cap are lost in some frames), RMSE and IoU
+                // unchanged. Paper: none.
+                c.ground.max_height_m = Some(0.40);
+                // σ_m: the camera sees only the robot's front arc, so the contour points are biased
+                // (position RMSE ≈ 3 cm) while 40 points per frame at σ_m = 0.1 m give a ~1.6 cm
+                // position std: NEES 5.2 / 4.9 (straight / turn) with the paper's 0.1, 3.6 / 3.5 with
+                // 0.15, 2.6 / 2.7 with 0.2 (RMSE unchanged, 0.029–0.030 m). Paper: 0.1.
+                c.tracker.sigma_m_m = 0.2;
+            }
+        }
+        c
+    }
+
+    /// The paper's settings for a sensor (section 3.1 of Shuai et al. 2024, the tracker's `paper`
+    /// preset): what [`Config::preset`] starts from. A config file gets it back key by key (each
+    /// changed key's comment in [`Config::preset`] gives the paper's value).
+    pub fn paper(sensor: Sensor) -> Self {
         match sensor {
             Sensor::Cube1 => Self {
                 sensor: SensorConfig {
@@ -320,6 +443,20 @@ impl Config {
         if g.max_iterations == 0 {
             return Err(invalid("ground.max_iterations", "must be at least 1"));
         }
+        if let Some(h) = g.max_height_m
+            && !(h.is_finite() && h > g.remove_m)
+        {
+            return Err(invalid(
+                "ground.max_height_m",
+                format!(
+                    "must be a number above ground.remove_m = {}, got {h}",
+                    g.remove_m
+                ),
+            ));
+        }
+        if g.refit_iterations == 0 {
+            return Err(invalid("ground.refit_iterations", "must be at least 1"));
+        }
         if g.sample_size < 3 {
             return Err(invalid(
                 "ground.sample_size",
@@ -350,6 +487,25 @@ impl Config {
             return Err(invalid("target.weights", "must be finite and non-negative"));
         }
         positive("target.max_cost", t.max_cost)?;
+        positive("target.gate_m", t.gate_m)?;
+        if let Some(j) = t.start_max_cost {
+            positive("target.start_max_cost", j)?;
+        }
+        if !(t.gate_std_factor.is_finite() && t.gate_std_factor >= 0.0) {
+            return Err(invalid(
+                "target.gate_std_factor",
+                format!("must be a non-negative number, got {}", t.gate_std_factor),
+            ));
+        }
+        if !(t.min_length_m.is_finite() && t.min_length_m >= 0.0) {
+            return Err(invalid(
+                "target.min_length_m",
+                format!("must be a non-negative number, got {}", t.min_length_m),
+            ));
+        }
+        if t.min_points == 0 {
+            return Err(invalid("target.min_points", "must be at least 1"));
+        }
         self.tracker.validate()?;
         Ok(())
     }
@@ -401,6 +557,66 @@ mod tests {
         assert_eq!(cube.area.max_m, [4.0, 2.7, 2.0]);
         assert_eq!(cube.sensor.forward_axis, [0.0, 1.0, 0.0]);
         assert_eq!(cube.target.weights, [0.5, 0.5, 0.5, 100.0, 2.0, 1.0, 1.0]);
+    }
+
+    #[test]
+    fn presets_change_only_the_measured_keys_of_the_paper() {
+        for sensor in Sensor::ALL {
+            let paper = Config::paper(sensor);
+            paper.validate().unwrap();
+            assert_eq!(paper.target, TargetConfig::default());
+            assert_eq!(paper.cluster, ClusterConfig::default());
+            assert_eq!(paper.ground.sample_size, 10);
+            assert_eq!(paper.ground.remove_m, 0.02);
+            let mut preset = Config::preset(sensor);
+            assert_eq!(preset.target.selection, Selection::LowestCost);
+            // Undoing the documented changes gives the paper's configuration back.
+            preset.target = TargetConfig::default();
+            preset.cluster = ClusterConfig::default();
+            preset.ground.sample_size = 10;
+            preset.ground.remove_m = 0.02;
+            preset.ground.max_height_m = None;
+            preset.tracker.sigma_m_m = 0.1;
+            assert_eq!(preset, paper);
+        }
+        assert_eq!(Config::preset(Sensor::D435i).ground.sample_size, 3);
+        assert_eq!(Config::preset(Sensor::Cube1).cluster.eps_m, 0.06);
+    }
+
+    #[test]
+    fn new_target_and_ground_keys_are_validated_by_name() {
+        type Change = fn(&mut Config);
+        let cases: [(Change, &str); 6] = [
+            (
+                |c| c.ground.max_height_m = Some(0.01),
+                "ground.max_height_m",
+            ),
+            (
+                |c| c.target.start_max_cost = Some(0.0),
+                "target.start_max_cost",
+            ),
+            (|c| c.target.gate_m = 0.0, "target.gate_m"),
+            (
+                |c| c.target.gate_std_factor = -1.0,
+                "target.gate_std_factor",
+            ),
+            (|c| c.target.min_length_m = f64::NAN, "target.min_length_m"),
+            (|c| c.ground.refit_iterations = 0, "ground.refit_iterations"),
+        ];
+        for (change, key) in cases {
+            let mut c = Config::preset(Sensor::Cube1);
+            change(&mut c);
+            let err = c.validate().unwrap_err().to_string();
+            assert!(err.contains(key), "{err}");
+        }
+        let c =
+            Config::preset_with_overrides(Sensor::Cube1, "[target]\nselection = \"lowest_cost\"\n")
+                .unwrap();
+        assert_eq!(c.target.selection, Selection::LowestCost);
+        assert!(
+            Config::preset_with_overrides(Sensor::Cube1, "[target]\nselection = \"nearest\"\n")
+                .is_err()
+        );
     }
 
     #[test]

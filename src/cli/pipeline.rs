@@ -9,7 +9,7 @@ use std::time::Instant;
 use anyhow::Context;
 use nalgebra::Vector3;
 use serde::Serialize;
-use startrack::detect::{Detector, FrameDetection, PriorSource};
+use startrack::detect::{DetectHint, Detector, FrameDetection, PriorSource};
 use startrack::io::ReadError;
 use startrack::io::detections::DetectionsWriter;
 use startrack::io::mcap_write::{McapRecorder, OdometryData, topics};
@@ -124,7 +124,8 @@ where
                 None => detector.insert(init_detector(config, &frame, index)?),
             };
             let t0 = Instant::now();
-            let found = detector.detect(&frame.cloud);
+            let hint = DetectHint::predicted(&tracker, frame.stamp_s);
+            let found = detector.detect_near(&frame.cloud, hint.as_ref());
             let t1 = Instant::now();
             let floor = *detector.floor();
             let contour = found

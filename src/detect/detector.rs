@@ -6,6 +6,14 @@
 //! and the point counts of each stage. The prior features come from `target.urdf` (the union of the
 //! URDF's collision primitives, [`RobotModel::prior_features`]) when set, else `target.features`.
 //! All per-frame buffers are owned by the [`Detector`] and reused.
+//!
+//! Beyond the paper, each switchable in the config (defaults are the paper's; the presets set what
+//! was measured to help): `ground.max_height_m` drops points above the robot's height with the
+//! ground, and a cluster with points just above that cap over its centre (a taller object's stub) is
+//! not the robot; `target.min_points` / `target.min_length_m` drop small clusters from the
+//! candidates; `target.selection = "near_track"` with [`Detector::detect_near`] restricts the robot
+//! to the clusters near a track's predicted position ([`DetectHint`]), with `target.start_max_cost`
+//! for a new track.
 
 use std::path::PathBuf;
 
@@ -14,13 +22,14 @@ use nalgebra::Vector3;
 use super::crop::Area;
 use super::dbscan::{Dbscan, DbscanError};
 use super::features::{box_features, cost};
-use super::ground::{GroundError, fit_ground_plane, is_ground};
+use super::ground::{GroundError, fit_ground_plane, height_above};
 use super::obb::fit_box;
 use super::{Candidate, Detection};
 use crate::cloud::PointCloud;
-use crate::config::Config;
+use crate::config::{Config, Selection};
 use crate::geometry::{FloorFrame, Plane};
 use crate::robot::{RobotError, RobotModel};
+use crate::track::{Tracker, predict};
 
 /// Why a detector cannot be built.
 #[derive(Debug, thiserror::Error)]
@@ -88,7 +97,7 @@ pub struct DetectStats {
     pub input_points: usize,
     /// Inside the operation area.
     pub after_crop: usize,
-    /// Inside the area and farther than γ2 from the ground plane.
+    /// Inside the area, farther than γ2 from the ground plane and not above `ground.max_height_m`.
     pub after_ground: usize,
     /// DBSCAN clusters.
     pub clusters: usize,
@@ -104,6 +113,37 @@ pub struct FrameDetection {
     pub stats: DetectStats,
 }
 
+/// With `ground.max_height_m`, points up to this far above the cap mark the objects it cut, in metres.
+const CUT_BAND_M: f64 = 0.1;
+/// A candidate is a cut object when a marking point lies within this of its box centre, horizontally
+/// (a pillar's stub: its centre column continues above the cap; the robot beside a table leg or under
+/// a table's edge: the leg is ≥ 0.17 m from the robot's centre, the top is above the band).
+const CUT_RADIUS_M: f64 = 0.1;
+
+/// Where a track expects the robot: what `target.selection = "near_track"` gates on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DetectHint {
+    /// The predicted centre, horizontally in the floor frame, in metres.
+    pub center_floor_m: [f64; 2],
+    /// The prediction's position std sqrt((pxx + pyy)/2), in metres (widens the gate).
+    pub pos_std_m: f64,
+}
+
+impl DetectHint {
+    /// The hint of `tracker`'s current track predicted to `stamp_s`; `None` without a track (or when
+    /// the prediction fails).
+    pub fn predicted(tracker: &Tracker, stamp_s: f64) -> Option<Self> {
+        let estimate = tracker.estimate()?;
+        let dt_s = (stamp_s - estimate.stamp_s).max(0.0);
+        let predicted = predict(estimate, dt_s, tracker.model()).ok()?;
+        let p = predicted.position();
+        Some(Self {
+            center_floor_m: [p.x, p.y],
+            pos_std_m: predicted.pos_std_m(),
+        })
+    }
+}
+
 /// The heuristic detector of paper Algorithm 1, with its fitted ground plane and reusable buffers.
 #[derive(Debug)]
 pub struct Detector {
@@ -112,10 +152,19 @@ pub struct Detector {
     prior: Prior,
     area: Area,
     remove_m: f64,
+    max_height_m: f64,
     weights: [f64; 7],
     max_cost: f64,
+    selection: Selection,
+    gate_m: f64,
+    gate_std_factor: f64,
+    start_max_cost: f64,
+    min_points: usize,
+    min_length_m: f64,
     dbscan: Dbscan,
     kept: Vec<[f32; 3]>,
+    /// Floor-frame (x, y) of the points just above the height cap (`CUT_BAND_M`).
+    cut_xy: Vec<[f64; 2]>,
     cluster_points: Vec<[f32; 3]>,
 }
 
@@ -153,10 +202,21 @@ impl Detector {
             prior,
             area,
             remove_m: config.ground.remove_m,
+            max_height_m: config.ground.max_height_m.unwrap_or(f64::INFINITY),
             weights: config.target.weights,
             max_cost: config.target.max_cost,
+            selection: config.target.selection,
+            gate_m: config.target.gate_m,
+            gate_std_factor: config.target.gate_std_factor,
+            start_max_cost: config
+                .target
+                .start_max_cost
+                .unwrap_or(config.target.max_cost),
+            min_points: config.target.min_points,
+            min_length_m: config.target.min_length_m,
             dbscan,
             kept: Vec::new(),
+            cut_xy: Vec::new(),
             cluster_points: Vec::new(),
         })
     }
@@ -176,19 +236,39 @@ impl Detector {
         &self.prior
     }
 
-    /// Finds the robot in one cloud (paper Algorithm 1, detection).
+    /// Finds the robot in one cloud (paper Algorithm 1, detection), without a track: the lowest-cost
+    /// cluster with J ≤ γ3 whatever `target.selection` says.
     pub fn detect(&mut self, cloud: &PointCloud) -> FrameDetection {
+        self.detect_near(cloud, None)
+    }
+
+    /// Finds the robot in one cloud; with `target.selection = "near_track"` and a `hint`, only the
+    /// clusters within `target.gate_m` + `target.gate_std_factor` × the hint's position std of the hint
+    /// (horizontally, floor frame) may be the robot, and without a hint the robot needs
+    /// J ≤ `target.start_max_cost` (a track starts on it).
+    /// `candidates` lists every cluster of at least `target.min_points` points and `target.min_length_m`
+    /// length.
+    pub fn detect_near(&mut self, cloud: &PointCloud, hint: Option<&DetectHint>) -> FrameDetection {
         let mut stats = DetectStats {
             input_points: cloud.len(),
             ..DetectStats::default()
         };
-        // Crop and ground removal in one pass over the frame.
+        // Crop, ground removal (γ2) and the height cap (`ground.max_height_m`) in one pass.
         self.kept.clear();
+        self.cut_xy.clear();
         for p in &cloud.points {
             if self.area.contains(p) {
                 stats.after_crop += 1;
-                if !is_ground(&self.plane, self.remove_m, p) {
+                let h = height_above(&self.plane, p);
+                if h.abs() > self.remove_m && h <= self.max_height_m {
                     self.kept.push(*p);
+                } else if h > self.max_height_m && h <= self.max_height_m + CUT_BAND_M {
+                    let q = self.floor.to_floor(&Vector3::new(
+                        f64::from(p[0]),
+                        f64::from(p[1]),
+                        f64::from(p[2]),
+                    ));
+                    self.cut_xy.push([q.x, q.y]);
                 }
             }
         }
@@ -202,9 +282,15 @@ impl Detector {
             let kept = &self.kept;
             self.cluster_points
                 .extend(self.dbscan.members(k).iter().map(|&i| kept[i as usize]));
+            if self.cluster_points.len() < self.min_points {
+                continue;
+            }
             let Some(obb) = fit_box(&self.cluster_points) else {
                 continue;
             };
+            if obb.edges_m[0] < self.min_length_m {
+                continue;
+            }
             let features = box_features(obb.edges_m);
             let cost = cost(&features, &self.prior.features, &self.weights);
             scored.push((
@@ -219,8 +305,35 @@ impl Detector {
             ));
         }
         scored.sort_by(|a, b| a.0.cost.total_cmp(&b.0.cost));
-        let detection = match scored.first() {
-            Some((best, k)) if best.cost <= self.max_cost => Some(Detection {
+        let gate = match (self.selection, hint) {
+            (Selection::NearTrack, Some(h)) => Some((
+                h.center_floor_m,
+                self.gate_m + self.gate_std_factor * h.pos_std_m.max(0.0),
+            )),
+            _ => None,
+        };
+        let eligible = |c: &Candidate| {
+            gate.is_none_or(|(at, r)| {
+                (c.center_floor.x - at[0]).hypot(c.center_floor.y - at[1]) <= r
+            })
+        };
+        // A cluster with points just above the cap over its centre is the stub of a taller object
+        // (a pillar cut at the cap looks like the robot), not the robot.
+        let cut = &self.cut_xy;
+        let is_cut = |c: &Candidate| {
+            let (x, y) = (c.center_floor.x, c.center_floor.y);
+            cut.iter()
+                .any(|q| (q[0] - x).hypot(q[1] - y) <= CUT_RADIUS_M)
+        };
+        let best = scored
+            .iter()
+            .position(|(c, _)| eligible(c) && c.cost <= self.max_cost && !is_cut(c));
+        let max_cost = match (self.selection, hint) {
+            (Selection::NearTrack, None) => self.max_cost.min(self.start_max_cost),
+            _ => self.max_cost,
+        };
+        let detection = match best.map(|i| (i, &scored[i])) {
+            Some((i, (best, k))) if best.cost <= max_cost => Some(Detection {
                 points: self
                     .dbscan
                     .members(*k)
@@ -228,7 +341,12 @@ impl Detector {
                     .map(|&i| self.kept[i as usize])
                     .collect(),
                 robot: best.clone(),
-                others: scored[1..].iter().map(|(c, _)| c.clone()).collect(),
+                others: scored
+                    .iter()
+                    .enumerate()
+                    .filter(|(j, _)| *j != i)
+                    .map(|(_, (c, _))| c.clone())
+                    .collect(),
             }),
             _ => None,
         };

@@ -4,8 +4,9 @@
 //! `|a x + b y + c z + d| ≤ γ0` of the normalised initial plane (d included: the paper's Algorithm 1
 //! writes `|[a, b, c]·p|`, which would put the Cube's floor at z = −1 on the edge of the band), voxel
 //! downsample them (size α), then RANSAC: MAX_ITER hypotheses, each the least-squares plane through n
-//! random points, scored by the points within γ1; the best is refitted on all its inliers. The sampler is
-//! a ChaCha8 generator seeded from the config, so a fit is exactly reproducible. Per frame, points
+//! random points, scored by the points within γ1; the best is refitted on all its inliers
+//! (`ground.refit_iterations` times, each on the previous fit's inliers; once in the paper). The sampler
+//! is a ChaCha8 generator seeded from the config, so a fit is exactly reproducible. Per frame, points
 //! within γ2 of the fitted plane are ground.
 
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
@@ -57,13 +58,20 @@ pub fn fit_ground_plane(
         })?;
     let band = select_band(points, &initial, config.init_band_m);
     let voxels = voxel_downsample(&band, config.voxel_m);
-    let (plane, inliers) = ransac_plane(
+    let (plane, _) = ransac_plane(
         &voxels,
         config.sample_size,
         config.max_iterations,
         config.inlier_m,
         config.seed,
     )?;
+    // `ransac_plane` refitted once (the paper); refit the rest of `ground.refit_iterations`.
+    let (plane, inliers) = refine_plane(
+        &voxels,
+        plane,
+        config.inlier_m,
+        config.refit_iterations.saturating_sub(1),
+    );
     Ok(GroundFit {
         plane: plane.facing_origin(),
         band_points: band.len(),
@@ -181,14 +189,55 @@ pub fn ransac_plane(
     Ok((plane, count_inliers(&plane)))
 }
 
+/// Refits `plane` on its inliers (within `inlier_m`) up to `iterations` times, stopping early when the
+/// inlier set no longer grows; a refit with fewer than 3 (or collinear) inliers keeps the previous
+/// plane. Returns the plane and its inlier count.
+pub fn refine_plane(
+    points: &[Vector3<f64>],
+    mut plane: Plane,
+    inlier_m: f64,
+    iterations: usize,
+) -> (Plane, usize) {
+    let inliers_of = |plane: &Plane| -> Vec<Vector3<f64>> {
+        points
+            .iter()
+            .filter(|p| plane.signed_distance(p).abs() <= inlier_m)
+            .copied()
+            .collect()
+    };
+    let mut inliers = inliers_of(&plane);
+    for _ in 0..iterations {
+        let Some(next) = fit_plane_lsq(&inliers) else {
+            break;
+        };
+        let next_inliers = inliers_of(&next);
+        if next_inliers.len() < inliers.len() {
+            break;
+        }
+        let grew = next_inliers.len() > inliers.len();
+        plane = next;
+        inliers = next_inliers;
+        if !grew {
+            break;
+        }
+    }
+    (plane, inliers.len())
+}
+
 /// True when `p` is ground: within `remove_m` of the plane (paper Algorithm 1, γ2).
 #[inline]
 pub fn is_ground(plane: &Plane, remove_m: f64, p: &[f32; 3]) -> bool {
-    let d = plane.normal.x * f64::from(p[0])
+    height_above(plane, p).abs() <= remove_m
+}
+
+/// The signed distance of `p` from the plane: its height above the floor for a plane whose normal
+/// faces the sensor.
+#[inline]
+pub fn height_above(plane: &Plane, p: &[f32; 3]) -> f64 {
+    plane.normal.x * f64::from(p[0])
         + plane.normal.y * f64::from(p[1])
         + plane.normal.z * f64::from(p[2])
-        + plane.d;
-    d.abs() <= remove_m
+        + plane.d
 }
 
 /// Appends to `out` the points of `points` that are not ground, in their order.

@@ -16,8 +16,10 @@ pub mod voxel;
 use nalgebra::{Matrix3, Vector3};
 
 pub use dbscan::{Dbscan, DbscanError, NOISE};
-pub use detector::{DetectError, DetectStats, Detector, FrameDetection, Prior, PriorSource};
-pub use ground::{GroundError, GroundFit, fit_ground_plane};
+pub use detector::{
+    DetectError, DetectHint, DetectStats, Detector, FrameDetection, Prior, PriorSource,
+};
+pub use ground::{GroundError, GroundFit, fit_ground_plane, refine_plane};
 pub use obb::fit_box;
 
 use crate::cloud::PointCloud;
