@@ -109,7 +109,7 @@ fn assert_found(result: &FrameDetection, detector: &Detector, cloud: &PointCloud
 
 #[test]
 fn camera_frame_with_clutter_finds_the_robot() {
-    let config = Config::preset(Sensor::D435i);
+    let config = Config::paper(Sensor::D435i);
     let scene = cluttered_scene([1.5, 0.2], 3.5);
     let pose = Pose::camera(0.5, 0.0);
     let cloud = sampled(&scene, &pose, 1);
@@ -145,7 +145,7 @@ fn camera_frame_with_clutter_finds_the_robot() {
 
 #[test]
 fn camera_frame_robot_at_other_places() {
-    let config = Config::preset(Sensor::D435i);
+    let config = Config::paper(Sensor::D435i);
     for (k, xy) in [[1.3, 0.1], [2.1, 0.2], [1.0, -0.1], [2.05, -0.3]]
         .into_iter()
         .enumerate()
@@ -160,7 +160,7 @@ fn camera_frame_robot_at_other_places() {
 
 #[test]
 fn camera_frame_without_robot_finds_nothing_robot_like() {
-    let config = Config::preset(Sensor::D435i);
+    let config = Config::paper(Sensor::D435i);
     let mut scene = cluttered_scene([1.5, 0.2], 3.5);
     scene.solids.remove(0);
     scene.robot = None;
@@ -189,7 +189,7 @@ fn cube_scene(robot_xy: [f64; 2]) -> (Scene, Pose) {
 
 #[test]
 fn cube_sampled_frame_finds_the_robot() {
-    let config = Config::preset(Sensor::Cube1);
+    let config = Config::paper(Sensor::Cube1);
     let robot_xy = [1.5, -0.2];
     let (scene, pose) = cube_scene(robot_xy);
     let cloud = sampled(&scene, &pose, 5);
@@ -227,14 +227,14 @@ fn cube_frame_with_clutter_finds_the_robot() {
         "{}",
         cloud.len()
     );
-    let mut detector = Detector::new(&Config::preset(Sensor::Cube1), &cloud).unwrap();
+    let mut detector = Detector::new(&Config::paper(Sensor::Cube1), &cloud).unwrap();
     // The fitted floor is 1 m below the sensor and tilted by the pitch.
     let plane = detector.plane();
     assert!((plane.d - 1.0).abs() < 0.01, "{plane:?}");
     let up_sensor = pose.floor_from_sensor.transpose() * Vector3::z();
     assert!(plane.normal.dot(&up_sensor) > 0.9999, "{plane:?}");
     assert!(detector.detect(&cloud).detection.is_none());
-    let mut config = Config::preset(Sensor::Cube1);
+    let mut config = Config::paper(Sensor::Cube1);
     config.cluster.eps_m = 0.04;
     let mut detector = Detector::new(&config, &cloud).unwrap();
     let result = detector.detect(&cloud);
@@ -243,7 +243,7 @@ fn cube_frame_with_clutter_finds_the_robot() {
 
 #[test]
 fn empty_and_tiny_clouds() {
-    let config = Config::preset(Sensor::D435i);
+    let config = Config::paper(Sensor::D435i);
     assert!(matches!(
         Detector::new(&config, &PointCloud::default()),
         Err(DetectError::Ground(_))
@@ -275,7 +275,7 @@ fn empty_and_tiny_clouds() {
 
 #[test]
 fn detect_clouds_fits_once_and_detects_each() {
-    let config = Config::preset(Sensor::D435i);
+    let config = Config::paper(Sensor::D435i);
     let scene = cluttered_scene([1.5, 0.2], 3.5);
     let pose = Pose::camera(0.5, 0.0);
     let clouds: Vec<PointCloud> = (0..2).map(|s| sampled(&scene, &pose, 10 + s)).collect();
@@ -291,7 +291,7 @@ fn shipped_urdf() -> PathBuf {
 
 #[test]
 fn urdf_prior_comes_from_the_box_edges() {
-    let mut config = Config::preset(Sensor::D435i);
+    let mut config = Config::paper(Sensor::D435i);
     config.target.urdf = Some(shipped_urdf());
     let plane = Plane::from_coefficients([0.0, 1.0, 0.0, -0.5]).unwrap();
     let detector = Detector::from_plane(&config, plane).unwrap();
@@ -306,7 +306,7 @@ fn urdf_prior_comes_from_the_box_edges() {
     assert!((prior.features[4] - 0.344 * 0.342).abs() < 1e-9);
     assert_eq!(prior.features, RobotModel::turtlebot4().prior_features());
     // Without a URDF the configured features are used.
-    let config = Config::preset(Sensor::D435i);
+    let config = Config::paper(Sensor::D435i);
     let detector = Detector::from_plane(&config, plane).unwrap();
     assert_eq!(detector.prior().source, PriorSource::Config);
     assert_eq!(detector.prior().features, config.target.features);
@@ -322,7 +322,7 @@ fn urdf_with_only_meshes_is_an_error() {
            <mesh filename="package://m/base.stl"/></geometry></collision></link></robot>"#,
     )
     .unwrap();
-    let mut config = Config::preset(Sensor::Cube1);
+    let mut config = Config::paper(Sensor::Cube1);
     config.target.urdf = Some(path.clone());
     let plane = Plane::from_coefficients([0.0, 0.0, 1.0, 1.0]).unwrap();
     let e = Detector::from_plane(&config, plane).unwrap_err();
