@@ -1,7 +1,8 @@
 //! Scratch: detection/tracking quality on the simulated runs (the four runs in parallel), evaluated by
 //! `startrack::eval`. Env: SENSOR, TRAJ, SEED, PAPER (start from the paper's settings), EPS, MINPTS, N,
 //! REFIT, SIGMA_M, SEL (lowest_cost|near_track), GATE, CMIN (target.min_points), HMIN, HMAX, CGATE,
-//! MAXPTS, VERBOSE.
+//! MAXPTS, LMIN (target.min_length_m), HCAP (ground.max_height_m), JSTART, MAXCOST, PPRIOR (paper f_p),
+//! URDF, DUMP (frame), VERBOSE.
 use std::path::Path;
 
 use rayon::prelude::*;

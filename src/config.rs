@@ -293,9 +293,10 @@ impl Config {
                 // pillar's stub) are rejected. turn 83.1 % → 98.3 %, RMSE 0.066 → 0.017 m. Paper: none.
                 c.ground.max_height_m = Some(0.38);
                 // σ_m: with the paper's 0.1 m the NEES is 0.40 on `straight` (below 0.5: the Cube's
-                // 1.5 cm noise is far below σ_m). 0.07: NEES 0.57 / 1.36; 0.06: 0.66 / 1.42 (straight
-                // / turn), RMSE 0.012 / 0.017 m. Paper: 0.1.
-                c.tracker.sigma_m_m = 0.06;
+                // 1.5 cm noise is far below σ_m). NEES straight / turn, seed 0: 0.07 → 0.57 / 1.36,
+                // 0.06 → 0.66 / 1.42, 0.05 → 0.78 / 1.49 (seeds 1, 2: 0.68 / 1.45, 0.57 / 1.22;
+                // 0.06 gives 0.49 on seed 2); RMSE 0.012 / 0.016 m. Paper: 0.1.
+                c.tracker.sigma_m_m = 0.05;
             }
             Sensor::D435i => {
                 // RANSAC n = 10 is unstable in this room (the ±1 m band holds walls and clutter; a

@@ -148,7 +148,7 @@ fn detector_finds_the_robot_in_the_simulated_runs() {
 
 /// Issue 5's quality bar: detection ≥ 98 % (Cube) / ≥ 95 % (D435i), position RMSE ≤ 3 cm (Cube) /
 /// ≤ 4 cm (D435i), mean IoU ≥ 0.7, mean position NEES in [0.5, 5]. Measured (seed 0, straight / turn):
-/// Cube 100 / 98.3 %, 1.2 / 1.7 cm, IoU 0.91 / 0.89, NEES 0.66 / 1.42; D435i 96.4 / 96.8 %,
+/// Cube 100 / 98.3 %, 1.2 / 1.6 cm, IoU 0.91 / 0.89, NEES 0.78 / 1.49; D435i 96.4 / 96.8 %,
 /// 2.9 / 3.0 cm, IoU 0.81 / 0.81, NEES 2.6 / 2.7.
 #[test]
 fn end_to_end_quality_bar() {
