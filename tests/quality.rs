@@ -244,3 +244,29 @@ fn near_track_gate_restricts_the_choice_to_the_hint() {
     let mut paper = Detector::new(&config, &sim.frame(0).0.cloud).unwrap();
     assert_eq!(paper.detect_near(&frame.cloud, Some(&hint(2.6, 1.0))), free);
 }
+
+/// The height cap cuts the pillar at (1.6, 1.1) into a robot-like stub (0.38 × 0.30 × 0.19 m,
+/// J ≈ 0.85 ≤ γ3): it stays a candidate but is never the robot, as points just above the cap lie over
+/// its centre — even when a track hint points at it.
+#[test]
+fn objects_cut_by_the_height_cap_are_not_the_robot() {
+    let scenario = Scenario::preset(Sensor::D435i, Trajectory::straight());
+    let sim = startrack::sim::Simulator::new(&scenario).unwrap();
+    let (frame, _) = sim.frame(20);
+    let mut config = Config::preset(Sensor::D435i);
+    assert_eq!(config.ground.max_height_m, Some(0.40));
+    config.target.selection = Selection::NearTrack;
+    let mut detector = Detector::new(&config, &sim.frame(0).0.cloud).unwrap();
+    let at_pillar = DetectHint {
+        center_floor_m: [1.52, 1.24],
+        pos_std_m: 0.0,
+    };
+    let found = detector.detect_near(&frame.cloud, Some(&at_pillar));
+    let stub = found
+        .candidates
+        .iter()
+        .find(|c| (c.center_floor.x - 1.52).hypot(c.center_floor.y - 1.24) < 0.15)
+        .expect("the pillar's stub is a candidate");
+    assert!(stub.cost <= config.target.max_cost, "{stub:?}");
+    assert!(found.detection.is_none(), "{:?}", found.detection);
+}

@@ -418,4 +418,39 @@ mod tests {
             Err(GroundError::TooFewPoints { .. })
         ));
     }
+
+    #[test]
+    fn refine_pulls_a_tilted_plane_onto_the_dominant_one() {
+        let truth = Plane::from_coefficients([0.0, 0.0, 1.0, 1.0]).unwrap();
+        let points = plane_points(&truth, 2000, 0.3, 0.005, 11);
+        // A hypothesis tilted by ~0.4° and offset 5 mm: it holds only part of the inliers.
+        let tilted = Plane::from_coefficients([0.007, 0.0, 1.0, 1.005]).unwrap();
+        let (once, n_once) = refine_plane(&points, tilted, 0.01, 1);
+        let (more, n_more) = refine_plane(&points, tilted, 0.01, 10);
+        assert!(n_more >= n_once, "{n_once} {n_more}");
+        let err = |p: &Plane| {
+            let p = p.facing_origin();
+            p.normal.x.abs() + (p.d - 1.0).abs()
+        };
+        assert!(err(&more) <= err(&once) + 1e-12, "{once:?} {more:?}");
+        assert!(err(&more) < 0.002, "{more:?}");
+        // Zero refits return the hypothesis and its inlier count.
+        let (same, n) = refine_plane(&points, tilted, 0.01, 0);
+        assert_eq!(same, tilted);
+        assert_eq!(
+            n,
+            points
+                .iter()
+                .filter(|p| tilted.signed_distance(p).abs() <= 0.01)
+                .count()
+        );
+    }
+
+    #[test]
+    fn height_above_is_the_signed_distance() {
+        let plane = Plane::from_coefficients([0.0, -1.0, 0.0, 0.5]).unwrap();
+        assert!((height_above(&plane, &[0.0, 0.1, 2.0]) - 0.4).abs() < 1e-6);
+        assert!((height_above(&plane, &[0.0, 0.6, 2.0]) + 0.1).abs() < 1e-6);
+        assert!(is_ground(&plane, 0.02, &[1.0, 0.49, 3.0]));
+    }
 }
