@@ -250,3 +250,54 @@ fn bad_inputs_are_one_line_errors() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("bad.pcd"), "{err}");
 }
+
+#[test]
+fn demo_writes_the_report_the_summary_and_the_figures() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo");
+    let stdout = ok(&["demo", "--out", out.to_str().unwrap()]);
+    assert!(
+        stdout.contains("| sensor") && stdout.contains("d435i") && stdout.contains("cube1"),
+        "{stdout}"
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let runs = summary["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 4);
+    for run in runs {
+        let dir = out.join(run["dir"].as_str().unwrap());
+        for file in [
+            "truth.csv",
+            "detections.csv",
+            "tracks.csv",
+            "summary.json",
+            "eval.json",
+            "scenario.toml",
+        ] {
+            assert!(
+                dir.join(file).is_file(),
+                "{} missing",
+                dir.join(file).display()
+            );
+        }
+        for figure in ["tracking.svg", "errors.svg"] {
+            let svg = std::fs::read_to_string(dir.join(figure)).unwrap();
+            assert!(roxmltree::Document::parse(&svg).is_ok(), "{figure}");
+        }
+        for key in [
+            "detection_rate",
+            "position_rmse_m",
+            "mean_iou",
+            "mean_nees",
+            "ms_per_frame",
+            "paper_detection_rate",
+        ] {
+            assert!(run[key].as_f64().is_some(), "{key} missing in {run}");
+        }
+    }
+    for sensor in ["cube1", "d435i"] {
+        assert!(out.join(format!("detection_{sensor}.svg")).is_file());
+    }
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(report.contains("tracking.svg") && report.contains("detection_d435i.svg"));
+}
