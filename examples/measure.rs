@@ -184,16 +184,7 @@ fn main() {
                         .unwrap();
                     tw.write(&out).unwrap();
                     dw.write_row(t.frame, frame.stamp_s, fd.detection.as_ref()).unwrap();
-                    truth.push(eval::TruthRow {
-                        frame: t.frame,
-                        stamp_s: t.stamp_s,
-                        x_m: t.x_m,
-                        y_m: t.y_m,
-                        heading_rad: t.heading_rad,
-                        vx_mps: t.vx_mps,
-                        vy_mps: t.vy_mps,
-                        visible_points: t.visible_points,
-                    });
+                    truth.push(t);
                 }
                 tw.flush().unwrap();
                 dw.finish().unwrap();

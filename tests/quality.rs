@@ -59,16 +59,7 @@ fn run(sensor: Sensor, trajectory: Trajectory, config: &Config) -> Run {
             detections
                 .write_row(t.frame, frame.stamp_s, found.detection.as_ref())
                 .unwrap();
-            truth.push(eval::TruthRow {
-                frame: t.frame,
-                stamp_s: t.stamp_s,
-                x_m: t.x_m,
-                y_m: t.y_m,
-                heading_rad: t.heading_rad,
-                vx_mps: t.vx_mps,
-                vy_mps: t.vy_mps,
-                visible_points: t.visible_points,
-            });
+            truth.push(t);
         }
         tracks.flush().unwrap();
         detections.finish().unwrap();

@@ -175,23 +175,7 @@ pub fn read_truth_from<R: Read>(reader: R, path: &Path) -> Result<Vec<TruthRow>,
 /// header (`r0_m` … `r{N-1}_m`, all present).
 pub fn read_tracks_from<R: Read>(reader: R, path: &Path) -> Result<Vec<TrackRow>, EvalError> {
     let mut table = Table::new(reader, path)?;
-    let c = [
-        "frame",
-        "stamp_s",
-        "status",
-        "x_m",
-        "y_m",
-        "heading_rad",
-        "psi_rad",
-        "vx_mps",
-        "vy_mps",
-        "yaw_rate_rps",
-        "pxx_m2",
-        "pxy_m2",
-        "pyy_m2",
-        "pos_std_m",
-    ]
-    .map(|name| table.column(name));
+    let c = crate::io::tracks::TRACKS_COLUMNS.map(|name| table.column(name));
     let c = transpose(c)?;
     let radius_columns = table.radius_columns()?;
     let mut rows = Vec::new();
