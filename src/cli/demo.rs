@@ -167,7 +167,7 @@ fn run_one(
         out: &dir,
         mcap: None,
         // A detection figure from the middle of the run.
-        keep_cloud_near: Some((scenario.duration_s / 2.0 * config.sensor.rate_hz) as usize),
+        keep_cloud_from: Some((scenario.duration_s / 2.0 * config.sensor.rate_hz) as usize),
     };
     let result = pipeline::run(stream, &config, &robot, &options, on_frame)?;
     let truth_path = dir.join("truth.csv");

@@ -22,9 +22,9 @@ pub struct RunOptions<'a> {
     pub out: &'a Path,
     /// Also write the input points, tracks and contours as a rosbag2 MCAP here.
     pub mcap: Option<PathBuf>,
-    /// Keep one frame's cloud and detection for a detection figure (the frame nearest this index
-    /// with a detection).
-    pub keep_cloud_near: Option<usize>,
+    /// Keep one frame's cloud and detection for a detection figure: the first frame with a detection
+    /// at or after this index (one copy per run, not one per frame).
+    pub keep_cloud_from: Option<usize>,
 }
 
 /// Median and 95th percentile of one stage's per-frame latency.
@@ -156,10 +156,9 @@ where
                     .map(|c| c.points.iter().map(|p| [p.x, p.y]).collect())
                     .unwrap_or_default(),
             );
-            if let (Some(near), Some(d)) = (options.keep_cloud_near, &found.detection)
-                && kept
-                    .as_ref()
-                    .is_none_or(|k| k.index.abs_diff(near) > index.abs_diff(near))
+            if let (Some(from), Some(d)) = (options.keep_cloud_from, &found.detection)
+                && index >= from
+                && kept.is_none()
             {
                 kept = Some(KeptFrame {
                     index,

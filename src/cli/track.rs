@@ -63,7 +63,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let run_options = RunOptions {
         out: &args.out,
         mcap: args.mcap.clone(),
-        keep_cloud_near: None,
+        keep_cloud_from: None,
     };
     let result = pipeline::run(source, &config, &robot, &run_options, |i| {
         if let Some(bar) = &bar {
