@@ -30,7 +30,6 @@ pub struct Args {
     /// Evaluate against this truth.csv; without a value, the truth.csv in INPUT (or beside its
     /// frames folder).
     #[arg(long, value_name = "CSV", num_args = 0..=1)]
-    #[allow(clippy::option_option)]
     pub truth: Option<Option<PathBuf>>,
     /// Also write the input points (in the floor frame), each track (`nav_msgs/msg/Odometry` on
     /// /startrack/track) and its contour (`geometry_msgs/msg/PolygonStamped` on /startrack/contour).
