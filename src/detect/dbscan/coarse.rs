@@ -4,16 +4,23 @@
 use super::{Dbscan, NOISE};
 
 impl Dbscan {
-    /// Core flags on the coarse grid: every point counts its neighbours point by point in its own and
-    /// the 26 surrounding cells, stopping at min_points.
-    pub(super) fn find_core_points_sparse(&mut self) {
-        let eps2 = self.eps_m * self.eps_m;
-        let min_points = self.min_points;
+    /// The per-point core flags, all false and sized for this grid, taken out of `self` (the caller
+    /// puts them back); the per-cell `has_core` flags cleared likewise. Both buffers are reused.
+    pub(super) fn take_cleared_core_flags(&mut self) -> Vec<bool> {
         let mut core = std::mem::take(&mut self.sorted_core);
         core.clear();
         core.resize(self.sorted.len(), false);
         self.has_core.clear();
         self.has_core.resize(self.keys.len(), false);
+        core
+    }
+
+    /// Core flags on the coarse grid: every point counts its neighbours point by point in its own and
+    /// the 26 surrounding cells, stopping at min_points.
+    pub(super) fn find_core_points_sparse(&mut self) {
+        let eps2 = self.eps_m * self.eps_m;
+        let min_points = self.min_points;
+        let mut core = self.take_cleared_core_flags();
         for r in 0..self.keys.len() {
             let reachable: usize = self.cell_points(r).len()
                 + self

@@ -11,11 +11,7 @@ impl Dbscan {
         // Margins against rounding at cell boundaries (relative 1e-9, far above f64 error).
         let (near_eps2, far_eps2) = (eps2 * (1.0 + 1e-9), eps2 * (1.0 - 1e-9));
         let min_points = self.min_points;
-        let mut core = std::mem::take(&mut self.sorted_core);
-        core.clear();
-        core.resize(self.sorted.len(), false);
-        self.has_core.clear();
-        self.has_core.resize(self.keys.len(), false);
+        let mut core = self.take_cleared_core_flags();
         for r in 0..self.keys.len() {
             let own = self.cell_points(r);
             if own.len() >= min_points {
