@@ -8,9 +8,8 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::Vector2;
 use rand::{RngExt, SeedableRng};
 use startrack::RobotModel;
-use startrack::track::{
-    IekfOptions, Model, Tracker, TrackerConfig, TrackerPreset, predict, update,
-};
+use startrack::config::{TrackerConfig, TrackerPreset};
+use startrack::track::{IekfOptions, Model, Tracker, predict, update};
 
 fn points(c: Vector2<f64>, m: usize, rng: &mut rand_chacha::ChaCha8Rng) -> Vec<Vector2<f64>> {
     let towards = (-c).y.atan2(-c.x);

@@ -99,6 +99,24 @@ impl FloorFrame {
         (self.floor_from_sensor * Point3::from(*p_sensor)).coords
     }
 
+    /// A stored (f32) sensor point in the floor frame, in f64.
+    #[inline]
+    pub fn point_to_floor(&self, p_sensor: &[f32; 3]) -> Vector3<f64> {
+        self.to_floor(&Vector3::new(
+            f64::from(p_sensor[0]),
+            f64::from(p_sensor[1]),
+            f64::from(p_sensor[2]),
+        ))
+    }
+
+    /// A stored (f32) sensor point in the floor frame, stored as f32 again (for clouds to draw or
+    /// record).
+    #[inline]
+    pub fn point_to_floor_f32(&self, p_sensor: &[f32; 3]) -> [f32; 3] {
+        let q = self.point_to_floor(p_sensor);
+        [q.x as f32, q.y as f32, q.z as f32]
+    }
+
     /// A floor point in the sensor frame.
     #[inline]
     pub fn to_sensor(&self, p_floor: &Vector3<f64>) -> Vector3<f64> {

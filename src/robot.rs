@@ -11,8 +11,6 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
-use crate::detect::features::box_features;
-
 /// The shipped TurtleBot 4 URDF text.
 pub const TURTLEBOT4_URDF: &str = include_str!("../assets/turtlebot4.urdf");
 
@@ -224,11 +222,6 @@ impl RobotModel {
         let mut e = [hi.x - lo.x, hi.y - lo.y, hi.z - lo.z];
         e.sort_by(|a, b| b.total_cmp(a));
         e
-    }
-
-    /// The seven prior features of the union's box (paper section 3.1).
-    pub fn prior_features(&self) -> [f64; 7] {
-        box_features(self.box_edges())
     }
 
     /// The footprint: the convex hull of the primitives projected onto the floor, counter-clockwise,

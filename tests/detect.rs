@@ -9,8 +9,8 @@ use std::path::PathBuf;
 
 use nalgebra::Vector3;
 use scene::{D435I_848, Pose, Scene, Solid, camera_frame, lidar_frame, sampled_frame};
-use startrack::detect::{DetectError, Detector, FrameDetection, PriorSource, detect_clouds};
-use startrack::{Config, Plane, PointCloud, RobotModel, Sensor};
+use startrack::detect::{DetectError, Detector, FrameDetection, PriorSource};
+use startrack::{Config, Frame, Pipeline, Plane, PointCloud, RobotModel, Sensor};
 
 const DEG: f64 = std::f64::consts::PI / 180.0;
 
@@ -274,15 +274,26 @@ fn empty_and_tiny_clouds() {
 }
 
 #[test]
-fn detect_clouds_fits_once_and_detects_each() {
+fn a_detection_only_pipeline_fits_once_and_detects_each() {
     let config = Config::paper(Sensor::D435i);
     let scene = cluttered_scene([1.5, 0.2], 3.5);
     let pose = Pose::camera(0.5, 0.0);
-    let clouds: Vec<PointCloud> = (0..2).map(|s| sampled(&scene, &pose, 10 + s)).collect();
-    let results = detect_clouds(&config, &clouds).unwrap();
-    assert_eq!(results.len(), 2);
-    assert!(results.iter().all(|r| r.detection.is_some()));
-    assert!(detect_clouds(&config, &[]).unwrap().is_empty());
+    let mut pipeline = Pipeline::detect_only(&config);
+    assert!(pipeline.detector().is_none());
+    for s in 0..2 {
+        let frame = Frame {
+            stamp_s: s as f64,
+            cloud: sampled(&scene, &pose, 10 + s),
+        };
+        let out = pipeline.step(&frame, &mut ()).unwrap();
+        assert_eq!(out.index, s as usize);
+        assert!(out.detection.detection.is_some());
+        assert!(out.track.is_none() && out.contour.points.is_empty());
+    }
+    let plane = *pipeline.detector().unwrap().plane();
+    // The plane was fitted once, on the first frame.
+    let first = Detector::new(&config, &sampled(&scene, &pose, 10)).unwrap();
+    assert_eq!(plane, *first.plane());
 }
 
 fn shipped_urdf() -> PathBuf {
@@ -304,7 +315,10 @@ fn urdf_prior_comes_from_the_box_edges() {
         assert!((f - w).abs() < 1e-9, "{:?}", prior.features);
     }
     assert!((prior.features[4] - 0.344 * 0.342).abs() < 1e-9);
-    assert_eq!(prior.features, RobotModel::turtlebot4().prior_features());
+    assert_eq!(
+        prior.features,
+        startrack::detect::features::prior_features(&RobotModel::turtlebot4())
+    );
     // Without a URDF the configured features are used.
     let config = Config::paper(Sensor::D435i);
     let detector = Detector::from_plane(&config, plane).unwrap();

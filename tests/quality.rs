@@ -1,22 +1,20 @@
 //! The quality bars of issues 3 and 5 on the simulated default scene (seed 0): both sensors × both
-//! trajectories, simulated in memory, detected and tracked as `startrack track` does (the sensor's
-//! preset, `Detector::detect_near` with the track's predicted position), written through the real
-//! `detections.csv` / `tracks.csv` writers into memory, read back and scored by `startrack::eval`.
+//! trajectories, simulated in memory and run through the library's `Pipeline` as `startrack track`
+//! does (`startrack::experiment::run_simulated`: the sensor's preset, the detector hinted by the
+//! track's prediction), written through the real `detections.csv` / `tracks.csv` writers into
+//! memory, read back and scored by `startrack::eval`.
 //!
 //! The four runs are simulated once (in parallel) and shared by the tests. Bars are asserted with a
 //! margin where the measurement allows (the measured figures are in each test's comment).
 
-use std::path::Path;
 use std::sync::OnceLock;
 
 use rayon::prelude::*;
 use startrack::config::{Config, Selection};
 use startrack::detect::{DetectHint, Detector};
-use startrack::eval::{self, EvalOptions, Metrics};
-use startrack::io::detections::DetectionsWriter;
-use startrack::io::tracks::TracksWriter;
-use startrack::sim::{self, Scenario, Trajectory};
-use startrack::track::Tracker;
+use startrack::eval::Metrics;
+use startrack::experiment::run_simulated;
+use startrack::sim::{Scenario, Trajectory};
 use startrack::{RobotModel, Sensor};
 
 /// One run's evaluation.
@@ -26,59 +24,16 @@ struct Run {
     metrics: Metrics,
 }
 
-/// Simulates, detects, tracks and evaluates one run with `config`.
+/// Simulates, detects, tracks and evaluates one run with `config` (the library pipeline, rows
+/// through the real writers, read back and scored).
 fn run(sensor: Sensor, trajectory: Trajectory, config: &Config) -> Run {
-    let robot = RobotModel::turtlebot4();
     let scenario = Scenario::preset(sensor, trajectory.clone());
-    let mut detector: Option<Detector> = None;
-    let mut tracker = Tracker::new(&config.tracker, &robot).expect("preset tracker config");
-    let (mut truth, mut tracks_csv, mut detections_csv) = (Vec::new(), Vec::new(), Vec::new());
-    {
-        let mut tracks = TracksWriter::new(&mut tracks_csv, config.tracker.test_angles).unwrap();
-        let mut detections = DetectionsWriter::new(&mut detections_csv, Path::new("mem")).unwrap();
-        for (frame, t) in sim::run(&scenario).expect("preset scenario") {
-            let d = match &mut detector {
-                Some(d) => d,
-                None => detector.insert(Detector::new(config, &frame.cloud).expect("ground plane")),
-            };
-            let hint = DetectHint::predicted(&tracker, frame.stamp_s);
-            let found = d.detect_near(&frame.cloud, hint.as_ref());
-            let floor = *d.floor();
-            let contour = found
-                .detection
-                .as_ref()
-                .map(|x| tracker.contour(x, &floor, frame.stamp_s));
-            let out = tracker
-                .step(
-                    t.frame,
-                    frame.stamp_s,
-                    contour.as_ref().map(|c| c.points.as_slice()),
-                )
-                .unwrap();
-            tracks.write(&out).unwrap();
-            detections
-                .write_row(t.frame, frame.stamp_s, found.detection.as_ref())
-                .unwrap();
-            truth.push(t);
-        }
-        tracks.flush().unwrap();
-        detections.finish().unwrap();
-    }
-    let tracks = eval::load::read_tracks_from(&tracks_csv[..], Path::new("tracks.csv")).unwrap();
-    let detections =
-        eval::load::read_detections_from(&detections_csv[..], Path::new("detections.csv")).unwrap();
-    let metrics = eval::evaluate(
-        &truth,
-        &tracks,
-        Some(&detections),
-        &robot,
-        &EvalOptions::default(),
-    )
-    .unwrap();
+    let run = run_simulated(&scenario, config, &RobotModel::turtlebot4(), |_, _| {})
+        .expect("a preset scenario runs");
     Run {
         sensor,
         trajectory: trajectory.name.clone(),
-        metrics,
+        metrics: run.metrics,
     }
 }
 

@@ -8,11 +8,9 @@ use std::path::PathBuf;
 
 use nalgebra::{DMatrix, DVector, Vector2};
 use startrack::RobotModel;
+use startrack::config::{GpMean, KernelDerivative, StopTest, TrackerConfig};
 use startrack::track::model::{F0, PSI};
-use startrack::track::{
-    Estimate, GpMean, IekfOptions, KernelDerivative, Model, StopTest, TrackerConfig, predict,
-    update,
-};
+use startrack::track::{Estimate, IekfOptions, Model, predict, update};
 
 /// The shared directory: `STARTRACK_SHARED`, else `../shared` beside the crate, else `/work/shared`.
 fn shared_dir() -> PathBuf {
@@ -224,7 +222,7 @@ fn jacobian_case(model: &Model) -> (DVector<f64>, Vec<Vector2<f64>>) {
 
 #[test]
 fn jacobians_match_central_differences() {
-    use startrack::track::PriorShape;
+    use startrack::config::PriorShape;
     let variants = [
         TrackerConfig {
             gp_mean: GpMean::Zero,
@@ -399,7 +397,7 @@ fn half_circle_points(
 fn information_form_matches_the_dense_iekf() {
     for (config, iters) in [
         (TrackerConfig::default(), 10),
-        (startrack::track::TrackerPreset::Reference.config(), 1),
+        (startrack::config::TrackerPreset::Reference.config(), 1),
     ] {
         let model = paper_model(&config);
         let truth = Vector2::new(2.1, 0.6);
@@ -510,7 +508,7 @@ fn long_random_runs_keep_p_symmetric_positive_definite() {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
     for (run, config) in [
         TrackerConfig::default(),
-        startrack::track::TrackerPreset::Reference.config(),
+        startrack::config::TrackerPreset::Reference.config(),
     ]
     .into_iter()
     .enumerate()
@@ -558,7 +556,7 @@ fn degenerate_frames_neither_panic_nor_give_nan() {
     use startrack::track::{TrackStatus, Tracker};
     for config in [
         TrackerConfig::default(),
-        startrack::track::TrackerPreset::Reference.config(),
+        startrack::config::TrackerPreset::Reference.config(),
     ] {
         let mut tracker = Tracker::new(&config, &RobotModel::turtlebot4()).unwrap();
         let c = Vector2::new(1.8, 0.4);

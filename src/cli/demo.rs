@@ -17,7 +17,7 @@ use startrack::plot::{self, DetectionFigure, FramePoints, TrackingFigure};
 use startrack::sim::{self, Scenario, Trajectory};
 use startrack::{Config, Sensor};
 
-use super::pipeline::{self, KeptFrame, RunOptions};
+use super::run::{self, KeptFrame, RunOptions};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -169,7 +169,7 @@ fn run_one(
         // A detection figure from the middle of the run.
         keep_cloud_from: Some((scenario.duration_s / 2.0 * config.sensor.rate_hz) as usize),
     };
-    let result = pipeline::run(stream, &config, &robot, &options, on_frame)?;
+    let result = run::run(stream, &config, &robot, &options, on_frame)?;
     let truth_path = dir.join("truth.csv");
     startrack::io::truth::write_truth(&truth_path, &truth)?;
 

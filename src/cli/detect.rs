@@ -8,12 +8,12 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 
 use anyhow::Context;
-use startrack::detect::Detector;
+use startrack::Pipeline;
 use startrack::io::detections::DetectionsWriter;
 use startrack::io::{OpenOptions, open_input};
 
 use super::common::SensorArgs;
-use super::pipeline::init_detector;
+use super::run::warn_about_meshes;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -49,17 +49,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     } else {
         None
     };
-    let mut detector: Option<Detector> = None;
+    let mut pipeline = Pipeline::detect_only(&config);
     let (mut frames, mut detected) = (0usize, 0usize);
     let result = (|| -> anyhow::Result<()> {
         for (index, frame) in source.enumerate() {
             let frame = frame
                 .with_context(|| format!("reading frame {index} of {}", args.input.display()))?;
-            let d = match &mut detector {
-                Some(d) => d,
-                None => detector.insert(init_detector(&config, &frame, index)?),
-            };
-            let result = d.detect(&frame.cloud);
+            let result = pipeline.step(&frame, &mut ())?.detection;
+            if index == 0
+                && let Some(d) = pipeline.detector()
+            {
+                warn_about_meshes(d);
+            }
             writer.write_row(index, frame.stamp_s, result.detection.as_ref())?;
             frames += 1;
             detected += usize::from(result.detection.is_some());

@@ -11,8 +11,9 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use startrack::config::Config;
+use startrack::config::{TrackerConfig, TrackerPreset};
 use startrack::io::tracks::{MeasurementReader, TracksWriter};
-use startrack::track::{TrackStatus, Tracker, TrackerConfig, TrackerPreset};
+use startrack::track::{TrackStatus, Tracker};
 use startrack::{RobotModel, Sensor};
 
 #[derive(clap::Args, Debug)]
@@ -36,40 +37,15 @@ fn parse_preset(s: &str) -> Result<TrackerPreset, String> {
         .map_err(|e: startrack::config::ConfigError| e.to_string())
 }
 
-/// The preset's tracker configuration with the file's `[tracker]` keys over it, validated.
+/// The preset's tracker configuration with the file's `[tracker]` keys over it, validated (the
+/// file's other tables are checked over the Cube 1 preset, as `Config::load` checks them).
 fn load_tracker_config(
     preset: TrackerPreset,
     file: Option<&std::path::Path>,
 ) -> anyhow::Result<TrackerConfig> {
     let mut base = Config::preset(Sensor::Cube1);
     base.tracker = preset.config();
-    let Some(path) = file else {
-        return Ok(base.tracker);
-    };
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("reading config {}", path.display()))?;
-    let overrides: toml::Table =
-        toml::from_str(&text).with_context(|| format!("config {}", path.display()))?;
-    let mut merged = toml::Table::try_from(&base).context("serialising the preset")?;
-    merge_tables(&mut merged, overrides);
-    let config: Config = toml::Value::Table(merged)
-        .try_into()
-        .with_context(|| format!("config {}", path.display()))?;
-    config
-        .validate()
-        .with_context(|| format!("config {}", path.display()))?;
-    Ok(config.tracker)
-}
-
-fn merge_tables(base: &mut toml::Table, overrides: toml::Table) {
-    for (key, value) in overrides {
-        match (base.get_mut(&key), value) {
-            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge_tables(b, o),
-            (_, v) => {
-                base.insert(key, v);
-            }
-        }
-    }
+    Ok(Config::load_over(base, file)?.tracker)
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {

@@ -7,6 +7,6 @@ pub mod detect;
 pub mod eval;
 pub mod filter;
 pub mod info;
-pub mod pipeline;
+pub mod run;
 pub mod simulate;
 pub mod track;

@@ -13,7 +13,7 @@ use startrack::plot;
 
 use super::common::SensorArgs;
 use super::eval::{RunFiles, evaluate_files};
-use super::pipeline::{self, RunOptions};
+use super::run::{self, RunOptions};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -27,9 +27,9 @@ pub struct Args {
     /// The point-cloud topic to read from a bag (default: the only one).
     #[arg(long, value_name = "NAME")]
     pub topic: Option<String>,
-    /// Evaluate against this truth.csv; without a value, the truth.csv in INPUT (or beside its
-    /// frames folder).
-    #[arg(long, value_name = "CSV", num_args = 0..=1)]
+    /// Evaluate against the truth: `--truth=CSV`, or `--truth` alone for the truth.csv in INPUT (or
+    /// beside its frames folder). The value needs the `=`, so `--truth INPUT` reads INPUT.
+    #[arg(long, value_name = "CSV", num_args = 0..=1, require_equals = true)]
     pub truth: Option<Option<PathBuf>>,
     /// Also write the input points (in the floor frame), each track (`nav_msgs/msg/Odometry` on
     /// /startrack/track) and its contour (`geometry_msgs/msg/PolygonStamped` on /startrack/contour).
@@ -64,7 +64,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         mcap: args.mcap.clone(),
         keep_cloud_from: None,
     };
-    let result = pipeline::run(source, &config, &robot, &run_options, |i| {
+    let result = run::run(source, &config, &robot, &run_options, |i| {
         if let Some(bar) = &bar {
             bar.set_position(i as u64 + 1);
         }

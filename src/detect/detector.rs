@@ -4,7 +4,7 @@
 //! Takes a [`Config`] and the recording's first cloud (or a known plane); gives, per frame, a
 //! [`FrameDetection`]: the robot [`Detection`] if any, every cluster as a [`Candidate`] sorted by cost,
 //! and the point counts of each stage. The prior features come from `target.urdf` (the union of the
-//! URDF's collision primitives, [`RobotModel::prior_features`]) when set, else `target.features`.
+//! URDF's collision primitives, [`features::prior_features`](super::features::prior_features)) when set, else `target.features`.
 //! All per-frame buffers are owned by the [`Detector`] and reused.
 //!
 //! Beyond the paper, each switchable in the config (defaults are the paper's; the presets set what
@@ -21,7 +21,7 @@ use nalgebra::Vector3;
 
 use super::crop::Area;
 use super::dbscan::{Dbscan, DbscanError};
-use super::features::{box_features, cost};
+use super::features::{box_features, cost, prior_features};
 use super::ground::{GroundError, fit_ground_plane, height_above};
 use super::obb::fit_box;
 use super::{Candidate, Detection};
@@ -29,7 +29,6 @@ use crate::cloud::PointCloud;
 use crate::config::{Config, Selection};
 use crate::geometry::{FloorFrame, Plane};
 use crate::robot::{RobotError, RobotModel};
-use crate::track::{Tracker, predict};
 
 /// Why a detector cannot be built.
 #[derive(Debug, thiserror::Error)]
@@ -77,7 +76,7 @@ impl Prior {
             Some(path) => {
                 let robot = RobotModel::from_urdf_file(path)?;
                 Ok(Self {
-                    features: robot.prior_features(),
+                    features: prior_features(&robot),
                     source: PriorSource::Urdf(path.clone()),
                     meshes: robot.meshes,
                 })
@@ -120,28 +119,14 @@ const CUT_BAND_M: f64 = 0.1;
 /// a table's edge: the leg is ≥ 0.17 m from the robot's centre, the top is above the band).
 const CUT_RADIUS_M: f64 = 0.1;
 
-/// Where a track expects the robot: what `target.selection = "near_track"` gates on.
+/// Where a track expects the robot: what `target.selection = "near_track"` gates on (the tracker's
+/// prediction gives it: `track::Prediction::hint`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DetectHint {
     /// The predicted centre, horizontally in the floor frame, in metres.
     pub center_floor_m: [f64; 2],
     /// The prediction's position std sqrt((pxx + pyy)/2), in metres (widens the gate).
     pub pos_std_m: f64,
-}
-
-impl DetectHint {
-    /// The hint of `tracker`'s current track predicted to `stamp_s`; `None` without a track (or when
-    /// the prediction fails).
-    pub fn predicted(tracker: &Tracker, stamp_s: f64) -> Option<Self> {
-        let estimate = tracker.estimate()?;
-        let dt_s = (stamp_s - estimate.stamp_s).max(0.0);
-        let predicted = predict(estimate, dt_s, tracker.model()).ok()?;
-        let p = predicted.position();
-        Some(Self {
-            center_floor_m: [p.x, p.y],
-            pos_std_m: predicted.pos_std_m(),
-        })
-    }
 }
 
 /// The heuristic detector of paper Algorithm 1, with its fitted ground plane and reusable buffers.
@@ -249,11 +234,25 @@ impl Detector {
     /// `candidates` lists every cluster of at least `target.min_points` points and `target.min_length_m`
     /// length.
     pub fn detect_near(&mut self, cloud: &PointCloud, hint: Option<&DetectHint>) -> FrameDetection {
+        let mut stats = self.crop(cloud);
+        // Cannot fail: the kept points lie in the area, whose extent `from_plane` checked.
+        stats.clusters = self.dbscan.cluster(&self.kept).unwrap_or(0);
+        let scored = self.score(stats.clusters);
+        let detection = self.select(&scored, hint);
+        FrameDetection {
+            detection,
+            candidates: scored.into_iter().map(|(c, _)| c).collect(),
+            stats,
+        }
+    }
+
+    /// Crop, ground removal (γ2) and the height cap (`ground.max_height_m`) in one pass: fills
+    /// `kept` with the points to cluster and `cut_xy` with those just above the cap.
+    fn crop(&mut self, cloud: &PointCloud) -> DetectStats {
         let mut stats = DetectStats {
             input_points: cloud.len(),
             ..DetectStats::default()
         };
-        // Crop, ground removal (γ2) and the height cap (`ground.max_height_m`) in one pass.
         self.kept.clear();
         self.cut_xy.clear();
         for p in &cloud.points {
@@ -263,21 +262,20 @@ impl Detector {
                 if h.abs() > self.remove_m && h <= self.max_height_m {
                     self.kept.push(*p);
                 } else if h > self.max_height_m && h <= self.max_height_m + CUT_BAND_M {
-                    let q = self.floor.to_floor(&Vector3::new(
-                        f64::from(p[0]),
-                        f64::from(p[1]),
-                        f64::from(p[2]),
-                    ));
+                    let q = self.floor.point_to_floor(p);
                     self.cut_xy.push([q.x, q.y]);
                 }
             }
         }
         stats.after_ground = self.kept.len();
-        // Cannot fail: the kept points lie in the area, whose extent `from_plane` checked.
-        stats.clusters = self.dbscan.cluster(&self.kept).unwrap_or(0);
+        stats
+    }
 
-        let mut scored: Vec<(Candidate, usize)> = Vec::with_capacity(stats.clusters);
-        for k in 0..stats.clusters {
+    /// The PCA box, features and cost of each of the `clusters` DBSCAN clusters that passes the size
+    /// filters (`target.min_points`, `target.min_length_m`), with its cluster index, sorted by cost.
+    fn score(&mut self, clusters: usize) -> Vec<(Candidate, usize)> {
+        let mut scored: Vec<(Candidate, usize)> = Vec::with_capacity(clusters);
+        for k in 0..clusters {
             self.cluster_points.clear();
             let kept = &self.kept;
             self.cluster_points
@@ -305,6 +303,16 @@ impl Detector {
             ));
         }
         scored.sort_by(|a, b| a.0.cost.total_cmp(&b.0.cost));
+        scored
+    }
+
+    /// The robot among the `scored` candidates: the lowest cost with J ≤ γ3 that is not a cut
+    /// object, within the hint's gate under `near_track` (and J ≤ `start_max_cost` without a hint).
+    fn select(
+        &self,
+        scored: &[(Candidate, usize)],
+        hint: Option<&DetectHint>,
+    ) -> Option<Detection> {
         let gate = match (self.selection, hint) {
             (Selection::NearTrack, Some(h)) => Some((
                 h.center_floor_m,
@@ -325,35 +333,28 @@ impl Detector {
             cut.iter()
                 .any(|q| (q[0] - x).hypot(q[1] - y) <= CUT_RADIUS_M)
         };
-        let best = scored
+        let i = scored
             .iter()
-            .position(|(c, _)| eligible(c) && c.cost <= self.max_cost && !is_cut(c));
+            .position(|(c, _)| eligible(c) && c.cost <= self.max_cost && !is_cut(c))?;
         let max_cost = match (self.selection, hint) {
             (Selection::NearTrack, None) => self.max_cost.min(self.start_max_cost),
             _ => self.max_cost,
         };
-        let detection = match best.map(|i| (i, &scored[i])) {
-            Some((i, (best, k))) if best.cost <= max_cost => Some(Detection {
-                points: self
-                    .dbscan
-                    .members(*k)
-                    .iter()
-                    .map(|&i| self.kept[i as usize])
-                    .collect(),
-                robot: best.clone(),
-                others: scored
-                    .iter()
-                    .enumerate()
-                    .filter(|(j, _)| *j != i)
-                    .map(|(_, (c, _))| c.clone())
-                    .collect(),
-            }),
-            _ => None,
-        };
-        FrameDetection {
-            detection,
-            candidates: scored.into_iter().map(|(c, _)| c).collect(),
-            stats,
-        }
+        let (best, k) = &scored[i];
+        (best.cost <= max_cost).then(|| Detection {
+            points: self
+                .dbscan
+                .members(*k)
+                .iter()
+                .map(|&m| self.kept[m as usize])
+                .collect(),
+            robot: best.clone(),
+            others: scored
+                .iter()
+                .enumerate()
+                .filter(|(j, _)| *j != i)
+                .map(|(_, (c, _))| c.clone())
+                .collect(),
+        })
     }
 }

@@ -3,6 +3,8 @@
 //! Features of edges l1 ≥ l2 ≥ l3: `[l1, l2, l3, var(l1, l2, l3), l1·l2, l1·l3, l2·l3]`, the variance
 //! being the population variance. Cost: `J = Σ w_i |f_i − f_p,i|`.
 
+use crate::robot::RobotModel;
+
 /// The seven features of a box with these edge lengths (sorted here, so any order is accepted).
 pub fn box_features(edges_m: [f64; 3]) -> [f64; 7] {
     let mut l = edges_m;
@@ -10,6 +12,12 @@ pub fn box_features(edges_m: [f64; 3]) -> [f64; 7] {
     let mean = (l[0] + l[1] + l[2]) / 3.0;
     let var = l.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / 3.0;
     [l[0], l[1], l[2], var, l[0] * l[1], l[0] * l[2], l[1] * l[2]]
+}
+
+/// The seven prior features f_p of a robot description: those of the box around the union of its
+/// collision primitives (paper section 3.1).
+pub fn prior_features(robot: &RobotModel) -> [f64; 7] {
+    box_features(robot.box_edges())
 }
 
 /// The weighted L1 detection cost `J = Σ w_i |f_i − f_p,i|`.

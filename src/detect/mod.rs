@@ -3,7 +3,7 @@
 //!
 //! Stages, one file each: [`ground`] (initial band, RANSAC, ground removal), [`voxel`], [`crop`],
 //! [`dbscan`], [`obb`] (PCA box), [`features`] (features and cost), and [`detector`], which strings them
-//! together. [`detect_clouds`] is the entry point for a whole recording.
+//! together. `Pipeline::detect_only` (in `crate::pipeline`) runs it over a whole recording.
 
 pub mod crop;
 pub mod dbscan;
@@ -21,9 +21,6 @@ pub use detector::{
 };
 pub use ground::{GroundError, GroundFit, fit_ground_plane, refine_plane};
 pub use obb::fit_box;
-
-use crate::cloud::PointCloud;
-use crate::config::Config;
 
 /// A PCA-aligned box, in the sensor frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -58,23 +55,4 @@ pub struct Detection {
     pub robot: Candidate,
     /// The other clusters, sorted by cost (for debugging).
     pub others: Vec<Candidate>,
-}
-
-/// Detects the robot in every cloud of a recording: the ground plane is fitted on the first cloud
-/// (paper Algorithm 1, initialisation), then each cloud is searched (detection). An empty input gives
-/// an empty list.
-pub fn detect_clouds<'a>(
-    config: &Config,
-    clouds: impl IntoIterator<Item = &'a PointCloud>,
-) -> Result<Vec<FrameDetection>, DetectError> {
-    let mut detector: Option<Detector> = None;
-    let mut out = Vec::new();
-    for cloud in clouds {
-        let d = match &mut detector {
-            Some(d) => d,
-            None => detector.insert(Detector::new(config, cloud)?),
-        };
-        out.push(d.detect(cloud));
-    }
-    Ok(out)
 }

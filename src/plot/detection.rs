@@ -8,7 +8,6 @@
 use std::collections::HashSet;
 use std::path::Path;
 
-use nalgebra::Vector3;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -56,14 +55,7 @@ pub fn split_to_floor(
 ) -> (Vec<[f32; 3]>, Vec<[f32; 3]>) {
     let key = |p: &[f32; 3]| p.map(f32::to_bits);
     let robot: HashSet<[u32; 3]> = robot_sensor.iter().map(key).collect();
-    let to_floor = |p: &[f32; 3]| {
-        let q = floor.to_floor(&Vector3::new(
-            f64::from(p[0]),
-            f64::from(p[1]),
-            f64::from(p[2]),
-        ));
-        [q.x as f32, q.y as f32, q.z as f32]
-    };
+    let to_floor = |p: &[f32; 3]| floor.point_to_floor_f32(p);
     let (mut background, mut robot_floor) = (Vec::new(), Vec::new());
     for p in cloud_sensor {
         if robot.contains(&key(p)) {
@@ -191,6 +183,7 @@ fn panel<DB: DrawingBackend>(
 mod tests {
     use super::*;
     use crate::geometry::Plane;
+    use nalgebra::Vector3;
 
     #[test]
     fn split_moves_points_to_the_floor_and_separates_the_robot() {

@@ -137,13 +137,18 @@ impl Scenario {
         Ok(s)
     }
 
-    /// Reads a `scenario.toml`.
+    /// Reads a `scenario.toml`; a relative `robot.urdf` is taken from the file's folder (made
+    /// absolute, so that the scenario keeps its meaning when written elsewhere).
     pub fn load(path: &Path) -> Result<Self, SimError> {
         let text = std::fs::read_to_string(path).map_err(|source| SimError::Read {
             path: path.to_path_buf(),
             source,
         })?;
-        Self::from_toml(&text, path)
+        let mut scenario = Self::from_toml(&text, path)?;
+        if let Some(urdf) = &mut scenario.robot.urdf {
+            *urdf = crate::config::relative_to_file(urdf, path);
+        }
+        Ok(scenario)
     }
 }
 

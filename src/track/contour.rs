@@ -9,10 +9,10 @@
 //! subsampling in azimuth order (the filter treats points as independent; dense points make it
 //! overconfident).
 
-use nalgebra::{Vector2, Vector3};
+use nalgebra::Vector2;
 
-use super::config::ContourConfig;
 use super::model::{Estimate, Model};
+use crate::config::ContourConfig;
 use crate::detect::Detection;
 use crate::geometry::FloorFrame;
 
@@ -45,8 +45,7 @@ pub fn extract_contour(
         .points
         .iter()
         .filter_map(|p| {
-            let p_sensor = Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64);
-            let q = floor.to_floor(&p_sensor);
+            let q = floor.point_to_floor(p);
             let keep = q.z >= config.min_height_m && q.z <= config.max_height_m;
             let finite = q.x.is_finite() && q.y.is_finite();
             (keep && finite).then(|| {
@@ -119,6 +118,7 @@ mod tests {
     use crate::detect::{Candidate, OrientedBox};
     use crate::geometry::Plane;
     use nalgebra::Matrix3;
+    use nalgebra::Vector3;
 
     fn detection(points: Vec<[f32; 3]>) -> Detection {
         let obb = OrientedBox {
@@ -216,7 +216,7 @@ mod tests {
 
     #[test]
     fn the_gate_drops_far_points() {
-        use crate::track::TrackerConfig;
+        use crate::config::TrackerConfig;
         let tc = TrackerConfig::default();
         let model = Model::new(&tc, &crate::robot::RobotModel::turtlebot4()).unwrap();
         let front: Vec<Vector2<f64>> = (0..20)

@@ -11,7 +11,7 @@ use std::f64::consts::TAU;
 use nalgebra::{DMatrix, DVector};
 
 use super::TrackError;
-use super::config::KernelDerivative;
+use crate::config::KernelDerivative;
 
 /// The prior contour m(θ) in the body frame.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -23,8 +23,8 @@
 use nalgebra::{DMatrix, DVector, Vector2};
 
 use super::TrackError;
-use super::config::StopTest;
 use super::model::{CX, CY, Estimate, F0, Model, PSI, check_dims, symmetrize, wrap_angle};
+use crate::config::StopTest;
 
 /// How the update is run: the variant keys of the config that concern it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -39,7 +39,7 @@ pub struct IekfOptions {
 
 impl IekfOptions {
     /// The options of a tracker configuration.
-    pub fn from_config(config: &super::TrackerConfig) -> Self {
+    pub fn from_config(config: &crate::config::TrackerConfig) -> Self {
         Self {
             max_iterations: config.max_iterations,
             tolerance: config.tolerance,
@@ -190,7 +190,8 @@ fn information(p_inv: &DMatrix<f64>, ws: &Workspace) -> (DMatrix<f64>, DMatrix<f
 ///
 /// ```
 /// use nalgebra::Vector2;
-/// use startrack::track::{predict, update, IekfOptions, Model, StopTest, TrackerConfig};
+/// use startrack::config::{StopTest, TrackerConfig};
+/// use startrack::track::{predict, update, IekfOptions, Model};
 /// let config = TrackerConfig::default();
 /// let model = Model::new(&config, &startrack::RobotModel::turtlebot4()).unwrap();
 /// let points: Vec<Vector2<f64>> = (0..20)

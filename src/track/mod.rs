@@ -9,7 +9,8 @@
 //!
 //! ```
 //! use nalgebra::Vector2;
-//! use startrack::track::{Tracker, TrackerConfig, TrackStatus};
+//! use startrack::config::TrackerConfig;
+//! use startrack::track::{Tracker, TrackStatus};
 //! let mut tracker = Tracker::new(&TrackerConfig::default(), &startrack::RobotModel::turtlebot4()).unwrap();
 //! let points: Vec<Vector2<f64>> = (0..20)
 //!     .map(|i| {
@@ -23,16 +24,12 @@
 //! assert_eq!(out.status, TrackStatus::Coasting);
 //! ```
 
-mod config;
 pub mod contour;
 pub mod gp;
 pub mod iekf;
 pub mod model;
 mod tracker;
 
-pub use config::{
-    ContourConfig, GpMean, KernelDerivative, PriorShape, StopTest, TrackerConfig, TrackerPreset,
-};
 pub use contour::{Contour, extract_contour};
 pub use iekf::{IekfOptions, Updated, update};
 pub use model::{Estimate, Model, predict};

@@ -11,8 +11,8 @@
 use nalgebra::{DMatrix, DVector, Matrix2, Vector2};
 
 use super::TrackError;
-use super::config::{GpMean, PriorShape, TrackerConfig};
 use super::gp::{Gp, MeanShape};
+use crate::config::{GpMean, PriorShape, TrackerConfig};
 use crate::robot::RobotModel;
 
 /// Index of c_x in the state.

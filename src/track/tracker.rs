@@ -11,11 +11,11 @@
 use nalgebra::Vector2;
 
 use super::TrackError;
-use super::config::TrackerConfig;
 use super::contour::{Contour, extract_contour};
 use super::iekf::{IekfOptions, update};
 use super::model::{Estimate, Model, predict};
-use crate::detect::Detection;
+use crate::config::TrackerConfig;
+use crate::detect::{DetectHint, Detection};
 use crate::geometry::FloorFrame;
 use crate::robot::RobotModel;
 
@@ -74,6 +74,48 @@ pub struct TrackOutput {
     pub failure: Option<TrackError>,
 }
 
+/// The tracker predicted to one frame's stamp ([`Tracker::predict`]): what the detector is hinted
+/// with and what [`Tracker::update`] completes.
+#[derive(Debug)]
+pub struct Prediction {
+    frame: usize,
+    stamp_s: f64,
+    /// The current track predicted to `stamp_s`, or the failure that ends it; `None` without a track.
+    predicted: Option<Result<Track, TrackError>>,
+}
+
+impl Prediction {
+    /// The frame index given to [`Tracker::predict`].
+    pub fn frame(&self) -> usize {
+        self.frame
+    }
+
+    /// The frame's stamp, in seconds.
+    pub fn stamp_s(&self) -> f64 {
+        self.stamp_s
+    }
+
+    /// The current track's estimate predicted to this frame, if there is a track.
+    pub fn estimate(&self) -> Option<&Estimate> {
+        match &self.predicted {
+            Some(Ok(track)) => Some(&track.estimate),
+            _ => None,
+        }
+    }
+
+    /// Where the detector should look for the robot (`target.selection = "near_track"`): the
+    /// predicted centre and its position std; `None` without a track.
+    pub fn hint(&self) -> Option<DetectHint> {
+        self.estimate().map(|e| {
+            let p = e.position();
+            DetectHint {
+                center_floor_m: [p.x, p.y],
+                pos_std_m: e.pos_std_m(),
+            }
+        })
+    }
+}
+
 #[derive(Debug, Clone)]
 struct Track {
     estimate: Estimate,
@@ -121,32 +163,14 @@ impl Tracker {
         self.track.as_ref().map(|t| &t.estimate)
     }
 
-    /// The contour points of `detection` for the frame at `stamp_s`, gated against the current
-    /// track predicted to that stamp (no gate without a track). Pass `.points` to [`Tracker::step`].
-    pub fn contour(&self, detection: &Detection, floor: &FloorFrame, stamp_s: f64) -> Contour {
-        let predicted = self.track.as_ref().and_then(|t| {
-            let dt = stamp_s - t.estimate.stamp_s;
-            predict(&t.estimate, dt.max(0.0), &self.model).ok()
-        });
-        extract_contour(
-            detection,
-            floor,
-            &self.config.contour,
-            predicted.as_ref().map(|e| (e, &self.model)),
-        )
-    }
-
-    /// Advances to the frame at `stamp_s` with its contour points (`None` or empty: no detection).
+    /// Predicts the current track to the frame at `stamp_s`: the first half of a frame, once per
+    /// frame. The [`Prediction`] gives the detector its hint ([`Prediction::hint`]) and goes to
+    /// [`Tracker::update`] (or [`Tracker::update_points`]) with the frame's detection.
     ///
-    /// Errors: a non-finite stamp, or a stamp before the previous frame's (both name the frame).
-    /// Repeated stamps are fine (T = 0). Filter failures restart the track and are reported in
-    /// [`TrackOutput::failure`].
-    pub fn step(
-        &mut self,
-        frame: usize,
-        stamp_s: f64,
-        points: Option<&[Vector2<f64>]>,
-    ) -> Result<TrackOutput, TrackError> {
+    /// A track that has gone unseen for more than `max_coast_s` ends here. Errors: a non-finite
+    /// stamp, or a stamp before the previous frame's (both name the frame); repeated stamps are fine
+    /// (T = 0). A failed prediction is not an error: it ends the track, reported by the update.
+    pub fn predict(&mut self, frame: usize, stamp_s: f64) -> Result<Prediction, TrackError> {
         if !stamp_s.is_finite() {
             return Err(TrackError::InvalidStamp { frame, stamp_s });
         }
@@ -160,6 +184,56 @@ impl Tracker {
             });
         }
         self.last_stamp_s = Some(stamp_s);
+        // A track that has gone unseen too long ends, even if this frame has points.
+        if let Some(track) = &self.track
+            && stamp_s - track.last_detection_s > self.config.max_coast_s
+        {
+            self.track = None;
+        }
+        let predicted = self.track.as_ref().map(|t| {
+            predict(&t.estimate, stamp_s - t.estimate.stamp_s, &self.model).map(|estimate| Track {
+                estimate,
+                last_detection_s: t.last_detection_s,
+            })
+        });
+        Ok(Prediction {
+            frame,
+            stamp_s,
+            predicted,
+        })
+    }
+
+    /// Completes the frame of `prediction` with the frame's detection: extracts its contour points
+    /// (gated against the predicted track) and updates, starts or coasts the track.
+    ///
+    /// Returns the track's output and the contour points fed to the filter.
+    pub fn update(
+        &mut self,
+        prediction: Prediction,
+        detection: Option<&Detection>,
+        floor: &FloorFrame,
+    ) -> (TrackOutput, Contour) {
+        let contour = detection.map_or_else(Contour::default, |d| {
+            let gate = prediction.estimate().map(|e| (e, &self.model));
+            extract_contour(d, floor, &self.config.contour, gate)
+        });
+        let out = self.update_points(prediction, Some(&contour.points));
+        (out, contour)
+    }
+
+    /// Completes the frame of `prediction` with its contour points (`None` or empty: no detection),
+    /// for callers with their own detector. Filter failures restart the track and are reported in
+    /// [`TrackOutput::failure`].
+    pub fn update_points(
+        &mut self,
+        prediction: Prediction,
+        points: Option<&[Vector2<f64>]>,
+    ) -> TrackOutput {
+        let Prediction {
+            frame,
+            stamp_s,
+            predicted,
+        } = prediction;
         self.finite.clear();
         let mut points_skipped = 0;
         for p in points.unwrap_or(&[]) {
@@ -183,20 +257,14 @@ impl Tracker {
             started: false,
             failure: None,
         };
-
-        // A track that has gone unseen too long ends, even if this frame has points.
-        if let Some(track) = &self.track
-            && stamp_s - track.last_detection_s > self.config.max_coast_s
-        {
-            self.track = None;
-        }
-
-        if let Some(track) = self.track.take() {
-            match self.advance(&track, stamp_s, detected, &mut out) {
-                Ok(Some(next)) => self.track = Some(next),
-                Ok(None) => {}
+        self.track = None;
+        match predicted {
+            Some(Ok(track)) => match self.advance(track, stamp_s, detected, &mut out) {
+                Ok(next) => self.track = next,
                 Err(e) => out.failure = Some(e),
-            }
+            },
+            Some(Err(e)) => out.failure = Some(e),
+            None => {}
         }
         if self.track.is_none() && detected {
             self.start(stamp_s, &mut out);
@@ -207,24 +275,40 @@ impl Tracker {
         } else {
             out.status = TrackStatus::None;
         }
-        Ok(out)
+        out
     }
 
-    /// Predicts the track to `stamp_s` and updates it; `Ok(None)` when it ends.
+    /// Advances to the frame at `stamp_s` with its contour points (`None` or empty: no detection):
+    /// [`Tracker::predict`] then [`Tracker::update_points`].
+    ///
+    /// Errors: a non-finite stamp, or a stamp before the previous frame's (both name the frame).
+    /// Repeated stamps are fine (T = 0). Filter failures restart the track and are reported in
+    /// [`TrackOutput::failure`].
+    pub fn step(
+        &mut self,
+        frame: usize,
+        stamp_s: f64,
+        points: Option<&[Vector2<f64>]>,
+    ) -> Result<TrackOutput, TrackError> {
+        let prediction = self.predict(frame, stamp_s)?;
+        Ok(self.update_points(prediction, points))
+    }
+
+    /// Updates the predicted track with this frame's points (or coasts it); `Ok(None)` when it ends.
     fn advance(
         &self,
-        track: &Track,
+        predicted: Track,
         stamp_s: f64,
         detected: bool,
         out: &mut TrackOutput,
     ) -> Result<Option<Track>, TrackError> {
-        let predicted = predict(
-            &track.estimate,
-            stamp_s - track.estimate.stamp_s,
-            &self.model,
-        )?;
         let (estimate, last_detection_s) = if detected {
-            let up = update(&predicted, &self.finite, &self.model, &self.options)?;
+            let up = update(
+                &predicted.estimate,
+                &self.finite,
+                &self.model,
+                &self.options,
+            )?;
             out.iterations = up.iterations;
             out.converged = up.converged;
             out.points_used = up.points_used;
@@ -232,7 +316,7 @@ impl Tracker {
             (up.estimate, stamp_s)
         } else {
             out.status = TrackStatus::Coasting;
-            (predicted, track.last_detection_s)
+            (predicted.estimate, predicted.last_detection_s)
         };
         if !estimate.is_finite() {
             return Err(TrackError::NonFinite { what: "estimate" });
@@ -359,7 +443,11 @@ mod tests {
         };
         let mut tracker =
             Tracker::new(&TrackerConfig::default(), &RobotModel::turtlebot4()).unwrap();
-        let ungated = tracker.contour(&detection, &floor, 0.0);
+        // Without a track: no gate.
+        let mut fresh = tracker.clone();
+        let prediction = fresh.predict(0, 0.0).unwrap();
+        assert!(prediction.hint().is_none());
+        let (_, ungated) = fresh.update(prediction, Some(&detection), &floor);
         assert_eq!(ungated.gated_out, 0);
         let outlier = |p: &Vector2<f64>| (p - Vector2::new(2.0, 0.8)).norm() < 1e-6;
         assert!(ungated.points.iter().any(outlier));
@@ -370,7 +458,11 @@ mod tests {
             .filter(|p| !outlier(p))
             .collect();
         tracker.step(0, 0.0, Some(&robot)).unwrap();
-        let gated = tracker.contour(&detection, &floor, 0.1);
+        let prediction = tracker.predict(1, 0.1).unwrap();
+        let hint = prediction.hint().unwrap();
+        assert!((hint.center_floor_m[0] - 2.0).abs() < 0.05, "{hint:?}");
+        let (out, gated) = tracker.update(prediction, Some(&detection), &floor);
+        assert_eq!(out.status, TrackStatus::Tracking);
         assert_eq!(gated.gated_out, 1);
         assert_eq!(gated.points, robot);
     }

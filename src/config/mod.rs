@@ -8,7 +8,11 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::track::TrackerConfig;
+mod tracker;
+
+pub use tracker::{
+    ContourConfig, GpMean, KernelDerivative, PriorShape, StopTest, TrackerConfig, TrackerPreset,
+};
 
 /// The sensors with a preset.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -61,15 +65,58 @@ pub enum ConfigError {
         path: PathBuf,
         source: std::io::Error,
     },
-    #[error("config {path}: {source}")]
+    /// The file is not TOML, or a key has the wrong type or is unknown; `line` is the file's line
+    /// (1-based) the error is at, with its text, when the error points into the file.
+    #[error("config {}{}: {message}", path.display(), line_suffix(*.line, text))]
     Parse {
         path: PathBuf,
-        source: Box<toml::de::Error>,
+        line: Option<usize>,
+        text: String,
+        message: String,
+    },
+    /// The file's `[sensor] kind` is not the sensor asked for.
+    #[error(
+        "config {}: [sensor] kind = \"{file}\" but the sensor is {requested}: remove the key or pass \
+         --sensor {file}",
+        path.display()
+    )]
+    SensorMismatch {
+        path: PathBuf,
+        file: Sensor,
+        requested: Sensor,
     },
     #[error("config key `{key}`: {message}")]
     Invalid { key: String, message: String },
 }
 
+/// An optional number: a TOML number, or the string `"none"` (TOML has no null) to unset a key whose
+/// default is none.
+fn number_or_none<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum NumberOrNone {
+        Number(f64),
+        Text(String),
+    }
+    match NumberOrNone::deserialize(d)? {
+        NumberOrNone::Number(v) => Ok(Some(v)),
+        NumberOrNone::Text(t) if t == "none" => Ok(None),
+        NumberOrNone::Text(t) => Err(serde::de::Error::custom(format!(
+            "expected a number or \"none\", got \"{t}\""
+        ))),
+    }
+}
+
+/// `, line N (`text`)` for an error message, or nothing without a line.
+fn line_suffix(line: Option<usize>, text: &str) -> String {
+    match line {
+        Some(n) if text.is_empty() => format!(", line {n}"),
+        Some(n) => format!(", line {n} (`{text}`)"),
+        None => String::new(),
+    }
+}
+
+/// A validation error naming `key`.
 fn invalid(key: &str, message: impl Into<String>) -> ConfigError {
     ConfigError::Invalid {
         key: key.to_string(),
@@ -134,7 +181,11 @@ pub struct GroundConfig {
     /// Points farther than this above the fitted plane are dropped with the ground, before
     /// clustering, in metres (default none: the paper keeps them). Set above the robot's height, it
     /// cuts table tops and chair seats off their legs, which then no longer join the robot's cluster.
-    #[serde(skip_serializing_if = "Option::is_none")]
+    /// A file unsets it with `max_height_m = "none"`.
+    #[serde(
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "number_or_none"
+    )]
     pub max_height_m: Option<f64>,
 }
 
@@ -209,7 +260,11 @@ pub struct TargetConfig {
     pub gate_std_factor: f64,
     /// With `near_track` and no track (no hint), the robot must have J ≤ this to start one, so that a
     /// track does not start (and stay, gated) on robot-like clutter (default none: γ3 = `max_cost`).
-    #[serde(skip_serializing_if = "Option::is_none")]
+    /// A file unsets it with `start_max_cost = "none"`.
+    #[serde(
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "number_or_none"
+    )]
     pub start_max_cost: Option<f64>,
     /// Clusters with fewer points are not candidates (default 1: the paper keeps every cluster).
     pub min_points: usize,
@@ -256,7 +311,7 @@ impl Config {
         // Prior: the paper's f_p (a 0.39 × 0.33 × 0.21 box, var 0.005 × weight 100 = 0.5 of the cost
         // alone) scores the whole robot (0.35 × 0.35 × 0.34, var ≈ 0) at J ≈ 0.70, no better than a
         // 0.23 × 0.11 × 0.09 fragment of the clutter box at (2.6, 1.0) (J ≈ 0.68). These are the
-        // features of the shipped URDF's collision box (`RobotModel::prior_features`, what
+        // features of the shipped URDF's collision box (`detect::features::prior_features`, what
         // `target.urdf = "assets/turtlebot4.urdf"` gives): the robot scores 0.05–0.4 on the Cube.
         // With the paper's f_p (all other preset changes kept) Cube straight / turn: 93.8 / 96.6 %
         // found (3 / 1 false); with these 100 / 98.3 % (0 false). Paper: [0.39, 0.33, 0.21, 0.005,
@@ -367,22 +422,36 @@ impl Config {
 
     /// The preset for `sensor`, overridden by the keys of a TOML file when one is given, validated.
     ///
-    /// The file may set any subset of keys: its tables are merged over the preset's.
+    /// The file may set any subset of keys: its tables are merged over the preset's. Its
+    /// `[sensor] kind`, when given, must be `sensor`. A relative `target.urdf` is taken from the
+    /// file's folder. Errors name the file and the line of the key.
     pub fn load(sensor: Sensor, file: Option<&Path>) -> Result<Self, ConfigError> {
+        let config = Self::load_over(Self::preset(sensor), file)?;
+        match file {
+            Some(path) if config.sensor.kind != sensor => Err(ConfigError::SensorMismatch {
+                path: path.to_path_buf(),
+                file: config.sensor.kind,
+                requested: sensor,
+            }),
+            _ => Ok(config),
+        }
+    }
+
+    /// `base` overridden by the keys of a TOML file when one is given, validated: as
+    /// [`Config::load`] for a base other than a sensor preset.
+    pub fn load_over(base: Self, file: Option<&Path>) -> Result<Self, ConfigError> {
         let config = match file {
-            None => Self::preset(sensor),
+            None => base,
             Some(path) => {
                 let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
                     path: path.to_path_buf(),
                     source,
                 })?;
-                Self::preset_with_overrides(sensor, &text).map_err(|e| match e {
-                    ConfigError::Parse { source, .. } => ConfigError::Parse {
-                        path: path.to_path_buf(),
-                        source,
-                    },
-                    other => other,
-                })?
+                let mut config = base.merged_with(&text, path)?;
+                if let Some(urdf) = &mut config.target.urdf {
+                    *urdf = relative_to_file(urdf, path);
+                }
+                config
             }
         };
         config.validate()?;
@@ -391,26 +460,32 @@ impl Config {
 
     /// The preset for `sensor` with the keys of `toml_text` merged over it (not yet validated).
     pub fn preset_with_overrides(sensor: Sensor, toml_text: &str) -> Result<Self, ConfigError> {
-        let parse_err = |source: toml::de::Error| ConfigError::Parse {
-            path: PathBuf::from("<text>"),
-            source: Box::new(source),
+        Self::preset(sensor).merged_with(toml_text, Path::new("<text>"))
+    }
+
+    /// This configuration with the keys of `text` (the file `path`) merged over it, keeping the
+    /// file's spans so that an error points at the file's line (not yet validated).
+    fn merged_with(&self, text: &str, path: &Path) -> Result<Self, ConfigError> {
+        let parse_error = |e: toml::de::Error| {
+            let line = e
+                .span()
+                .filter(|span| span.start <= text.len())
+                .map(|span| line_at(text, span.start));
+            ConfigError::Parse {
+                path: path.to_path_buf(),
+                line: line.map(|(n, _)| n),
+                text: line.map(|(_, t)| t.to_string()).unwrap_or_default(),
+                message: e.message().trim().to_string(),
+            }
         };
-        let overrides: toml::Table = toml::from_str(toml_text).map_err(parse_err)?;
-        // A file naming another sensor starts from that sensor's preset.
-        let base_sensor = match overrides
-            .get("sensor")
-            .and_then(|s| s.get("kind"))
-            .and_then(|k| k.as_str())
-        {
-            Some(kind) => kind.parse()?,
-            None => sensor,
-        };
-        let base = toml::Table::try_from(Self::preset(base_sensor))
-            .expect("a preset always serialises to a TOML table");
-        let mut merged = base;
-        merge_tables(&mut merged, overrides);
-        let text = toml::to_string(&merged).expect("a merged TOML table always serialises");
-        toml::from_str(&text).map_err(parse_err)
+        let overrides = toml::de::DeTable::parse(text).map_err(parse_error)?;
+        let base_text = self.to_toml();
+        let mut merged =
+            toml::de::DeTable::parse(&base_text).expect("a Config always parses back from TOML");
+        // Spans past the file's end: an error in a base value never names a line of the file.
+        respan_table(merged.get_mut(), text.len() + 1);
+        merge_tables(merged.get_mut(), overrides.into_inner());
+        Self::deserialize(toml::de::Deserializer::from(merged)).map_err(parse_error)
     }
 
     /// Checks every range once; the error names the key.
@@ -517,20 +592,61 @@ impl Config {
     }
 }
 
-fn merge_tables(base: &mut toml::Table, overrides: toml::Table) {
+/// Merges `overrides` into `base`, key by key; tables merge recursively, anything else replaces.
+fn merge_tables<'i>(base: &mut toml::de::DeTable<'i>, overrides: toml::de::DeTable<'i>) {
+    use toml::de::DeValue;
     for (key, value) in overrides {
-        match (base.get_mut(&key), value) {
-            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge_tables(b, o),
-            (_, v) => {
-                base.insert(key, v);
+        match (base.get_mut(&key).map(|b| b.get_mut()), value.get_ref()) {
+            (Some(DeValue::Table(b)), DeValue::Table(_)) => {
+                if let DeValue::Table(o) = value.into_inner() {
+                    merge_tables(b, o);
+                }
+            }
+            _ => {
+                base.insert(key, value);
             }
         }
     }
 }
 
-/// A validation error for a key of a nested section, for other modules' `validate()`.
-pub fn invalid_key(key: &str, message: impl Into<String>) -> ConfigError {
-    invalid(key, message)
+/// Sets every span in `table` to `at..at`.
+fn respan_table(table: &mut toml::de::DeTable<'_>, at: usize) {
+    use toml::de::DeValue;
+    fn respan_value(value: &mut toml::Spanned<DeValue<'_>>, at: usize) {
+        let inner = std::mem::replace(value, toml::Spanned::new(at..at, DeValue::Boolean(false)));
+        let mut inner = inner.into_inner();
+        match &mut inner {
+            DeValue::Table(t) => respan_table(t, at),
+            DeValue::Array(a) => a.iter_mut().for_each(|v| respan_value(v, at)),
+            _ => {}
+        }
+        *value = toml::Spanned::new(at..at, inner);
+    }
+    for (_, value) in table.iter_mut() {
+        respan_value(value, at);
+    }
+}
+
+/// The 1-based line holding byte `offset` of `text`, and that line's text (trimmed).
+fn line_at(text: &str, offset: usize) -> (usize, &str) {
+    let mut offset = offset.min(text.len());
+    while !text.is_char_boundary(offset) {
+        offset -= 1;
+    }
+    let start = text[..offset].rfind('\n').map_or(0, |i| i + 1);
+    let end = text[offset..].find('\n').map_or(text.len(), |i| offset + i);
+    let line = text[..offset].matches('\n').count() + 1;
+    (line, text[start..end].trim())
+}
+
+/// `path` taken from the folder of `file` when relative (made absolute, so that it keeps its meaning
+/// when written into another folder's file); absolute paths are kept.
+pub fn relative_to_file(path: &Path, file: &Path) -> PathBuf {
+    if path.is_absolute() {
+        return path.to_path_buf();
+    }
+    let joined = file.parent().unwrap_or(Path::new("")).join(path);
+    std::path::absolute(&joined).unwrap_or(joined)
 }
 
 #[cfg(test)]

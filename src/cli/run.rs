@@ -1,21 +1,23 @@
-//! Detection and tracking over a stream of frames, writing detections.csv, tracks.csv, summary.json
-//! and optionally an MCAP: what `startrack track` and `startrack demo` share.
+//! Detection and tracking over a stream of frames with the library's [`Pipeline`], writing
+//! detections.csv, tracks.csv, summary.json and optionally an MCAP: what `startrack track` and
+//! `startrack demo` share.
 //!
-//! Latency is measured here, in the binary: the library never reads a clock.
+//! Latency is measured here, in the binary, through the pipeline's [`StageClock`]: the library never
+//! reads a clock.
 
 use std::path::{Path, PathBuf};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use nalgebra::Vector3;
 use serde::Serialize;
-use startrack::detect::{DetectHint, Detector, FrameDetection, PriorSource};
+use startrack::detect::{Detector, PriorSource};
 use startrack::io::ReadError;
 use startrack::io::detections::DetectionsWriter;
 use startrack::io::mcap_write::{McapRecorder, OdometryData, topics};
 use startrack::io::tracks::TracksWriter;
-use startrack::track::{TrackOutput, TrackStatus, Tracker};
-use startrack::{Config, FloorFrame, Frame, PointCloud, RobotModel};
+use startrack::pipeline::{FrameOutput, Stage, StageClock};
+use startrack::track::{TrackOutput, TrackStatus};
+use startrack::{Config, FloorFrame, Frame, Pipeline, PointCloud, RobotModel};
 
 /// Where a run writes, besides `out/detections.csv`, `out/tracks.csv` and `out/summary.json`.
 pub struct RunOptions<'a> {
@@ -111,52 +113,36 @@ where
         Some(p) => Some(McapRecorder::create(p)?),
         None => None,
     };
-    let mut tracker = Tracker::new(&config.tracker, robot).context("setting up the tracker")?;
-    let mut detector: Option<Detector> = None;
+    let mut pipeline = Pipeline::new(config, robot).context("setting up the tracker")?;
     let mut state = RunState::default();
     let mut kept: Option<KeptFrame> = None;
 
     let result = (|| -> anyhow::Result<()> {
         for (index, frame) in frames.enumerate() {
             let frame = frame.with_context(|| format!("reading frame {index}"))?;
-            let detector = match &mut detector {
-                Some(d) => d,
-                None => detector.insert(init_detector(config, &frame, index)?),
-            };
-            let t0 = Instant::now();
-            let hint = DetectHint::predicted(&tracker, frame.stamp_s);
-            let found = detector.detect_near(&frame.cloud, hint.as_ref());
-            let t1 = Instant::now();
-            let floor = *detector.floor();
-            let contour = found
-                .detection
+            let mut clock = Laps::new();
+            let out = pipeline.step(&frame, &mut clock)?;
+            if index == 0
+                && let Some(d) = pipeline.detector()
+            {
+                warn_about_meshes(d);
+            }
+            let track = out
+                .track
                 .as_ref()
-                .map(|d| tracker.contour(d, &floor, frame.stamp_s));
-            let output = tracker
-                .step(
-                    index,
-                    frame.stamp_s,
-                    contour.as_ref().map(|c| c.points.as_slice()),
-                )
-                .with_context(|| format!("tracking frame {index}"))?;
-            let t2 = Instant::now();
-            if let Some(failure) = &output.failure {
+                .expect("a tracking pipeline gives a track output per frame");
+            if let Some(failure) = &track.failure {
                 eprintln!("startrack: warning: frame {index}: track restarted: {failure}");
             }
-            detections.write_row(index, frame.stamp_s, found.detection.as_ref())?;
+            detections.write_row(index, frame.stamp_s, out.detection.detection.as_ref())?;
             tracks
-                .write(&output)
+                .write(track)
                 .with_context(|| format!("writing {}", tracks_path.display()))?;
             if let Some(m) = &mut mcap {
-                write_mcap_frame(m, &frame, &floor, &output, config)?;
+                write_mcap_frame(m, &frame, &out.floor, track, config)?;
             }
-            state.record(&found, t1 - t0, t2 - t1);
-            state.contours.push(
-                contour
-                    .map(|c| c.points.iter().map(|p| [p.x, p.y]).collect())
-                    .unwrap_or_default(),
-            );
-            if let (Some(from), Some(d)) = (options.keep_cloud_from, &found.detection)
+            state.record(&out, &clock);
+            if let (Some(from), Some(d)) = (options.keep_cloud_from, &out.detection.detection)
                 && index >= from
                 && kept.is_none()
             {
@@ -164,7 +150,7 @@ where
                     index,
                     cloud: frame.cloud.clone(),
                     robot_points: d.points.clone(),
-                    floor,
+                    floor: out.floor,
                 });
             }
             on_frame(index);
@@ -200,7 +186,7 @@ where
             track: Latency::of(&mut state.track_ms),
             total: Latency::of(&mut state.total_ms),
         },
-        ground_plane: detector.as_ref().map(|d| d.plane().coefficients()),
+        ground_plane: pipeline.detector().map(|d| d.plane().coefficients()),
         config: config.clone(),
     };
     let summary_path = out.join("summary.json");
@@ -214,6 +200,33 @@ where
     })
 }
 
+/// The stage times of one frame, from the pipeline's [`StageClock`] calls.
+struct Laps {
+    start: Instant,
+    detect: Duration,
+    track: Duration,
+}
+
+impl Laps {
+    fn new() -> Self {
+        Self {
+            start: Instant::now(),
+            detect: Duration::ZERO,
+            track: Duration::ZERO,
+        }
+    }
+}
+
+impl StageClock for Laps {
+    fn stage_done(&mut self, stage: Stage) {
+        let elapsed = self.start.elapsed();
+        match stage {
+            Stage::Detect => self.detect = elapsed,
+            Stage::Track => self.track = elapsed - self.detect,
+        }
+    }
+}
+
 #[derive(Default)]
 struct RunState {
     frames: usize,
@@ -225,26 +238,24 @@ struct RunState {
 }
 
 impl RunState {
-    fn record(
-        &mut self,
-        found: &FrameDetection,
-        detect: std::time::Duration,
-        track: std::time::Duration,
-    ) {
+    fn record(&mut self, out: &FrameOutput, laps: &Laps) {
         self.frames += 1;
-        self.detected += usize::from(found.detection.is_some());
-        let (d, t) = (detect.as_secs_f64() * 1e3, track.as_secs_f64() * 1e3);
+        self.detected += usize::from(out.detection.detection.is_some());
+        let (d, t) = (
+            laps.detect.as_secs_f64() * 1e3,
+            laps.track.as_secs_f64() * 1e3,
+        );
         self.detect_ms.push(d);
         self.track_ms.push(t);
         self.total_ms.push(d + t);
+        self.contours
+            .push(out.contour.points.iter().map(|p| [p.x, p.y]).collect());
     }
 }
 
-/// The detector, its ground plane fitted on the first frame; warns about URDF meshes the prior left out.
-pub fn init_detector(config: &Config, frame: &Frame, index: usize) -> anyhow::Result<Detector> {
-    let d = Detector::new(config, &frame.cloud)
-        .with_context(|| format!("initialising the detector on frame {index} (ground plane)"))?;
-    let prior = d.prior();
+/// Warns about the URDF meshes the prior left out (the prior is built from collision primitives).
+pub fn warn_about_meshes(detector: &Detector) {
+    let prior = detector.prior();
     if let PriorSource::Urdf(path) = &prior.source
         && !prior.meshes.is_empty()
     {
@@ -254,7 +265,6 @@ pub fn init_detector(config: &Config, frame: &Frame, index: usize) -> anyhow::Re
             prior.meshes.join(", ")
         );
     }
-    Ok(d)
 }
 
 /// The frame's points (moved into the floor frame, so that they share a frame with the tracks in a
@@ -271,10 +281,7 @@ fn write_mcap_frame(
         .cloud
         .points
         .iter()
-        .map(|p| {
-            let q = floor.to_floor(&Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64));
-            [q.x as f32, q.y as f32, q.z as f32]
-        })
+        .map(|p| floor.point_to_floor_f32(p))
         .collect();
     let cloud = PointCloud {
         points,

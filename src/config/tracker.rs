@@ -7,7 +7,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::{ConfigError, invalid_key};
+use super::{ConfigError, invalid};
 
 /// The GP mean the extent is modelled around (`GP_EOT.md`, "Variants").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -92,7 +92,7 @@ impl std::str::FromStr for TrackerPreset {
         match s {
             "paper" => Ok(TrackerPreset::Paper),
             "reference" => Ok(TrackerPreset::Reference),
-            other => Err(invalid_key(
+            other => Err(invalid(
                 "tracker.preset",
                 format!("unknown preset `{other}`: expected `paper` or `reference`"),
             )),
@@ -231,7 +231,7 @@ impl TrackerConfig {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err(invalid_key(
+                Err(invalid(
                     &format!("tracker.{key}"),
                     format!("must be a positive number, got {v}"),
                 ))
@@ -241,7 +241,7 @@ impl TrackerConfig {
             if v.is_finite() && v >= 0.0 {
                 Ok(())
             } else {
-                Err(invalid_key(
+                Err(invalid(
                     &format!("tracker.{key}"),
                     format!("must be a non-negative number, got {v}"),
                 ))
@@ -251,7 +251,7 @@ impl TrackerConfig {
         non_negative("sigma_psi", self.sigma_psi)?;
         positive("sigma_m_m", self.sigma_m_m)?;
         if self.test_angles < 3 {
-            return Err(invalid_key(
+            return Err(invalid(
                 "tracker.test_angles",
                 format!("must be at least 3, got {}", self.test_angles),
             ));
@@ -262,7 +262,7 @@ impl TrackerConfig {
         positive("length_scale_rad", self.length_scale_rad)?;
         non_negative("forgetting_per_s", self.forgetting_per_s)?;
         if self.max_iterations == 0 {
-            return Err(invalid_key("tracker.max_iterations", "must be at least 1"));
+            return Err(invalid("tracker.max_iterations", "must be at least 1"));
         }
         non_negative("tolerance", self.tolerance)?;
         positive("prior_radius_m", self.prior_radius_m)?;
@@ -278,17 +278,14 @@ impl TrackerConfig {
         let c = &self.contour;
         let (lo, hi) = (c.min_height_m, c.max_height_m);
         if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-            return Err(invalid_key(
+            return Err(invalid(
                 "tracker.contour.min_height_m",
                 format!("must be finite and below max_height_m = {hi}, got {lo}"),
             ));
         }
         positive("contour.azimuth_bin_rad", c.azimuth_bin_rad)?;
         if c.max_points == 0 {
-            return Err(invalid_key(
-                "tracker.contour.max_points",
-                "must be at least 1",
-            ));
+            return Err(invalid("tracker.contour.max_points", "must be at least 1"));
         }
         positive("contour.gate_m", c.gate_m)?;
         non_negative("contour.gate_std_factor", c.gate_std_factor)?;
