@@ -2,26 +2,13 @@
 //! (DESIGN.md: "a few ms, not tens"), and PCL's LZF-compressed milk.pcd and 640×480 table scene.
 
 use std::hint::black_box;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use startrack::PointCloud;
 use startrack::io::pcd::{read_pcd_bytes, read_pcd_file, write_binary};
-
-/// The shared data folder: `$STARTRACK_SHARED`, else `../shared` beside the crate, else `/work/shared`.
-fn shared_dir() -> PathBuf {
-    if let Some(dir) = std::env::var_os("STARTRACK_SHARED") {
-        return PathBuf::from(dir);
-    }
-    let beside = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared");
-    if beside.is_dir() {
-        beside
-    } else {
-        PathBuf::from("/work/shared")
-    }
-}
 
 /// A seeded depth-camera-like cloud: 640×480 points up to 4 m away.
 fn camera_cloud() -> PointCloud {
@@ -60,13 +47,15 @@ fn bench_pcd(c: &mut Criterion) {
         b.iter(|| read_pcd_file(black_box(&file)).expect("valid PCD"))
     });
 
-    let pcl = shared_dir().join("realdata/pcl");
+    // PCL's test files, vendored (origins and licence: `tests/data/README.md`).
+    let pcl = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/realdata/pcl"
+    ));
     for name in ["milk.pcd", "table_scene_mug_stereo_textured.pcd"] {
         let path = pcl.join(name);
-        let Ok(bytes) = std::fs::read(&path) else {
-            eprintln!("skipping {}: not found", path.display());
-            continue;
-        };
+        let bytes = std::fs::read(&path)
+            .unwrap_or_else(|e| panic!("reading the fixture {}: {e}", path.display()));
         c.bench_function(&format!("pcd_lzf_{name}_from_bytes"), |b| {
             b.iter(|| read_pcd_bytes(black_box(&bytes), &path).expect("valid PCD"))
         });

@@ -1,9 +1,8 @@
-//! Recordings: the real third-party bags and recordings in `../shared/realdata`, synthetic bags of
+//! Recordings: the real third-party bags and recordings in `tests/data/realdata`, synthetic bags of
 //! every storage (MCAP, SQLite, ROS 1 with each chunk compression), depth images, the MCAP writer's
 //! round trips, streaming, and a mutation test (truncations and seeded byte flips) over the real files.
 //!
-//! The shared directory is `$STARTRACK_SHARED`, else `$CARGO_MANIFEST_DIR/../shared`, else
-//! `/work/shared`. ROS 1 message counts were determined independently with Python `rosbags` 0.10
+//! ROS 1 message counts were determined independently with Python `rosbags` 0.10
 //! (`rosbags.rosbag1.Reader`, counting `messages()` by topic), run once as test tooling.
 
 use std::collections::BTreeMap;
@@ -19,19 +18,9 @@ use startrack::io::mcap_write::{McapRecorder, OdometryData};
 use startrack::io::{OpenOptions, ReadError, recordings};
 use startrack::{Frame, PointCloud};
 
-fn shared() -> PathBuf {
-    if let Ok(p) = std::env::var("STARTRACK_SHARED") {
-        return PathBuf::from(p);
-    }
-    let beside = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared");
-    if beside.join("realdata").is_dir() {
-        return beside;
-    }
-    PathBuf::from("/work/shared")
-}
-
+/// A vendored third-party recording (origins and licences: `tests/data/README.md`).
 fn realdata(rel: &str) -> PathBuf {
-    shared().join("realdata").join(rel)
+    Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/realdata")).join(rel)
 }
 
 fn topic_table(store: &dyn MessageStore) -> BTreeMap<String, (String, Option<u64>)> {

@@ -1,4 +1,4 @@
-//! The PCD and PLY readers on PCL's own test files (read in place from `../shared/realdata/pcl/`),
+//! The PCD and PLY readers on PCL's own test files (vendored in `tests/data/realdata/pcl/`),
 //! checked against naive decoders written here; hostile input (truncations, byte flips, lying headers)
 //! is a named error, never a panic,
 //! and runs in 256 MB of address space; write → read round trips;
@@ -13,21 +13,11 @@ use startrack::io::pcd::{read_pcd_bytes, read_pcd_file, write_binary, write_file
 use startrack::io::ply::read_ply_bytes;
 use startrack::io::{OpenOptions, open_input};
 
-/// The shared data folder: `$STARTRACK_SHARED`, else `../shared` beside the crate, else `/work/shared`.
-fn shared_dir() -> PathBuf {
-    if let Some(dir) = std::env::var_os("STARTRACK_SHARED") {
-        return PathBuf::from(dir);
-    }
-    let beside = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared");
-    if beside.is_dir() {
-        beside
-    } else {
-        PathBuf::from("/work/shared")
-    }
-}
+/// PCL's test files, vendored (origins and licence: `tests/data/README.md`).
+const PCL_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/realdata/pcl");
 
 fn pcl(name: &str) -> PathBuf {
-    shared_dir().join("realdata/pcl").join(name)
+    Path::new(PCL_DIR).join(name)
 }
 
 fn bytes(name: &str) -> Vec<u8> {
@@ -573,7 +563,7 @@ fn open_input_on_one_file_and_on_other_things() {
         "{describe:?}"
     );
     assert!(describe.contains(&("organized".into(), "640 x 480 (width x height)".into())));
-    let readme = shared_dir().join("realdata/README.md");
+    let readme = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data")).join("README.md");
     let e = open_input(&readme, &OpenOptions::default())
         .err()
         .expect("an error");

@@ -1,10 +1,10 @@
-//! Integration tests of the GP-EOT tracker: the golden vectors of `../shared/golden/gp_eot_case1.txt`,
+//! Integration tests of the GP-EOT tracker: the golden vectors of `tests/data/golden/gp_eot_case1.txt`,
 //! Jacobians against finite differences, the information form against the dense 2m-row formulas,
 //! synthetic tracking accuracy, long random runs, degenerate frames, the track life cycle, the
 //! tracks.csv round trip and the `filter` CLI end to end.
 
 use std::collections::HashMap;
-use std::path::PathBuf;
+use std::path::Path;
 
 use nalgebra::{DMatrix, DVector, Vector2};
 use startrack::RobotModel;
@@ -14,22 +14,13 @@ use startrack::track::{
     update,
 };
 
-/// The shared directory: `STARTRACK_SHARED`, else `../shared` beside the crate, else `/work/shared`.
-fn shared_dir() -> PathBuf {
-    if let Ok(dir) = std::env::var("STARTRACK_SHARED") {
-        return PathBuf::from(dir);
-    }
-    let beside = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared");
-    if beside.is_dir() {
-        return beside;
-    }
-    PathBuf::from("/work/shared")
-}
-
 /// `key = numbers` lines and `key:` blocks of indented rows.
 fn golden() -> HashMap<String, Vec<f64>> {
-    let path = shared_dir().join("golden/gp_eot_case1.txt");
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let path = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/golden/gp_eot_case1.txt"
+    ));
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let mut out: HashMap<String, Vec<f64>> = HashMap::new();
     let mut block: Option<String> = None;
     for line in text.lines() {
