@@ -1,6 +1,6 @@
 <?xml version="1.0"?>
 <!-- TurtleBot 4 (standard) collision model built from primitives, floor at z = 0, body centre at the
-     origin. Dimensions from ../shared/SENSORS.md (the public turtlebot4 and create3 descriptions, with
+     origin. Dimensions from docs/sensors.md (the public turtlebot4 and create3 descriptions, with
      their meshes replaced by bounding cylinders). No meshes: every collision is a box or a cylinder. -->
 <robot name="turtlebot4">
   <link name="base_footprint"/>
