@@ -1,5 +1,6 @@
 //! Reading point-cloud files: a 640×480 (307 200-point) binary xyz PCD from memory and from a file
-//! (DESIGN.md: "a few ms, not tens"), and PCL's LZF-compressed milk.pcd and 640×480 table scene.
+//! (docs/design.md, "Performance": a few ms, not tens), and PCL's LZF-compressed milk.pcd and 640×480
+//! table scene.
 
 use std::hint::black_box;
 use std::path::Path;

@@ -1,8 +1,8 @@
 //! Configuration: one TOML table per stage, presets for the paper's two sensors, validation.
 //!
 //! Every field has a documented default; [`Config::preset`] gives the paper's values (section 3.1 of
-//! Shuai et al. 2024 for the detector, `GP_EOT.md` for the tracker). Unknown keys are errors that name
-//! the key (`#[serde(deny_unknown_fields)]`), and [`Config::validate`] checks ranges once at load.
+//! Shuai et al. 2024 for the detector, `docs/tracker.md` for the tracker). Unknown keys are errors that
+//! name the key (`#[serde(deny_unknown_fields)]`), and [`Config::validate`] checks ranges once at load.
 
 use std::path::{Path, PathBuf};
 
@@ -247,8 +247,9 @@ impl Default for TargetConfig {
 }
 
 impl Config {
-    /// The preset for a sensor: the paper's values ([`Config::paper`]) with the changes measured on
-    /// the simulated default scene (issues 3 and 5), each commented with its reason and measurement.
+    /// The preset for a sensor: the paper's values ([`Config::paper`]) with the changes measured on the
+    /// simulated default scene (for the quality bars of `tests/quality.rs`), each commented with its
+    /// reason and measurement.
     pub fn preset(sensor: Sensor) -> Self {
         let mut c = Self::paper(sensor);
         // Measured with `examples/measure.rs` (sim → detect → track → eval, default scene, seed 0).

@@ -1,6 +1,6 @@
 //! Planes and the floor frame.
 //!
-//! The floor frame (DESIGN.md, "Frames and units") is where every output lives: origin at the
+//! The floor frame (docs/design.md, "Frames and units") is where every output lives: origin at the
 //! orthogonal projection of the sensor origin onto the floor plane, z along the floor normal towards the
 //! sensor, x along the sensor's forward axis projected onto the floor, y = z × x.
 

@@ -1,6 +1,6 @@
 //! startrack finds and tracks a mobile robot in 3D point clouds from a LiDAR or a depth camera.
 //!
-//! The pipeline (see `DESIGN.md`): recordings or the simulator give [`Frame`]s in the sensor frame;
+//! The pipeline (see `docs/design.md`): recordings or the simulator give [`Frame`]s in the sensor frame;
 //! [`detect`] fits the ground plane once and finds the robot in every frame (paper Algorithm 1);
 //! [`track`] runs the GP star-convex extended object tracker with an iterated EKF in the floor frame;
 //! [`eval`] measures the result against ground truth and [`plot`] draws it.

@@ -66,7 +66,7 @@ fn simulate_track_and_evaluate_a_cube_run() {
     ]);
     assert!(stdout.contains("detection rate"), "{stdout}");
 
-    // One row per input frame in each CSV, with the DESIGN.md headers.
+    // One row per input frame in each CSV, with the headers of docs/design.md.
     let detections = csv_rows(&out.join("detections.csv"));
     assert_eq!(
         detections[0].join(","),

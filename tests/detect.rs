@@ -204,7 +204,7 @@ fn cube_sampled_frame_finds_the_robot() {
 }
 
 /// A ray-cast Cube frame at the real scan density: 0.21° × 67 lines over ±36° × ±15° (4.4 Hz at the
-/// measured 295 lines/s, SENSORS.md), 5 mm range noise. At ~1.7 m range a surface facing the sensor
+/// measured 295 lines/s, docs/sensors.md), 5 mm range noise. At ~1.7 m range a surface facing the sensor
 /// gets ~34 points within 3 cm, and the robot's inclined faces fewer, so the paper's m_c = [0.03, 30]
 /// breaks the robot into fragments (no detection); eps 0.04 m keeps it whole.
 #[test]

@@ -1,5 +1,5 @@
-//! The quality bars of issues 3 and 5 on the simulated default scene (seed 0): both sensors × both
-//! trajectories, simulated in memory, detected and tracked as `startrack track` does (the sensor's
+//! The detection and end-to-end quality bars on the simulated default scene (seed 0): both sensors ×
+//! both trajectories, simulated in memory, detected and tracked as `startrack track` does (the sensor's
 //! preset, `Detector::detect_near` with the track's predicted position), written through the real
 //! `detections.csv` / `tracks.csv` writers into memory, read back and scored by `startrack::eval`.
 //!
@@ -120,9 +120,9 @@ fn get(sensor: Sensor, trajectory: &str) -> &'static Metrics {
         .metrics
 }
 
-/// Issue 3: the robot is found within 0.25 m (horizontally, floor frame) in ≥ 95 % of the frames with
-/// ≥ 50 visible robot points, on both sensors and both trajectories (measured, seed 0: Cube 100 % /
-/// 98.3 %, D435i 96.4 % / 96.8 %, straight / turn).
+/// The detection bar: the robot is found within 0.25 m (horizontally, floor frame) in ≥ 95 % of the
+/// frames with ≥ 50 visible robot points, on both sensors and both trajectories (measured, seed 0: Cube
+/// 100 % / 98.3 %, D435i 96.4 % / 96.8 %, straight / turn).
 #[test]
 fn detector_finds_the_robot_in_the_simulated_runs() {
     for sensor in Sensor::ALL {
@@ -137,7 +137,7 @@ fn detector_finds_the_robot_in_the_simulated_runs() {
     }
 }
 
-/// Issue 5's quality bar: detection ≥ 98 % (Cube) / ≥ 95 % (D435i), position RMSE ≤ 3 cm (Cube) /
+/// The end-to-end quality bar: detection ≥ 98 % (Cube) / ≥ 95 % (D435i), position RMSE ≤ 3 cm (Cube) /
 /// ≤ 4 cm (D435i), mean IoU ≥ 0.7, mean position NEES in [0.5, 5]. Measured (seed 0, straight / turn):
 /// Cube 100 / 98.3 %, 1.2 / 1.6 cm, IoU 0.91 / 0.89, NEES 0.78 / 1.49; D435i 96.4 / 96.8 %,
 /// 2.9 / 3.0 cm, IoU 0.81 / 0.81, NEES 2.6 / 2.7.

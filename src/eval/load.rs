@@ -1,5 +1,5 @@
-//! Readers for the files a run writes (DESIGN.md "Files the tool writes"): `truth.csv` (simulator),
-//! `tracks.csv`, `detections.csv` and `summary.json` (track), as plain row structs.
+//! Readers for the files a run writes (docs/design.md, "Files the tool writes"): `truth.csv`
+//! (simulator), `tracks.csv`, `detections.csv` and `summary.json` (track), as plain row structs.
 //!
 //! Columns are found by their header names, so their order does not matter and extra columns are
 //! ignored; a missing column, an unparsable field or a malformed CSV line is an [`EvalError`] naming the

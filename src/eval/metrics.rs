@@ -1,6 +1,6 @@
-//! Metrics of a run against ground truth (issue 5 "Evaluation"): detection rate and false detections,
-//! the paper's detected fraction, position / velocity RMSE, heading error while moving, contour IoU,
-//! radial extent RMSE and position NEES; per-frame error series for plots.
+//! Metrics of a run against ground truth (docs/tracker.md, "Evaluation"): detection rate and false
+//! detections, the paper's detected fraction, position / velocity RMSE, heading error while moving,
+//! contour IoU, radial extent RMSE and position NEES; per-frame error series for plots.
 //!
 //! Rows are matched by `frame`. Truth is the reference: a tracks or detections row whose frame is not in
 //! the truth, or a frame listed twice in one file, is an [`EvalError`] naming the file; a truth frame
@@ -31,7 +31,7 @@ use super::load::{DetectionRow, LatencyStats, Summary, TrackRow, TrackStatus, Tr
 use super::shape::{self, ContourInterpolation, ContourInterpolator};
 use crate::robot::RobotModel;
 
-/// Evaluation settings; `Default` gives the values of issue 5.
+/// Evaluation settings; `Default` gives the values the demo and the quality bar use.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct EvalOptions {
     /// A frame counts for the detection rate when the truth has at least this many robot points (50).

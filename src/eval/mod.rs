@@ -1,6 +1,6 @@
-//! Evaluation against ground truth (issue 5): read a run's files ([`load`]), measure it against the
-//! simulator's truth ([`metrics`]: detection rate, RMSEs, contour IoU, NEES) and format the numbers as a
-//! table ([`report`]). [`evaluate`] is the entry point.
+//! Evaluation against ground truth (docs/tracker.md, "Evaluation"): read a run's files ([`load`]),
+//! measure it against the simulator's truth ([`metrics`]: detection rate, RMSEs, contour IoU, NEES) and
+//! format the numbers as a table ([`report`]). [`evaluate`] is the entry point.
 
 pub mod load;
 pub mod metrics;

@@ -1,8 +1,8 @@
 //! Shapes for evaluation and plots: the estimated star-convex contour from a track's radii, the true
 //! footprint posed in the floor frame, their IoU and the footprint's radius along a ray.
 //!
-//! The tracker estimates radii `r_i` at N body angles `θ_i = 2πi/N` (GP_EOT.md). Between them the
-//! contour is interpolated periodically, by one of:
+//! The tracker estimates radii `r_i` at N body angles `θ_i = 2πi/N` (docs/tracker.md, "State"). Between
+//! them the contour is interpolated periodically, by one of:
 //! - [`ContourInterpolation::Gp`] (default): the GP posterior mean with the paper's kernel
 //!   (σ_f = 0.01 m, l = π/6, σ_r = 0.005 m, nugget σ_n = 0.001 m), `r(θ) = m + k(θ,Θ) K⁻¹ (r − m)`,
 //!   with the constant mean m the radii's average. This is the tracker's own extent model when its

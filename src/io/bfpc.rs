@@ -4,7 +4,7 @@
 //! then `file.PointCloud.Data` messages holding a `data.Frame` (field 1) or a footer (field 2). Gives
 //! one [`Frame`] per `data.Frame`, stamped with its `start_time_ns`, holding every return's cartesian
 //! point (x right, y forward, z up, metres) from the nested scanlines → points → returns form or the
-//! packed form (big-endian float32 arrays). Field numbers are in `SENSORS.md`; unknown fields are
+//! packed form (big-endian float32 arrays). Field numbers are in `docs/sensors.md`; unknown fields are
 //! skipped, as protobuf requires. Gaps in the frame ids are counted and listed by `describe()`, not
 //! hidden: `describe()` scans the file once (on its first call, without keeping points) for the
 //! frame count, ids, gaps and time span. Frames are decoded one at a time; a message may be no

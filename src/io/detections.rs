@@ -1,4 +1,4 @@
-//! The `detections.csv` writer (DESIGN.md, "Files the tool writes").
+//! The `detections.csv` writer (docs/design.md, "Files the tool writes").
 //!
 //! Takes one row per input frame: the frame index, its stamp and the detection, if any; writes
 //! `frame,stamp_s,detected,cost,points,x_m,y_m,z_m,l1_m,l2_m,l3_m` with the box centre in the floor frame

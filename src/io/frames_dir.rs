@@ -1,6 +1,6 @@
 //! Frames from cloud files: a directory of `.pcd`/`.ply` frames, or one such file.
 //!
-//! Takes the INPUT path of DESIGN.md ("a directory of `.pcd`/`.ply` frames (sorted by name), or a
+//! Takes the INPUT path of docs/design.md ("a directory of `.pcd`/`.ply` frames (sorted by name), or a
 //! directory holding such a `frames/` folder, or a single file") and gives a [`FrameSource`] that reads
 //! one file per frame as it is asked for. Stamps come from a `timestamps.csv` (`file,stamp_s`, `file`
 //! relative to the frames folder) in the frames folder or the directory holding it, else from the frame

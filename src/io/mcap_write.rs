@@ -16,7 +16,8 @@ use super::cdr::Encoder;
 use super::pointcloud2;
 use crate::cloud::PointCloud;
 
-/// Topic names startrack writes (DESIGN.md / issue 6).
+/// Topic names startrack writes (docs/design.md, "Files the tool writes": `simulate --format mcap`
+/// and `track --mcap`).
 pub mod topics {
     /// The simulator's truth, `nav_msgs/msg/Odometry`.
     pub const TRUTH: &str = "/truth";

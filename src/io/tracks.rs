@@ -1,4 +1,4 @@
-//! tracks.csv (DESIGN.md, "Files the tool writes") and the `filter` command's measurement CSV.
+//! tracks.csv (docs/design.md, "Files the tool writes") and the `filter` command's measurement CSV.
 //!
 //! [`TracksWriter`] streams one row per input frame from [`TrackOutput`]s, with exactly the columns
 //! `frame,stamp_s,status,x_m,y_m,heading_rad,psi_rad,vx_mps,vy_mps,yaw_rate_rps,pxx_m2,pxy_m2,pyy_m2,

@@ -1,5 +1,5 @@
-//! Ground-truth files of a simulated run: `truth.csv` and `timestamps.csv` (DESIGN.md, "Files the tool
-//! writes").
+//! Ground-truth files of a simulated run: `truth.csv` and `timestamps.csv` (docs/design.md, "Files the
+//! tool writes").
 //!
 //! Takes [`TruthRow`]s (floor frame: x forward, y left, z up; (x, y) the robot's body centre, the
 //! centre of its footprint) and frame stamps, gives the CSV files; `eval::read_truth` reads `truth.csv` back.

@@ -1,4 +1,4 @@
-//! SVG figures of a run (issue 5): tracking in the floor frame like the paper's `fig:four_images`
+//! SVG figures of a run: tracking in the floor frame like the paper's `fig:four_images`
 //! ([`plot_tracking`]), a frame's points from above and from the sensor like `fig:two_detection`
 //! ([`plot_detection`]), and errors over time ([`plot_errors`]).
 //!

@@ -3,7 +3,7 @@
 //! Takes the static scene (cast once per run, the pattern being the same every frame) and the robot's
 //! trajectory, gives an unorganized cloud in the Cube frame (x right, y forward, z up:
 //! `x = r cos(el) sin(az)`, `y = r cos(el) cos(az)`, `z = r sin(el)`), label 1 on robot points.
-//! Per SENSORS.md:
+//! Per docs/sensors.md:
 //! - lines per frame = line rate / frame rate (295 lines/s measured on a real unit, 4.4 Hz: 67 lines),
 //!   half ramping the vertical mirror up and half down, the down lines interleaved between the up ones;
 //!   each line a horizontal sweep (alternating direction) of pulses 0.21° apart over 72° (343 pulses,

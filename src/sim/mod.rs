@@ -1,12 +1,12 @@
 //! The simulator: a Cube 1 LiDAR or a D435i camera watching a TurtleBot 4 drive through a cluttered
-//! room, with exact ground truth (issue 3).
+//! room, with exact ground truth (the paper's experiment, simulated).
 //!
 //! A [`Scenario`] (sensor kind and pose, sensor model, robot, [`Trajectory`], duration, seed,
 //! [`Scene`]) becomes a [`Simulator`], which casts the static scene once and then makes each frame by
 //! recasting only the rays that can reach the robot. [`run`] streams `(Frame, TruthRow)` pairs in
-//! memory; `startrack simulate` writes them to files. Frames are in the sensor frame (label 1 =
-//! robot), truth in the floor frame (DESIGN.md). Noise is keyed by (seed, frame, ray), so the output
-//! does not depend on the thread count.
+//! memory; `startrack simulate` writes them to files. Frames are in the sensor frame (label 1 = robot),
+//! truth in the floor frame (docs/design.md, "Frames and units"). Noise is keyed by (seed, frame, ray),
+//! so the output does not depend on the thread count.
 //!
 //! ```
 //! use startrack::sim::{self, Scenario, Trajectory};

@@ -1,6 +1,6 @@
 //! Where a sensor stands: floor position, height, facing yaw and downward pitch, and the rigid
 //! transform to its own frame (D435i optical: x right, y down, z forward; Cube 1: x right, y forward,
-//! z up — SENSORS.md).
+//! z up — docs/sensors.md).
 //!
 //! Takes a [`SensorPose`] and the sensor kind, gives `world_from_sensor` and the floor plane in the
 //! sensor frame, from which `geometry::FloorFrame` builds the truth frame exactly as the detector
@@ -27,7 +27,7 @@ pub struct SensorPose {
 }
 
 impl SensorPose {
-    /// Issue 3's default pose for `sensor`: D435i at (0, −0.2, 0.5) level, Cube 1 at (0, 0.2, 1.0)
+    /// The default scenario's pose for `sensor`: D435i at (0, −0.2, 0.5) level, Cube 1 at (0, 0.2, 1.0)
     /// pitched down 20°, both facing +x.
     pub fn preset(sensor: Sensor) -> Self {
         match sensor {

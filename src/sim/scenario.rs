@@ -77,7 +77,7 @@ impl RobotSpec {
 }
 
 impl Scenario {
-    /// Issue 3's scenario for `sensor` driving `trajectory`: the default pose, model and scene, the
+    /// The default scenario for `sensor` driving `trajectory`: the default pose, model and scene, the
     /// trajectory's own duration, seed 0.
     pub fn preset(sensor: Sensor, trajectory: Trajectory) -> Self {
         Self {

@@ -1,10 +1,10 @@
-//! The static scene: a room (floor and walls) and clutter, read from TOML, with the issue's default.
+//! The static scene: a room (floor and walls) and clutter, read from TOML, with a built-in default.
 //!
 //! Takes a TOML description (world frame: x, y on the floor, z up, floor at z = 0; lengths in metres,
 //! yaws in degrees for people writing the file) and gives the world-frame [`Primitive`]s the sensors
-//! see. The default ([`Scene::default`]) is the factory corner of issue 3: a room x −1…7 m, y −3…3 m
-//! with 2.5 m walls, two boxes, a table on four legs, a pillar and a chair-like object near the robot's
-//! paths.
+//! see. The default ([`Scene::default`]) is the default scenario's factory corner (docs/sensors.md,
+//! "The scene"): a room x −1…7 m, y −3…3 m with 2.5 m walls, two boxes, a table on four legs, a pillar
+//! and a chair-like object near the robot's paths.
 //!
 //! ```toml
 //! [room]
@@ -103,7 +103,7 @@ pub enum SceneError {
 }
 
 impl Default for Scene {
-    /// The issue's default scene (world frame, floor z = 0).
+    /// The default scenario's scene (world frame, floor z = 0).
     fn default() -> Self {
         Self {
             room: Room {

@@ -2,7 +2,7 @@
 //! ground truth of every frame.
 //!
 //! Takes a validated [`Scenario`], casts the static scene once, and gives for frame `i` the sensor's
-//! [`Frame`] (sensor frame, label 1 = robot) and its [`TruthRow`] in the floor frame of DESIGN.md —
+//! [`Frame`] (sensor frame, label 1 = robot) and its [`TruthRow`] in the floor frame of docs/design.md —
 //! built with `geometry::FloorFrame::new` from the floor plane in the sensor frame and the preset's
 //! forward axis, exactly as the detector builds it from its fitted plane. `frame` takes `&self` and
 //! depends only on `(scenario, i)`, so frames can be made in any order on any number of threads.

@@ -1,7 +1,7 @@
 //! The Intel RealSense D435i depth camera: a pinhole depth image with the artefacts of active stereo.
 //!
 //! Takes the static scene (cast once per run) and the robot at the frame's time, gives a cloud in the
-//! optical frame (x right, y down, z forward), label 1 on robot surface points. Per SENSORS.md:
+//! optical frame (x right, y down, z forward), label 1 on robot surface points. Per docs/sensors.md:
 //! - pinhole intrinsics of one unit (848×480: fx = fy = 425, cx = 422, cy = 239; 640×480: 384.2,
 //!   319.5, 236.4); pixel (u, v) looks along ((u − cx)/fx, (v − cy)/fy, 1);
 //! - depth noise along the ray, RMS_z = z²·s/(f·B) with s = 0.08 px and B = 50 mm, then quantised to
@@ -84,7 +84,7 @@ impl Default for StereoModel {
     }
 }
 
-/// Depth resolutions with intrinsics in SENSORS.md.
+/// Depth resolutions with intrinsics in docs/sensors.md.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Resolution {
     W848H480,

@@ -1,11 +1,11 @@
 //! Robot trajectories: a start pose and a chain of straight lines and circular arcs driven at constant
 //! speed by a differential-drive (unicycle) robot, sampled at any time.
 //!
-//! Takes a [`Trajectory`] (the presets [`Trajectory::straight`] and [`Trajectory::turn`] of issue 3, or
-//! a TOML file) and gives the robot's [`RobotState`] at time `t`: ẋ = v cos θ, ẏ = v sin θ, θ̇ = v κ with
-//! κ = 0 on lines and ±1/r on arcs, integrated in closed form. Position and heading are continuous
-//! (C¹ paths); the yaw rate steps at segment joins, as a differential drive's wheel speeds do.
-//! After the last segment the robot stands still at the end pose.
+//! Takes a [`Trajectory`] (the presets [`Trajectory::straight`] and [`Trajectory::turn`] of the default
+//! scenario, or a TOML file) and gives the robot's [`RobotState`] at time `t`: ẋ = v cos θ, ẏ = v sin θ,
+//! θ̇ = v κ with κ = 0 on lines and ±1/r on arcs, integrated in closed form. Position and heading
+//! are continuous (C¹ paths); the yaw rate steps at segment joins, as a differential drive's wheel
+//! speeds do. After the last segment the robot stands still at the end pose.
 //!
 //! Trajectory file (TOML), either segments:
 //! ```toml
@@ -33,7 +33,7 @@ use serde::{Deserialize, Serialize};
 
 use super::robot::FloorPose;
 
-/// The robot's top speed (TurtleBot 4, SENSORS.md).
+/// The robot's top speed (TurtleBot 4, docs/sensors.md).
 pub const MAX_SPEED_MPS: f64 = 0.3;
 
 /// A trajectory: start pose, speed, segments.
@@ -105,7 +105,7 @@ fn invalid(key: impl Into<String>, message: impl Into<String>) -> TrajectoryErro
 }
 
 impl Trajectory {
-    /// Issue 3's `straight`: from (2.0, −1.0) to (2.0, 1.2), heading +y, 0.2 m/s (11 s).
+    /// The default scenario's `straight`: from (2.0, −1.0) to (2.0, 1.2), heading +y, 0.2 m/s (11 s).
     pub fn straight() -> Self {
         Self {
             name: "straight".into(),
@@ -116,12 +116,12 @@ impl Trajectory {
         }
     }
 
-    /// Issue 3's `turn`: from (1.65, −0.8) heading +y, 0.8 m straight, a 180° turn of radius 0.35 m
-    /// about (2.0, 0.0), 0.8 m straight to (2.35, −0.8); 0.2 m/s (≈ 13.5 s).
+    /// The default scenario's `turn`: from (1.65, −0.8) heading +y, 0.8 m straight, a 180° turn of
+    /// radius 0.35 m about (2.0, 0.0), 0.8 m straight to (2.35, −0.8); 0.2 m/s (≈ 13.5 s).
     ///
-    /// The issue calls the turn "left"; driving north at x = 1.65 about a centre at x = 2.0 turns
-    /// towards +x, which is clockwise (a right turn seen from above): the centre and end point given
-    /// fix the geometry, so the arc is clockwise.
+    /// The scenario was first described with a "left" turn; driving north at x = 1.65 about a centre at
+    /// x = 2.0 turns towards +x, which is clockwise (a right turn seen from above): the centre and end
+    /// point given fix the geometry, so the arc is clockwise.
     pub fn turn() -> Self {
         Self {
             name: "turn".into(),

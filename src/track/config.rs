@@ -1,15 +1,15 @@
-//! Tracker configuration: every parameter of the GP star-convex tracker (`GP_EOT.md`), its variants
-//! and presets, the track life cycle and the contour extraction.
+//! Tracker configuration: every parameter of the GP star-convex tracker (`docs/tracker.md`), its
+//! variants and presets, the track life cycle and the contour extraction.
 //!
 //! Defaults are the `paper` preset: Shuai et al. 2024 section 3.2 (σ_c 0.05, σ_m 0.1 m, N 10,
-//! σ_f 0.01, σ_r 0.005, σ_n 0.001, l π/6, η 0.001) and the *(choice)* values of `GP_EOT.md`. The
+//! σ_f 0.01, σ_r 0.005, σ_n 0.001, l π/6, η 0.001) and the *(choice)* values of `docs/tracker.md`. The
 //! `reference` preset follows the public MATLAB code (zero-mean GP, its kernel derivative, one EKF step).
 
 use serde::{Deserialize, Serialize};
 
 use crate::config::{ConfigError, invalid_key};
 
-/// The GP mean the extent is modelled around (`GP_EOT.md`, "Variants").
+/// The GP mean the extent is modelled around (`docs/tracker.md`, "Variants and presets").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum GpMean {
@@ -100,7 +100,7 @@ impl std::str::FromStr for TrackerPreset {
     }
 }
 
-/// Contour extraction from a detected 3D cluster (`GP_EOT.md`, "Contour measurements").
+/// Contour extraction from a detected 3D cluster (`docs/tracker.md`, "Contour measurements").
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ContourConfig {

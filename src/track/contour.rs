@@ -1,5 +1,5 @@
-//! Contour measurements from a detected 3D cluster (`GP_EOT.md`, "Contour measurements from a 3D
-//! cluster"; the paper: "we first remove all measurements that do not originate from the contour").
+//! Contour measurements from a detected 3D cluster (`docs/tracker.md`, "Contour
+//! measurements"; the paper: "we first remove all measurements that do not originate from the contour").
 //!
 //! Takes a [`Detection`] (robot points in the sensor frame) and the [`FloorFrame`]; gives 2D floor
 //! points on the contour facing the sensor: project to the floor frame, keep the height band that

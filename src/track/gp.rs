@@ -1,4 +1,4 @@
-//! The Gaussian process on the circle that carries the star-convex extent (`GP_EOT.md`, "GP kernel on
+//! The Gaussian process on the circle that carries the star-convex extent (`docs/tracker.md`, "GP on
 //! the circle"; Wahlström & Özkan 2015).
 //!
 //! Takes the kernel hyperparameters and the prior contour; gives k(θ, θ'), its derivative (exact, or

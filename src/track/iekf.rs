@@ -1,5 +1,5 @@
-//! The iterated EKF measurement update in information form (`GP_EOT.md`, "Iterated EKF"; Baerveldt
-//! et al. 2023).
+//! The iterated EKF measurement update in information form (`docs/tracker.md`, "Iterated EKF in
+//! information form"; Baerveldt et al. 2023).
 //!
 //! Takes the predicted estimate and one frame's contour points; gives the posterior. Each
 //! Gauss–Newton iterate xⁱ linearises every point, and the 2×2 blocks R_j⁻¹ are applied one point at
@@ -15,10 +15,10 @@
 //! Joseph form with the 2m×2m S, and against the golden P.
 //!
 //! Where H, R, K are evaluated: when the stop test passes, at the final iterate (re-linearised there);
-//! when the iteration budget runs out first — always for a one-step EKF — at the iterate the last
-//! step was computed from, i.e. the Joseph form of the gain actually applied (for the EKF: at x⁻, the
-//! textbook EKF covariance). Both golden vectors of `golden/gp_eot_case1.txt` follow this rule (the
-//! IEKF P to 5e-14; linearising the IEKF's P one iterate earlier would miss it by 3e-10).
+//! when the iteration budget runs out first — always for a one-step EKF — at the iterate the last step
+//! was computed from, i.e. the Joseph form of the gain actually applied (for the EKF: at x⁻, the
+//! textbook EKF covariance). Both golden vectors of `tests/data/golden/gp_eot_case1.txt` follow this
+//! rule (the IEKF P to 5e-14; linearising the IEKF's P one iterate earlier would miss it by 3e-10).
 
 use nalgebra::{DMatrix, DVector, Vector2};
 

@@ -1,4 +1,4 @@
-//! The GP star-convex extended object tracker (paper section 3.2, `GP_EOT.md`).
+//! The GP star-convex extended object tracker (paper section 3.2, `docs/tracker.md`).
 //!
 //! Takes contour points in the floor frame (from [`extract_contour`] on a [`crate::detect::Detection`],
 //! or from a user's own detector) with their stamps; gives an [`Estimate`] per frame: centre, ψ,

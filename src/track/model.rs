@@ -1,5 +1,6 @@
 //! The GP-EOT state, its constant-velocity motion model with extent forgetting, and the contour
-//! measurement model with its exact Jacobian (`GP_EOT.md`, "State", "Motion", "Measurement model").
+//! measurement model with its exact Jacobian (`docs/tracker.md`, "State", "Motion model", "Measurement
+//! model").
 //!
 //! State `x = [c_x, c_y, ψ, v_x, v_y, ω, f_0 … f_{N−1}]`. N comes from the config, so the state is a
 //! `DVector`/`DMatrix`: a fixed 16-state would only speed up the dense 16×16 part (Cholesky factors,
@@ -98,7 +99,7 @@ impl Estimate {
     }
 }
 
-/// One contour point's measurement model linearised at a state (GP_EOT.md, "Measurement model").
+/// One contour point's measurement model linearised at a state (docs/tracker.md, "Measurement model").
 ///
 /// ∂h/∂f = u H_f(θ_j), with H_f written by [`Model::linearize_point`] into its `h_f` buffer;
 /// ∂h/∂v = ∂h/∂ω = 0.
@@ -272,7 +273,7 @@ impl Model {
         let r_f = self.gp.prior_variance() - quad;
         let u_perp = Vector2::new(-u.y, u.x);
         let uut = u * u.transpose();
-        // GP_EOT.md: ∂h/∂c = I − (r/ρ)(I − u uᵀ) − (r'/ρ) u u⊥ᵀ, ∂h/∂ψ = −u r'.
+        // docs/tracker.md: ∂h/∂c = I − (r/ρ)(I − u uᵀ) − (r'/ρ) u u⊥ᵀ, ∂h/∂ψ = −u r'.
         let dh_dc = Matrix2::identity()
             - (Matrix2::identity() - uut) * (r / rho)
             - u * u_perp.transpose() * (dr / rho);
@@ -333,9 +334,9 @@ impl Model {
         (h, jac, r)
     }
 
-    /// The initial estimate of a track from its first contour points (GP_EOT.md, "Initialisation"):
-    /// centre = centroid moved away from the sensor (the floor-frame origin) by 2r₀/π, ψ = 0,
-    /// velocity 0, radii = the prior contour, P_f = K(Θ,Θ). `None` for no finite point.
+    /// The initial estimate of a track from its first contour points (docs/tracker.md,
+    /// "Initialisation"): centre = centroid moved away from the sensor (the floor-frame origin) by
+    /// 2r₀/π, ψ = 0, velocity 0, radii = the prior contour, P_f = K(Θ,Θ). `None` for no finite point.
     pub fn initial_estimate(
         &self,
         stamp_s: f64,
@@ -377,8 +378,9 @@ impl Model {
     }
 }
 
-/// The motion step over `dt_s` ≥ 0 (GP_EOT.md, "Motion"): constant velocity on (c, ψ), the extent
-/// decaying towards m(Θ) (or 0 with `gp_mean = zero`) by e^{−η T}, Q_kin and Q_f = (1 − e^{−2ηT}) K.
+/// The motion step over `dt_s` ≥ 0 (docs/tracker.md, "Motion model"): constant velocity on (c, ψ), the
+/// extent decaying towards m(Θ) (or 0 with `gp_mean = zero`) by e^{−η T}, Q_kin and Q_f = (1 −
+/// e^{−2ηT}) K.
 ///
 /// F is applied as row and column operations (O(n²), no 16×16 product). `dt_s = 0` returns the
 /// estimate unchanged; a negative or non-finite interval is an error.

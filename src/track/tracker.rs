@@ -1,4 +1,4 @@
-//! The track's life cycle around the filter (`GP_EOT.md`, "Initialisation", "Heading", "Defaults").
+//! The track's life cycle around the filter (`docs/tracker.md`, "Track life cycle", "Heading").
 //!
 //! Takes, frame by frame, a stamp and the frame's contour points (or none); gives a [`TrackOutput`].
 //! A track starts on the first detection (prior extent from the robot description, centre corrected
