@@ -301,3 +301,120 @@ fn demo_writes_the_report_the_summary_and_the_figures() {
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(report.contains("tracking.svg") && report.contains("detection_d435i.svg"));
 }
+
+/// The error's one line, from stderr.
+fn one_line_error(args: &[&str]) -> String {
+    let out = startrack(args);
+    assert!(!out.status.success(), "startrack {args:?} succeeded");
+    let err = String::from_utf8_lossy(&out.stderr).trim_end().to_string();
+    assert_eq!(err.lines().count(), 1, "{err}");
+    err
+}
+
+#[test]
+fn config_errors_quote_the_users_file_and_line_on_one_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("bad.toml");
+    let f = file.to_str().unwrap();
+    let config = |text: &str| {
+        std::fs::write(&file, text).unwrap();
+        one_line_error(&["config", "--sensor", "cube1", "--config", f])
+    };
+    // A wrong type on the file's second line (the merged preset put it on line 6 before).
+    let err = config("[cluster]\neps_m = \"x\"\n");
+    assert!(err.contains("bad.toml, line 2 (`eps_m = \"x\"`)"), "{err}");
+    assert!(err.contains("invalid type"), "{err}");
+    let err = config("# a comment\n[cluster]\neps_mm = 0.1\n");
+    assert!(err.contains("line 3") && err.contains("eps_mm"), "{err}");
+    let err = config("[cluster\n");
+    assert!(err.contains("bad.toml, line 1"), "{err}");
+    // A [sensor] kind other than --sensor is an error, not a silent switch of presets.
+    let err = config("[sensor]\nkind = \"d435i\"\n");
+    assert!(
+        err.contains("kind = \"d435i\"") && err.contains("cube1"),
+        "{err}"
+    );
+    std::fs::write(&file, "[sensor]\nkind = \"cube1\"\n").unwrap();
+    ok(&["config", "--sensor", "cube1", "--config", f]);
+    // "none" unsets a key whose default is none (the Cube preset caps the height).
+    let cap = |text: &str| {
+        let config = startrack::Config::preset_with_overrides(startrack::Sensor::Cube1, text);
+        config.unwrap().ground.max_height_m
+    };
+    assert_eq!(cap(&ok(&["config", "--sensor", "cube1"])), Some(0.38));
+    std::fs::write(&file, "[ground]\nmax_height_m = \"none\"\n").unwrap();
+    let unset = ok(&["config", "--sensor", "cube1", "--config", f]);
+    assert!(unset.contains("max_height_m = \"none\""), "{unset}");
+    assert_eq!(cap(&unset), None);
+    let err = config("[ground]\nmax_height_m = \"nothing\"\n");
+    assert!(err.contains("line 2") && err.contains("\"none\""), "{err}");
+}
+
+#[test]
+fn track_truth_before_input_and_urdf_paths_from_the_files_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    // A scenario naming its URDF relative to its own folder, run from another working directory.
+    let scen = dir.path().join("scen");
+    std::fs::create_dir(&scen).unwrap();
+    std::fs::write(scen.join("robot.urdf"), startrack::robot::TURTLEBOT4_URDF).unwrap();
+    let scenario = startrack::sim::Scenario {
+        duration_s: 2.0,
+        ..startrack::sim::Scenario::preset(
+            startrack::Sensor::Cube1,
+            startrack::sim::Trajectory::straight(),
+        )
+    };
+    let text = scenario
+        .to_toml()
+        .replace("[robot]\n", "[robot]\nurdf = \"robot.urdf\"\n");
+    std::fs::write(scen.join("scenario.toml"), text).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_startrack"))
+        .args([
+            "simulate",
+            "--scenario",
+            "scen/scenario.toml",
+            "--out",
+            "sim",
+        ])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // The rerun's scenario.toml names the URDF so that it still resolves from its own folder.
+    let written = startrack::sim::Scenario::load(&dir.path().join("sim/scenario.toml")).unwrap();
+    let urdf = written.robot.urdf.unwrap();
+    assert!(
+        urdf.is_absolute() && urdf.ends_with("scen/robot.urdf"),
+        "{urdf:?}"
+    );
+
+    // `--truth` before INPUT does not take INPUT as its value.
+    let sim = dir.path().join("sim");
+    let o = dir.path().join("out");
+    let stdout = ok(&[
+        "track",
+        "--truth",
+        sim.to_str().unwrap(),
+        "--sensor",
+        "cube1",
+        "--out",
+        o.to_str().unwrap(),
+    ]);
+    assert!(stdout.contains("detection rate"), "{stdout}");
+    let truth = sim.join("truth.csv");
+    let explicit = format!("--truth={}", truth.display());
+    let stdout = ok(&[
+        "track",
+        &explicit,
+        sim.to_str().unwrap(),
+        "--sensor",
+        "cube1",
+        "--out",
+        o.to_str().unwrap(),
+    ]);
+    assert!(stdout.contains("detection rate"), "{stdout}");
+}

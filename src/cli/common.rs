@@ -3,7 +3,38 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
+use startrack::io::{FrameSource, OpenOptions, open_input};
 use startrack::{Config, Sensor};
+
+/// `INPUT --sensor S [--config FILE] --out DIR [--topic NAME]`: what `detect` and `track` read and
+/// where they write.
+#[derive(clap::Args, Debug, Clone)]
+pub struct InputArgs {
+    /// A directory of .pcd/.ply frames (or one holding `frames/`), or a single recording file.
+    pub input: PathBuf,
+    #[command(flatten)]
+    pub sensor: SensorArgs,
+    /// Output directory (created if missing).
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// The point-cloud topic to read from a bag (default: the only one).
+    #[arg(long, value_name = "NAME")]
+    pub topic: Option<String>,
+}
+
+impl InputArgs {
+    /// The configuration, and the input opened as a stream of frames.
+    pub fn open(&self) -> anyhow::Result<(Config, Box<dyn FrameSource>)> {
+        let config = self.sensor.load()?;
+        let options = OpenOptions {
+            rate_hz: config.sensor.rate_hz,
+            topic: self.topic.clone(),
+        };
+        let source = open_input(&self.input, &options)
+            .with_context(|| format!("opening {}", self.input.display()))?;
+        Ok((config, source))
+    }
+}
 
 /// `--sensor S [--config FILE]`.
 #[derive(clap::Args, Debug, Clone)]

@@ -5,41 +5,25 @@
 //! gives one row. On an error the rows written so far are flushed before the error is reported.
 
 use std::io::IsTerminal;
-use std::path::PathBuf;
 
 use anyhow::Context;
 use startrack::Pipeline;
 use startrack::io::detections::DetectionsWriter;
-use startrack::io::{OpenOptions, open_input};
 
-use super::common::SensorArgs;
+use super::common::InputArgs;
 use super::run::warn_about_meshes;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// A directory of .pcd/.ply frames (or one holding `frames/`), or a single recording file.
-    pub input: PathBuf,
     #[command(flatten)]
-    pub sensor: SensorArgs,
-    /// Output directory (created if missing).
-    #[arg(long, value_name = "DIR")]
-    pub out: PathBuf,
-    /// The point-cloud topic to read from a bag (default: the only one).
-    #[arg(long, value_name = "NAME")]
-    pub topic: Option<String>,
+    pub input: InputArgs,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let config = args.sensor.load()?;
-    let options = OpenOptions {
-        rate_hz: config.sensor.rate_hz,
-        topic: args.topic.clone(),
-    };
-    let source = open_input(&args.input, &options)
-        .with_context(|| format!("opening {}", args.input.display()))?;
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
-    let csv_path = args.out.join("detections.csv");
+    let (config, source) = args.input.open()?;
+    std::fs::create_dir_all(&args.input.out)
+        .with_context(|| format!("creating {}", args.input.out.display()))?;
+    let csv_path = args.input.out.join("detections.csv");
     let mut writer = DetectionsWriter::create(&csv_path)?;
 
     let progress = if std::io::stderr().is_terminal() {
@@ -53,8 +37,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let (mut frames, mut detected) = (0usize, 0usize);
     let result = (|| -> anyhow::Result<()> {
         for (index, frame) in source.enumerate() {
-            let frame = frame
-                .with_context(|| format!("reading frame {index} of {}", args.input.display()))?;
+            let frame = frame.with_context(|| {
+                format!("reading frame {index} of {}", args.input.input.display())
+            })?;
             let result = pipeline.step(&frame, &mut ())?.detection;
             if index == 0
                 && let Some(d) = pipeline.detector()

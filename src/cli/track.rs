@@ -8,25 +8,16 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use startrack::RobotModel;
 use startrack::eval::{self, EvalOptions};
-use startrack::io::{OpenOptions, open_input};
 use startrack::plot;
 
-use super::common::SensorArgs;
+use super::common::InputArgs;
 use super::eval::{RunFiles, evaluate_files};
 use super::run::{self, RunOptions};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// A directory of .pcd/.ply frames (or one holding `frames/`), or a single recording file.
-    pub input: PathBuf,
     #[command(flatten)]
-    pub sensor: SensorArgs,
-    /// Output directory (created if missing).
-    #[arg(long, value_name = "DIR")]
-    pub out: PathBuf,
-    /// The point-cloud topic to read from a bag (default: the only one).
-    #[arg(long, value_name = "NAME")]
-    pub topic: Option<String>,
+    pub input: InputArgs,
     /// Evaluate against the truth: `--truth=CSV`, or `--truth` alone for the truth.csv in INPUT (or
     /// beside its frames folder). The value needs the `=`, so `--truth INPUT` reads INPUT.
     #[arg(long, value_name = "CSV", num_args = 0..=1, require_equals = true)]
@@ -38,29 +29,23 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let config = args.sensor.load()?;
+    let (config, source) = args.input.open()?;
     let truth = match &args.truth {
         None => None,
-        Some(None) => Some(find_truth(&args.input)?),
+        Some(None) => Some(find_truth(&args.input.input)?),
         Some(Some(p)) => Some(p.clone()),
     };
     let robot = match &config.target.urdf {
         Some(urdf) => RobotModel::from_urdf_file(urdf)?,
         None => RobotModel::turtlebot4(),
     };
-    let options = OpenOptions {
-        rate_hz: config.sensor.rate_hz,
-        topic: args.topic.clone(),
-    };
-    let source = open_input(&args.input, &options)
-        .with_context(|| format!("opening {}", args.input.display()))?;
     let bar = std::io::stderr().is_terminal().then(|| {
         let bar = indicatif::ProgressBar::new_spinner();
         bar.set_message("tracking");
         bar
     });
     let run_options = RunOptions {
-        out: &args.out,
+        out: &args.input.out,
         mcap: args.mcap.clone(),
         keep_cloud_from: None,
     };
@@ -69,7 +54,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             bar.set_position(i as u64 + 1);
         }
     })
-    .with_context(|| format!("tracking {}", args.input.display()));
+    .with_context(|| format!("tracking {}", args.input.input.display()));
     if let Some(bar) = &bar {
         bar.finish_and_clear();
     }
@@ -81,7 +66,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         s.detected_frames,
         100.0 * s.detected_fraction,
         s.latency_ms.total.median,
-        args.out.display()
+        args.input.out.display()
     );
     let truth_rows = match &truth {
         Some(path) => eval::read_truth(path)?,
@@ -91,9 +76,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(truth) = truth {
         let files = RunFiles {
             truth: &truth,
-            tracks: &args.out.join("tracks.csv"),
-            detections: Some(&args.out.join("detections.csv")),
-            summary: Some(&args.out.join("summary.json")),
+            tracks: &args.input.out.join("tracks.csv"),
+            detections: Some(&args.input.out.join("detections.csv")),
+            summary: Some(&args.input.out.join("summary.json")),
         };
         let (metrics, _, _) = evaluate_files(
             &files,
@@ -101,7 +86,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             &EvalOptions::default(),
         )?;
         print!("{}", eval::format_metrics(&metrics));
-        let path = args.out.join("eval.json");
+        let path = args.input.out.join("eval.json");
         let text = serde_json::to_string_pretty(&metrics).context("serialising the metrics")?;
         std::fs::write(&path, text + "\n")
             .with_context(|| format!("writing {}", path.display()))?;
@@ -116,15 +101,19 @@ fn write_figure(
     truth: &[eval::TruthRow],
     robot: &RobotModel,
 ) -> anyhow::Result<()> {
-    let tracks = eval::read_tracks(&args.out.join("tracks.csv"))?;
+    let tracks = eval::read_tracks(&args.input.out.join("tracks.csv"))?;
     let measurements: Vec<plot::FramePoints> = contours
         .iter()
         .enumerate()
         .map(|(frame, points_m)| plot::FramePoints { frame, points_m })
         .collect();
-    let title = format!("{}: {}", args.sensor.sensor, args.input.display());
+    let title = format!(
+        "{}: {}",
+        args.input.sensor.sensor,
+        args.input.input.display()
+    );
     plot::plot_tracking(
-        &args.out.join("tracks.svg"),
+        &args.input.out.join("tracks.svg"),
         &plot::TrackingFigure {
             title: &title,
             truth,

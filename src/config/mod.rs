@@ -89,21 +89,32 @@ pub enum ConfigError {
     Invalid { key: String, message: String },
 }
 
-/// An optional number: a TOML number, or the string `"none"` (TOML has no null) to unset a key whose
-/// default is none.
-fn number_or_none<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
-    #[derive(Deserialize)]
-    #[serde(untagged)]
-    enum NumberOrNone {
-        Number(f64),
-        Text(String),
+/// An optional number in a file: a TOML number, or the string `"none"` (TOML has no null), so
+/// that a key whose default is none can be unset and a printed configuration reads back the same.
+mod number_or_none {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(value: &Option<f64>, s: S) -> Result<S::Ok, S::Error> {
+        match value {
+            Some(v) => s.serialize_f64(*v),
+            None => s.serialize_str("none"),
+        }
     }
-    match NumberOrNone::deserialize(d)? {
-        NumberOrNone::Number(v) => Ok(Some(v)),
-        NumberOrNone::Text(t) if t == "none" => Ok(None),
-        NumberOrNone::Text(t) => Err(serde::de::Error::custom(format!(
-            "expected a number or \"none\", got \"{t}\""
-        ))),
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(untagged)]
+        enum NumberOrNone {
+            Number(f64),
+            Text(String),
+        }
+        match NumberOrNone::deserialize(d)? {
+            NumberOrNone::Number(v) => Ok(Some(v)),
+            NumberOrNone::Text(t) if t == "none" => Ok(None),
+            NumberOrNone::Text(t) => Err(serde::de::Error::custom(format!(
+                "expected a number or \"none\", got \"{t}\""
+            ))),
+        }
     }
 }
 
@@ -181,11 +192,8 @@ pub struct GroundConfig {
     /// Points farther than this above the fitted plane are dropped with the ground, before
     /// clustering, in metres (default none: the paper keeps them). Set above the robot's height, it
     /// cuts table tops and chair seats off their legs, which then no longer join the robot's cluster.
-    /// A file unsets it with `max_height_m = "none"`.
-    #[serde(
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "number_or_none"
-    )]
+    /// `"none"` in a file unsets it.
+    #[serde(with = "number_or_none")]
     pub max_height_m: Option<f64>,
 }
 
@@ -260,11 +268,8 @@ pub struct TargetConfig {
     pub gate_std_factor: f64,
     /// With `near_track` and no track (no hint), the robot must have J ≤ this to start one, so that a
     /// track does not start (and stay, gated) on robot-like clutter (default none: γ3 = `max_cost`).
-    /// A file unsets it with `start_max_cost = "none"`.
-    #[serde(
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "number_or_none"
-    )]
+    /// `"none"` in a file unsets it.
+    #[serde(with = "number_or_none")]
     pub start_max_cost: Option<f64>,
     /// Clusters with fewer points are not candidates (default 1: the paper keeps every cluster).
     pub min_points: usize,
