@@ -150,7 +150,9 @@ pub struct Detector {
     kept: Vec<[f32; 3]>,
     /// Floor-frame (x, y) of the points just above the height cap (`CUT_BAND_M`).
     cut_xy: Vec<[f64; 2]>,
+    /// The candidates' points, one after the other in candidate order (`candidate_ranges`).
     cluster_points: Vec<[f32; 3]>,
+    candidate_ranges: Vec<std::ops::Range<usize>>,
 }
 
 impl Detector {
@@ -203,6 +205,7 @@ impl Detector {
             kept: Vec::new(),
             cut_xy: Vec::new(),
             cluster_points: Vec::new(),
+            candidate_ranges: Vec::new(),
         })
     }
 
@@ -241,7 +244,7 @@ impl Detector {
         let detection = self.select(&scored, hint);
         FrameDetection {
             detection,
-            candidates: scored.into_iter().map(|(c, _)| c).collect(),
+            candidates: scored,
             stats,
         }
     }
@@ -272,47 +275,65 @@ impl Detector {
     }
 
     /// The PCA box, features and cost of each of the `clusters` DBSCAN clusters that passes the size
-    /// filters (`target.min_points`, `target.min_length_m`), with its cluster index, sorted by cost.
-    fn score(&mut self, clusters: usize) -> Vec<(Candidate, usize)> {
-        let mut scored: Vec<(Candidate, usize)> = Vec::with_capacity(clusters);
+    /// filters (`target.min_points`, `target.min_length_m`), sorted by cost; their points go to
+    /// `candidate_points`, in the same order (`candidate_ranges`).
+    fn score(&mut self, clusters: usize) -> Vec<Candidate> {
+        let mut scored: Vec<(Candidate, std::ops::Range<usize>)> = Vec::with_capacity(clusters);
+        self.cluster_points.clear();
         for k in 0..clusters {
-            self.cluster_points.clear();
+            let start = self.cluster_points.len();
             let kept = &self.kept;
             self.cluster_points
                 .extend(self.dbscan.members(k).iter().map(|&i| kept[i as usize]));
-            if self.cluster_points.len() < self.min_points {
-                continue;
-            }
-            let Some(obb) = fit_box(&self.cluster_points) else {
+            let points = &self.cluster_points[start..];
+            let accepted = (points.len() >= self.min_points)
+                .then(|| fit_box(points))
+                .flatten()
+                .filter(|obb| obb.edges_m[0] >= self.min_length_m);
+            let Some(obb) = accepted else {
+                self.cluster_points.truncate(start);
                 continue;
             };
-            if obb.edges_m[0] < self.min_length_m {
-                continue;
-            }
             let features = box_features(obb.edges_m);
-            let cost = cost(&features, &self.prior.features, &self.weights);
-            scored.push((
-                Candidate {
-                    obb,
-                    points: self.cluster_points.len(),
-                    features,
-                    cost,
-                    center_floor: self.floor.to_floor(&obb.center),
-                },
-                k,
-            ));
+            let center_floor = self.floor.to_floor(&obb.center);
+            let candidate = Candidate {
+                obb,
+                points: points.len(),
+                features,
+                cost: cost(&features, &self.prior.features, &self.weights),
+                center_floor,
+                cut: self.is_cut(&center_floor),
+            };
+            scored.push((candidate, start..self.cluster_points.len()));
         }
         scored.sort_by(|a, b| a.0.cost.total_cmp(&b.0.cost));
-        scored
+        self.candidate_ranges.clear();
+        self.candidate_ranges
+            .extend(scored.iter().map(|(_, r)| r.clone()));
+        scored.into_iter().map(|(c, _)| c).collect()
+    }
+
+    /// A cluster with points just above the cap over its centre is the stub of a taller object
+    /// (a pillar cut at the cap looks like the robot), not the robot.
+    fn is_cut(&self, center_floor: &Vector3<f64>) -> bool {
+        let (x, y) = (center_floor.x, center_floor.y);
+        self.cut_xy
+            .iter()
+            .any(|q| (q[0] - x).hypot(q[1] - y) <= CUT_RADIUS_M)
+    }
+
+    /// The points (sensor frame) of candidate `i` of the last frame's [`FrameDetection::candidates`];
+    /// valid until the next frame.
+    ///
+    /// # Panics
+    /// When `i` is not an index into the last frame's candidates.
+    pub fn candidate_points(&self, i: usize) -> &[[f32; 3]] {
+        &self.cluster_points[self.candidate_ranges[i].clone()]
     }
 
     /// The robot among the `scored` candidates: the lowest cost with J ≤ γ3 that is not a cut
     /// object, within the hint's gate under `near_track` (and J ≤ `start_max_cost` without a hint).
-    fn select(
-        &self,
-        scored: &[(Candidate, usize)],
-        hint: Option<&DetectHint>,
-    ) -> Option<Detection> {
+    fn select(&self, scored: &[Candidate], hint: Option<&DetectHint>) -> Option<Detection> {
         let gate = match (self.selection, hint) {
             (Selection::NearTrack, Some(h)) => Some((
                 h.center_floor_m,
@@ -325,35 +346,22 @@ impl Detector {
                 (c.center_floor.x - at[0]).hypot(c.center_floor.y - at[1]) <= r
             })
         };
-        // A cluster with points just above the cap over its centre is the stub of a taller object
-        // (a pillar cut at the cap looks like the robot), not the robot.
-        let cut = &self.cut_xy;
-        let is_cut = |c: &Candidate| {
-            let (x, y) = (c.center_floor.x, c.center_floor.y);
-            cut.iter()
-                .any(|q| (q[0] - x).hypot(q[1] - y) <= CUT_RADIUS_M)
-        };
         let i = scored
             .iter()
-            .position(|(c, _)| eligible(c) && c.cost <= self.max_cost && !is_cut(c))?;
+            .position(|c| eligible(c) && c.cost <= self.max_cost && !c.cut)?;
         let max_cost = match (self.selection, hint) {
             (Selection::NearTrack, None) => self.max_cost.min(self.start_max_cost),
             _ => self.max_cost,
         };
-        let (best, k) = &scored[i];
+        let best = &scored[i];
         (best.cost <= max_cost).then(|| Detection {
-            points: self
-                .dbscan
-                .members(*k)
-                .iter()
-                .map(|&m| self.kept[m as usize])
-                .collect(),
+            points: self.candidate_points(i).to_vec(),
             robot: best.clone(),
             others: scored
                 .iter()
                 .enumerate()
                 .filter(|(j, _)| *j != i)
-                .map(|(_, (c, _))| c.clone())
+                .map(|(_, c)| c.clone())
                 .collect(),
         })
     }

@@ -44,6 +44,9 @@ pub struct Candidate {
     pub cost: f64,
     /// The box centre in the floor frame.
     pub center_floor: Vector3<f64>,
+    /// Cut by the height cap (`ground.max_height_m`): points just above the cap lie over its centre,
+    /// so it is the stub of a taller object and never the robot.
+    pub cut: bool,
 }
 
 /// The robot found in one frame.

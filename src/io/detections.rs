@@ -122,6 +122,7 @@ mod tests {
                 features: [0.0; 7],
                 cost: 0.25,
                 center_floor: Vector3::new(1.5, -0.5, 0.125),
+                cut: false,
             },
             others: Vec::new(),
         }

@@ -438,6 +438,7 @@ mod tests {
                 features: [0.0; 7],
                 cost: 0.0,
                 center_floor: Vector3::zeros(),
+                cut: false,
             },
             others: vec![],
         };
