@@ -1,10 +1,23 @@
-//! Planes and the floor frame.
+//! Planes, the floor frame and angle wrapping.
 //!
 //! The floor frame (DESIGN.md, "Frames and units") is where every output lives: origin at the
 //! orthogonal projection of the sensor origin onto the floor plane, z along the floor normal towards the
 //! sensor, x along the sensor's forward axis projected onto the floor, y = z × x.
 
+use std::f64::consts::{PI, TAU};
+
 use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+
+/// Wraps an angle to (−π, π].
+///
+/// Written with `floor` rather than `rem_euclid`: an angle already inside (−π, π) comes back
+/// unchanged to the bit, which keeps the filter's repeated wraps of ψ exact.
+#[inline]
+pub fn wrap_angle(a_rad: f64) -> f64 {
+    let w = a_rad - TAU * ((a_rad + PI) / TAU).floor();
+    // floor puts π at −π; keep (−π, π].
+    if w <= -PI { w + TAU } else { w }
+}
 
 /// A plane `normal · p + d = 0` with a unit normal.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -109,6 +122,15 @@ impl FloorFrame {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn wrap_is_half_open() {
+        assert_eq!(wrap_angle(PI), PI);
+        assert!((wrap_angle(-PI) - PI).abs() < 1e-12);
+        assert!((wrap_angle(1.5 * PI) + 0.5 * PI).abs() < 1e-12);
+        assert!((wrap_angle(-0.1) + 0.1).abs() < 1e-12);
+        assert!((wrap_angle(4.0 * PI + 0.25) - 0.25).abs() < 1e-9);
+    }
 
     #[test]
     fn degenerate_planes_are_rejected() {

@@ -35,7 +35,7 @@ fn circle_truth(frames: usize) -> Vec<TruthRow> {
 }
 
 fn wrap(a: f64) -> f64 {
-    eval::wrap_angle(a)
+    startrack::geometry::wrap_angle(a)
 }
 
 /// A track equal to the truth, with the footprint's radii at the test angles and covariance `p`.

@@ -358,7 +358,7 @@ fn dense_iekf(
     while it < iters {
         let (h, jac, _, k) = &last;
         let mut d = &prior.x - &xi;
-        d[PSI] = startrack::track::model::wrap_angle(d[PSI]);
+        d[PSI] = startrack::geometry::wrap_angle(d[PSI]);
         let next = &prior.x + k * (&z - h - jac * d);
         let step = (&next - &xi).norm();
         xi = next;
@@ -422,7 +422,7 @@ fn information_form_matches_the_dense_iekf() {
         let (x, p, it) = dense_iekf(&model, &prior, &points, iters, 1e-9);
         assert_eq!(up.iterations, it);
         let mut dx = &up.estimate.x - &x;
-        dx[PSI] = startrack::track::model::wrap_angle(dx[PSI]);
+        dx[PSI] = startrack::geometry::wrap_angle(dx[PSI]);
         assert!(dx.amax() < 1e-9, "{dx}");
         let rel = (&up.estimate.p - &p).amax() / p.amax();
         assert!(rel < 1e-9, "{rel}");
@@ -696,7 +696,7 @@ fn heading_comes_from_the_velocity_when_moving() {
     let out = last.unwrap();
     let h = out.heading_rad.unwrap();
     assert!(
-        (startrack::track::model::wrap_angle(h - std::f64::consts::PI)).abs() < 0.1,
+        (startrack::geometry::wrap_angle(h - std::f64::consts::PI)).abs() < 0.1,
         "{h}"
     );
     // Standing still: heading = ψ.

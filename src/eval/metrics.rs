@@ -22,13 +22,14 @@
 //!   with a covariance that is not positive definite are left out (counted as `nees_frames` missing).
 
 use std::collections::{BTreeMap, HashMap};
-use std::f64::consts::{PI, TAU};
+use std::f64::consts::TAU;
 
 use serde::Serialize;
 
 use super::EvalError;
 use super::load::{DetectionRow, LatencyStats, Summary, TrackRow, TrackStatus, TruthRow};
 use super::shape::{self, ContourInterpolation, ContourInterpolator};
+use crate::geometry::wrap_angle;
 use crate::robot::RobotModel;
 
 /// Evaluation settings; `Default` gives the values of issue 5.
@@ -232,12 +233,6 @@ pub fn frame_errors(
     Ok(out)
 }
 
-/// Wraps an angle to (−π, π].
-pub fn wrap_angle(a_rad: f64) -> f64 {
-    let a = a_rad.rem_euclid(TAU);
-    if a > PI { a - TAU } else { a }
-}
-
 /// The position NEES `eᵀ P⁻¹ e` for P = [[pxx, pxy], [pxy, pyy]]; `None` unless P is positive definite.
 pub fn position_nees(e_m: [f64; 2], pxx_m2: f64, pxy_m2: f64, pyy_m2: f64) -> Option<f64> {
     let det = pxx_m2 * pyy_m2 - pxy_m2 * pxy_m2;
@@ -403,15 +398,6 @@ fn rms(values: impl Iterator<Item = f64>) -> Option<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn wrap_is_half_open() {
-        assert_eq!(wrap_angle(PI), PI);
-        assert!((wrap_angle(-PI) - PI).abs() < 1e-12);
-        assert!((wrap_angle(1.5 * PI) + 0.5 * PI).abs() < 1e-12);
-        assert!((wrap_angle(-0.1) + 0.1).abs() < 1e-12);
-        assert!((wrap_angle(4.0 * PI + 0.25) - 0.25).abs() < 1e-9);
-    }
 
     #[test]
     fn nees_of_a_known_covariance() {

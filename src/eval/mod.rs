@@ -15,7 +15,6 @@ pub use load::{
 };
 pub use metrics::{
     EvalOptions, FrameError, Metrics, evaluate, evaluate_series, frame_errors, position_nees,
-    wrap_angle,
 };
 pub use report::{RunReport, format_metrics, markdown_table, paper_detection_rate};
 pub use shape::ContourInterpolation;

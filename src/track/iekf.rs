@@ -24,7 +24,8 @@ use nalgebra::{DMatrix, DVector, Vector2};
 
 use super::TrackError;
 use super::config::StopTest;
-use super::model::{CX, CY, Estimate, F0, Model, PSI, check_dims, symmetrize, wrap_angle};
+use super::model::{CX, CY, Estimate, F0, Model, PSI, check_dims, symmetrize};
+use crate::geometry::wrap_angle;
 
 /// How the update is run: the variant keys of the config that concern it.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -13,6 +13,7 @@ use nalgebra::{DMatrix, DVector, Matrix2, Vector2};
 use super::TrackError;
 use super::config::{GpMean, PriorShape, TrackerConfig};
 use super::gp::{Gp, MeanShape};
+use crate::geometry::wrap_angle;
 use crate::robot::RobotModel;
 
 /// Index of c_x in the state.
@@ -33,15 +34,6 @@ pub const F0: usize = 6;
 /// Points closer than this to the centre carry no direction and are skipped (as are points at a
 /// non-finite distance), in metres.
 pub const RHO_MIN_M: f64 = 1e-6;
-
-/// Wraps an angle to (−π, π].
-#[inline]
-pub fn wrap_angle(a: f64) -> f64 {
-    use std::f64::consts::{PI, TAU};
-    let w = a - TAU * ((a + PI) / TAU).floor();
-    // floor puts π at −π; keep (−π, π].
-    if w <= -PI { w + TAU } else { w }
-}
 
 /// A Gaussian state estimate at a time stamp.
 #[derive(Debug, Clone, PartialEq)]
