@@ -5,9 +5,9 @@
 //! contour is interpolated periodically, by one of:
 //! - [`ContourInterpolation::Gp`] (default): the GP posterior mean with the paper's kernel
 //!   (σ_f = 0.01 m, l = π/6, σ_r = 0.005 m, nugget σ_n = 0.001 m), `r(θ) = m + k(θ,Θ) K⁻¹ (r − m)`,
-//!   with the constant mean m the radii's average. This is the tracker's own extent model when its
-//!   prior mean is (near) constant, as it is for the round TurtleBot; the tracker's exact prior mean is
-//!   not in tracks.csv, hence the average.
+//!   with the constant mean m the radii's average, computed by the tracker's own [`Gp`]. This is the
+//!   tracker's extent model when its prior mean is (near) constant, as it is for the round TurtleBot;
+//!   the tracker's exact prior mean is not in tracks.csv, hence the average.
 //! - [`ContourInterpolation::PeriodicCubic`]: a periodic cubic spline through the radii, kernel-free.
 //!
 //! Negative interpolated radii are clamped to 0. Polygon clipping is geo's `BooleanOps` (i_overlay).
@@ -17,6 +17,9 @@ use std::f64::consts::TAU;
 use geo::{Area, BooleanOps, Coord, LineString, Polygon};
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
+
+use crate::track::KernelDerivative;
+use crate::track::gp::{Gp, MeanShape};
 
 /// How the contour is interpolated between the tracker's test angles.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -149,26 +152,22 @@ fn interpolate_linear(
             sigma_r_m,
             sigma_n_m,
         } => {
-            let kernel = |a: f64, b: f64| {
-                let s = ((a - b) / 2.0).sin();
-                sigma_f_m * sigma_f_m * (-2.0 * s * s / (length_rad * length_rad)).exp()
-                    + sigma_r_m * sigma_r_m
+            // The tracker's own GP, with the radii's average as its constant prior mean.
+            let mean = MeanShape::Circle {
+                radius_m: radii_m.iter().sum::<f64>() / n as f64,
             };
-            let test = |i: usize| TAU * i as f64 / n as f64;
-            let mean = radii_m.iter().sum::<f64>() / n as f64;
-            let k = DMatrix::from_fn(n, n, |i, j| {
-                kernel(test(i), test(j)) + if i == j { sigma_n_m * sigma_n_m } else { 0.0 }
-            });
-            let dev = DVector::from_iterator(n, radii_m.iter().map(|r| r - mean));
-            let alpha = k.cholesky()?.solve(&dev);
-            Some(
-                (0..samples)
-                    .map(|j| {
-                        let t = angle(j);
-                        mean + (0..n).map(|i| kernel(t, test(i)) * alpha[i]).sum::<f64>()
-                    })
-                    .collect(),
+            // The derivative option only matters for the filter's Jacobian, not for r(θ).
+            let gp = Gp::new(
+                n,
+                sigma_f_m,
+                sigma_r_m,
+                sigma_n_m,
+                length_rad,
+                KernelDerivative::Exact,
+                mean,
             )
+            .ok()?;
+            Some((0..samples).map(|j| gp.radius(angle(j), radii_m)).collect())
         }
         ContourInterpolation::PeriodicCubic => {
             let m = periodic_spline_moments(radii_m)?;
