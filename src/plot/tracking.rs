@@ -5,6 +5,8 @@
 
 use std::path::Path;
 
+use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 use super::{Bounds, FONT, PlotError, draw_error};
@@ -66,139 +68,12 @@ pub fn representative_frames(tracks: &[TrackRow], count: usize) -> Vec<usize> {
 /// Writes the tracking figure as SVG (900 × 800 px) to `path`.
 pub fn plot_tracking(path: &Path, fig: &TrackingFigure) -> Result<(), PlotError> {
     let err = draw_error(path);
-    let shown: Vec<usize> = if fig.show_frames.is_empty() {
-        representative_frames(fig.tracks, 4)
-    } else {
-        fig.show_frames.to_vec()
-    };
-    let centre = |t: &TrackRow| Some([t.x_m?, t.y_m?]).filter(|_| t.status.has_track());
-    let est_path: Vec<(f64, f64)> = fig
-        .tracks
-        .iter()
-        .filter_map(centre)
-        .map(|p| (p[0], p[1]))
-        .collect();
-    let true_path: Vec<(f64, f64)> = fig.truth.iter().map(|t| (t.x_m, t.y_m)).collect();
-    let footprint = fig.robot.footprint(64);
-
-    // The shown frames' shapes, closed for drawing.
-    let mut shapes: Vec<Vec<(f64, f64)>> = Vec::new();
-    let mut centres: Vec<(f64, f64)> = Vec::new();
-    let mut true_shapes: Vec<Vec<(f64, f64)>> = Vec::new();
-    let mut points: Vec<(f64, f64)> = Vec::new();
-    for &frame in &shown {
-        if let Some(t) = fig.tracks.iter().find(|t| t.frame == frame)
-            && let Some(c) = centre(t)
-        {
-            centres.push((c[0], c[1]));
-            if let Some(psi) = t.psi_rad
-                && let Some(poly) = shape::contour_polygon(c, psi, &t.radii_m, fig.contour, 180)
-            {
-                shapes.push(closed(&poly));
-            }
-        }
-        if let Some(t) = fig.truth.iter().find(|t| t.frame == frame) {
-            true_shapes.push(closed(&shape::posed_polygon(
-                &footprint,
-                [t.x_m, t.y_m],
-                t.heading_rad,
-            )));
-        }
-        for m in fig.measurements.iter().filter(|m| m.frame == frame) {
-            points.extend(m.points_m.iter().map(|p| (p[0], p[1])));
-        }
-    }
-
-    let mut bounds = Bounds::new();
-    for &(x, y) in est_path
-        .iter()
-        .chain(&true_path)
-        .chain(&points)
-        .chain(shapes.iter().flatten())
-        .chain(true_shapes.iter().flatten())
-    {
-        bounds.add([x, y]);
-    }
-
-    let (w, h) = (900u32, 800u32);
-    let root = SVGBackend::new(path, (w, h)).into_drawing_area();
+    let layers = Layers::collect(fig);
+    let root = SVGBackend::new(path, (900, 800)).into_drawing_area();
     root.fill(&WHITE).map_err(&err)?;
     let area = root.titled(fig.title, (FONT, 24)).map_err(&err)?;
-    let (margin, x_label, y_label) = (20u32, 50u32, 65u32);
-    let (aw, ah) = area.dim_in_pixel();
-    let plot_px = (
-        aw.saturating_sub(2 * margin + y_label),
-        ah.saturating_sub(2 * margin + x_label),
-    );
-    let (xr, yr) = bounds.ranges(0.15, 0.5, Some(plot_px));
-    let mut chart = ChartBuilder::on(&area)
-        .margin(margin)
-        .x_label_area_size(x_label)
-        .y_label_area_size(y_label)
-        .build_cartesian_2d(xr, yr)
-        .map_err(&err)?;
-    chart
-        .configure_mesh()
-        .x_desc("x (m), floor frame")
-        .y_desc("y (m)")
-        .label_style((FONT, 16))
-        .axis_desc_style((FONT, 18))
-        .light_line_style(WHITE)
-        .draw()
-        .map_err(&err)?;
-
-    if !true_path.is_empty() {
-        chart
-            .draw_series(LineSeries::new(true_path, GREY.stroke_width(2)))
-            .map_err(&err)?
-            .label("true path")
-            .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], GREY.stroke_width(2)));
-    }
-    for (i, s) in true_shapes.into_iter().enumerate() {
-        let series = chart
-            .draw_series(LineSeries::new(s, GREEN.stroke_width(1)))
-            .map_err(&err)?;
-        if i == 0 {
-            series
-                .label("true footprint")
-                .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], GREEN.stroke_width(1)));
-        }
-    }
-    if !est_path.is_empty() {
-        chart
-            .draw_series(LineSeries::new(est_path, LIGHT_BLUE.stroke_width(2)))
-            .map_err(&err)?
-            .label("estimated centre path")
-            .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], LIGHT_BLUE.stroke_width(2)));
-    }
-    for (i, s) in shapes.into_iter().enumerate() {
-        let series = chart
-            .draw_series(DashedLineSeries::new(s, 6, 4, BLUE.stroke_width(2)))
-            .map_err(&err)?;
-        if i == 0 {
-            series
-                .label("estimated shape")
-                .legend(|(x, y)| PathElement::new([(x, y), (x + 8, y)], BLUE.stroke_width(2)));
-        }
-    }
-    if !points.is_empty() {
-        chart
-            .draw_series(
-                points
-                    .iter()
-                    .map(|&p| Circle::new(p, 3, BLACK.stroke_width(1))),
-            )
-            .map_err(&err)?
-            .label("measurements")
-            .legend(|(x, y)| Circle::new((x + 10, y), 3, BLACK.stroke_width(1)));
-    }
-    if !centres.is_empty() {
-        chart
-            .draw_series(centres.iter().map(|&p| Circle::new(p, 5, BLUE.filled())))
-            .map_err(&err)?
-            .label("estimated centre")
-            .legend(|(x, y)| Circle::new((x + 10, y), 5, BLUE.filled()));
-    }
+    let mut chart = floor_chart(&area, &layers.bounds()).map_err(&err)?;
+    layers.draw(&mut chart).map_err(&err)?;
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::UpperRight)
@@ -209,6 +84,166 @@ pub fn plot_tracking(path: &Path, fig: &TrackingFigure) -> Result<(), PlotError>
         .map_err(&err)?;
     root.present().map_err(&err)?;
     Ok(())
+}
+
+/// The chart the tracking figure draws on.
+type FloorChart<'a, 'b> =
+    ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// What the figure draws, in floor-frame metres, each shape closed for drawing.
+struct Layers {
+    true_path: Vec<(f64, f64)>,
+    true_shapes: Vec<Vec<(f64, f64)>>,
+    est_path: Vec<(f64, f64)>,
+    shapes: Vec<Vec<(f64, f64)>>,
+    points: Vec<(f64, f64)>,
+    centres: Vec<(f64, f64)>,
+}
+
+/// A row's estimated centre, only while it has a track.
+fn track_centre(t: &TrackRow) -> Option<[f64; 2]> {
+    Some([t.x_m?, t.y_m?]).filter(|_| t.status.has_track())
+}
+
+impl Layers {
+    /// The paths over the whole run and, at the shown frames, the shapes, centres and measurements.
+    fn collect(fig: &TrackingFigure) -> Self {
+        let shown: Vec<usize> = if fig.show_frames.is_empty() {
+            representative_frames(fig.tracks, 4)
+        } else {
+            fig.show_frames.to_vec()
+        };
+        let mut layers = Self {
+            true_path: fig.truth.iter().map(|t| (t.x_m, t.y_m)).collect(),
+            true_shapes: Vec::new(),
+            est_path: (fig.tracks.iter().filter_map(track_centre))
+                .map(|p| (p[0], p[1]))
+                .collect(),
+            shapes: Vec::new(),
+            points: Vec::new(),
+            centres: Vec::new(),
+        };
+        let footprint = fig.robot.footprint(64);
+        for &frame in &shown {
+            layers.add_frame(fig, frame, &footprint);
+        }
+        layers
+    }
+
+    /// Adds one shown frame's estimated centre and shape, true footprint and measurements.
+    fn add_frame(&mut self, fig: &TrackingFigure, frame: usize, footprint: &[[f64; 2]]) {
+        if let Some(t) = fig.tracks.iter().find(|t| t.frame == frame)
+            && let Some(c) = track_centre(t)
+        {
+            self.centres.push((c[0], c[1]));
+            if let Some(psi) = t.psi_rad
+                && let Some(poly) = shape::contour_polygon(c, psi, &t.radii_m, fig.contour, 180)
+            {
+                self.shapes.push(closed(&poly));
+            }
+        }
+        if let Some(t) = fig.truth.iter().find(|t| t.frame == frame) {
+            let posed = shape::posed_polygon(footprint, [t.x_m, t.y_m], t.heading_rad);
+            self.true_shapes.push(closed(&posed));
+        }
+        for m in fig.measurements.iter().filter(|m| m.frame == frame) {
+            self.points.extend(m.points_m.iter().map(|p| (p[0], p[1])));
+        }
+    }
+
+    /// The bounds of everything drawn but the centre dots (which lie inside the paths).
+    fn bounds(&self) -> Bounds {
+        let mut bounds = Bounds::new();
+        for &(x, y) in (self.est_path.iter())
+            .chain(&self.true_path)
+            .chain(&self.points)
+            .chain(self.shapes.iter().flatten())
+            .chain(self.true_shapes.iter().flatten())
+        {
+            bounds.add([x, y]);
+        }
+        bounds
+    }
+
+    /// Draws the layers back to front, each with its legend entry (one entry for all shapes of a kind).
+    fn draw(self, chart: &mut FloorChart) -> Result<(), DrawingAreaErrorKind<std::io::Error>> {
+        if !self.true_path.is_empty() {
+            chart
+                .draw_series(LineSeries::new(self.true_path, GREY.stroke_width(2)))?
+                .label("true path")
+                .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], GREY.stroke_width(2)));
+        }
+        for (i, s) in self.true_shapes.into_iter().enumerate() {
+            let series = chart.draw_series(LineSeries::new(s, GREEN.stroke_width(1)))?;
+            if i == 0 {
+                series.label("true footprint").legend(|(x, y)| {
+                    PathElement::new([(x, y), (x + 20, y)], GREEN.stroke_width(1))
+                });
+            }
+        }
+        if !self.est_path.is_empty() {
+            chart
+                .draw_series(LineSeries::new(self.est_path, LIGHT_BLUE.stroke_width(2)))?
+                .label("estimated centre path")
+                .legend(|(x, y)| {
+                    PathElement::new([(x, y), (x + 20, y)], LIGHT_BLUE.stroke_width(2))
+                });
+        }
+        for (i, s) in self.shapes.into_iter().enumerate() {
+            let series = chart.draw_series(DashedLineSeries::new(s, 6, 4, BLUE.stroke_width(2)))?;
+            if i == 0 {
+                series
+                    .label("estimated shape")
+                    .legend(|(x, y)| PathElement::new([(x, y), (x + 8, y)], BLUE.stroke_width(2)));
+            }
+        }
+        if !self.points.is_empty() {
+            let circles = (self.points.iter()).map(|&p| Circle::new(p, 3, BLACK.stroke_width(1)));
+            chart
+                .draw_series(circles)?
+                .label("measurements")
+                .legend(|(x, y)| Circle::new((x + 10, y), 3, BLACK.stroke_width(1)));
+        }
+        if !self.centres.is_empty() {
+            chart
+                .draw_series(
+                    self.centres
+                        .iter()
+                        .map(|&p| Circle::new(p, 5, BLUE.filled())),
+                )?
+                .label("estimated centre")
+                .legend(|(x, y)| Circle::new((x + 10, y), 5, BLUE.filled()));
+        }
+        Ok(())
+    }
+}
+
+/// The axes and mesh, with equal metres per pixel on x and y so shapes are not distorted.
+fn floor_chart<'a, 'b>(
+    area: &'a DrawingArea<SVGBackend<'b>, Shift>,
+    bounds: &Bounds,
+) -> Result<FloorChart<'a, 'b>, DrawingAreaErrorKind<std::io::Error>> {
+    let (margin, x_label, y_label) = (20u32, 50u32, 65u32);
+    let (aw, ah) = area.dim_in_pixel();
+    let plot_px = (
+        aw.saturating_sub(2 * margin + y_label),
+        ah.saturating_sub(2 * margin + x_label),
+    );
+    let (xr, yr) = bounds.ranges(0.15, 0.5, Some(plot_px));
+    let mut chart = ChartBuilder::on(area)
+        .margin(margin)
+        .x_label_area_size(x_label)
+        .y_label_area_size(y_label)
+        .build_cartesian_2d(xr, yr)?;
+    chart
+        .configure_mesh()
+        .x_desc("x (m), floor frame")
+        .y_desc("y (m)")
+        .label_style((FONT, 16))
+        .axis_desc_style((FONT, 18))
+        .light_line_style(WHITE)
+        .draw()?;
+    Ok(chart)
 }
 
 fn closed(poly: &[[f64; 2]]) -> Vec<(f64, f64)> {
