@@ -83,10 +83,7 @@ impl RobotModel {
 
     /// Parses URDF text; `path` names it in errors.
     pub fn from_urdf_str(text: &str, path: &Path) -> Result<Self, RobotError> {
-        let err = |message: String| RobotError::Invalid {
-            path: path.to_path_buf(),
-            message,
-        };
+        let err = |message: String| invalid(path, message);
         let doc = roxmltree::Document::parse(text).map_err(|e| err(format!("not XML: {e}")))?;
         let robot = doc.root_element();
         if robot.tag_name().name() != "robot" {
@@ -96,98 +93,11 @@ impl RobotModel {
             )));
         }
         let name = robot.attribute("name").unwrap_or("robot").to_string();
-
-        // link -> (parent link, parent_from_child)
-        let mut parent_of: HashMap<String, (String, Isometry3<f64>)> = HashMap::new();
-        for joint in robot.children().filter(|n| n.has_tag_name("joint")) {
-            let jname = joint.attribute("name").unwrap_or("?");
-            let link_attr = |tag: &str| {
-                joint
-                    .children()
-                    .find(|n| n.has_tag_name(tag))
-                    .and_then(|n| n.attribute("link"))
-                    .map(str::to_string)
-                    .ok_or_else(|| err(format!("joint `{jname}` has no <{tag} link=...>")))
-            };
-            let parent = link_attr("parent")?;
-            let child = link_attr("child")?;
-            let origin = parse_origin(joint, path)?;
-            if parent_of.insert(child.clone(), (parent, origin)).is_some() {
-                return Err(err(format!("link `{child}` is the child of two joints")));
-            }
-        }
-
+        let parent_of = joint_tree(robot, path)?;
         let mut collisions = Vec::new();
         let mut meshes = Vec::new();
         for link in robot.children().filter(|n| n.has_tag_name("link")) {
-            let lname = link.attribute("name").unwrap_or("?").to_string();
-            let base_from_link = link_pose(&lname, &parent_of, path)?;
-            for (index, col) in link
-                .children()
-                .filter(|n| n.has_tag_name("collision"))
-                .enumerate()
-            {
-                let cname = col
-                    .attribute("name")
-                    .map(str::to_string)
-                    .unwrap_or_else(|| format!("{lname}[{index}]"));
-                let geometry = col
-                    .children()
-                    .find(|n| n.has_tag_name("geometry"))
-                    .and_then(|g| g.children().find(|n| n.is_element()))
-                    .ok_or_else(|| err(format!("collision `{cname}` has no <geometry>")))?;
-                let num = |attr: &str| -> Result<f64, RobotError> {
-                    let v = geometry.attribute(attr).ok_or_else(|| {
-                        err(format!(
-                            "collision `{cname}`: <{}> has no `{attr}`",
-                            geometry.tag_name().name()
-                        ))
-                    })?;
-                    parse_positive(v).ok_or_else(|| {
-                        err(format!(
-                            "collision `{cname}`: `{attr}` = `{v}` is not a positive number"
-                        ))
-                    })
-                };
-                let shape = match geometry.tag_name().name() {
-                    "box" => {
-                        let v = geometry.attribute("size").ok_or_else(|| {
-                            err(format!("collision `{cname}`: <box> has no `size`"))
-                        })?;
-                        let s = parse_triple(v)
-                            .filter(|s| s.iter().all(|x| *x > 0.0))
-                            .ok_or_else(|| err(format!("collision `{cname}`: box size `{v}` is not three positive numbers")))?;
-                        Shape::Box {
-                            size_m: Vector3::from(s),
-                        }
-                    }
-                    "cylinder" => Shape::Cylinder {
-                        radius_m: num("radius")?,
-                        length_m: num("length")?,
-                    },
-                    "sphere" => Shape::Sphere {
-                        radius_m: num("radius")?,
-                    },
-                    "mesh" => {
-                        meshes.push(format!(
-                            "{lname}: {}",
-                            geometry.attribute("filename").unwrap_or("?")
-                        ));
-                        continue;
-                    }
-                    other => {
-                        return Err(err(format!(
-                            "collision `{cname}`: unknown geometry <{other}>"
-                        )));
-                    }
-                };
-                let pose = base_from_link * parse_origin(col, path)?;
-                collisions.push(Collision {
-                    name: cname,
-                    shape,
-                    pose,
-                });
-            }
+            link_collisions(link, &parent_of, path, &mut collisions, &mut meshes)?;
         }
         if collisions.is_empty() {
             return Err(err(format!(
@@ -311,6 +221,119 @@ fn primitive_bounds(c: &Collision) -> (Vector3<f64>, Vector3<f64>) {
         Shape::Sphere { radius_m } => Vector3::repeat(radius_m),
     };
     (centre - half, centre + half)
+}
+
+/// A [`RobotError::Invalid`] naming `path`.
+fn invalid(path: &Path, message: String) -> RobotError {
+    RobotError::Invalid {
+        path: path.to_path_buf(),
+        message,
+    }
+}
+
+/// Each child link's parent link and `parent_from_child` pose, from the `<joint>` elements.
+fn joint_tree(
+    robot: roxmltree::Node,
+    path: &Path,
+) -> Result<HashMap<String, (String, Isometry3<f64>)>, RobotError> {
+    let mut parent_of = HashMap::new();
+    for joint in robot.children().filter(|n| n.has_tag_name("joint")) {
+        let jname = joint.attribute("name").unwrap_or("?");
+        let link_attr = |tag: &str| {
+            joint
+                .children()
+                .find(|n| n.has_tag_name(tag))
+                .and_then(|n| n.attribute("link"))
+                .map(str::to_string)
+                .ok_or_else(|| invalid(path, format!("joint `{jname}` has no <{tag} link=...>")))
+        };
+        let parent = link_attr("parent")?;
+        let child = link_attr("child")?;
+        let origin = parse_origin(joint, path)?;
+        if parent_of.insert(child.clone(), (parent, origin)).is_some() {
+            let message = format!("link `{child}` is the child of two joints");
+            return Err(invalid(path, message));
+        }
+    }
+    Ok(parent_of)
+}
+
+/// Appends one `<link>`'s collision primitives, posed in the base frame, to `collisions` and its mesh
+/// collisions to `meshes`.
+fn link_collisions(
+    link: roxmltree::Node,
+    parent_of: &HashMap<String, (String, Isometry3<f64>)>,
+    path: &Path,
+    collisions: &mut Vec<Collision>,
+    meshes: &mut Vec<String>,
+) -> Result<(), RobotError> {
+    let lname = link.attribute("name").unwrap_or("?").to_string();
+    let base_from_link = link_pose(&lname, parent_of, path)?;
+    for (index, col) in link
+        .children()
+        .filter(|n| n.has_tag_name("collision"))
+        .enumerate()
+    {
+        let cname = col
+            .attribute("name")
+            .map(str::to_string)
+            .unwrap_or_else(|| format!("{lname}[{index}]"));
+        let geometry = col
+            .children()
+            .find(|n| n.has_tag_name("geometry"))
+            .and_then(|g| g.children().find(|n| n.is_element()))
+            .ok_or_else(|| invalid(path, format!("collision `{cname}` has no <geometry>")))?;
+        // A mesh is listed, not posed: its <origin> is never read.
+        let Some(shape) = primitive_shape(geometry, &cname, path)? else {
+            let filename = geometry.attribute("filename").unwrap_or("?");
+            meshes.push(format!("{lname}: {filename}"));
+            continue;
+        };
+        let pose = base_from_link * parse_origin(col, path)?;
+        collisions.push(Collision {
+            name: cname,
+            shape,
+            pose,
+        });
+    }
+    Ok(())
+}
+
+/// The primitive a `<geometry>`'s child element describes; `None` for a `<mesh>`.
+fn primitive_shape(
+    geometry: roxmltree::Node,
+    cname: &str,
+    path: &Path,
+) -> Result<Option<Shape>, RobotError> {
+    let err = |message: String| invalid(path, format!("collision `{cname}`: {message}"));
+    let num = |attr: &str| -> Result<f64, RobotError> {
+        let v = geometry
+            .attribute(attr)
+            .ok_or_else(|| err(format!("<{}> has no `{attr}`", geometry.tag_name().name())))?;
+        parse_positive(v).ok_or_else(|| err(format!("`{attr}` = `{v}` is not a positive number")))
+    };
+    let shape = match geometry.tag_name().name() {
+        "box" => {
+            let v =
+                (geometry.attribute("size")).ok_or_else(|| err("<box> has no `size`".into()))?;
+            let s = parse_triple(v)
+                .filter(|s| s.iter().all(|x| *x > 0.0))
+                .ok_or_else(|| err(format!("box size `{v}` is not three positive numbers")))?;
+            Shape::Box {
+                size_m: Vector3::from(s),
+            }
+        }
+        "cylinder" => Shape::Cylinder {
+            radius_m: num("radius")?,
+            length_m: num("length")?,
+        },
+        "sphere" => Shape::Sphere {
+            radius_m: num("radius")?,
+        },
+        "mesh" => return Ok(None),
+        other => return Err(err(format!("unknown geometry <{other}>"))),
+    };
+    Ok(Some(shape))
 }
 
 fn link_pose(
