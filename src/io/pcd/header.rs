@@ -291,6 +291,7 @@ impl RawHeader {
         Ok(false)
     }
 
+    /// Applies the defaults and checks the header, in the order a reader hits the problems.
     fn finish(
         self,
         path: &Path,
@@ -299,16 +300,7 @@ impl RawHeader {
     ) -> Result<PcdHeader, ReadError> {
         let bad = |what: String| ReadError::malformed(path, "header", what);
         let version = self.version.unwrap_or_else(|| "0.7".into());
-        let v07 = match version.as_str() {
-            ".7" | "0.7" => true,
-            ".5" | "0.5" | ".6" | "0.6" => false,
-            other => {
-                return Err(ReadError::Unsupported {
-                    path: path.to_path_buf(),
-                    what: format!("PCD VERSION {other} (this reader knows 0.5, 0.6 and 0.7)"),
-                });
-            }
-        };
+        let v07 = is_v07(&version, path)?;
         let names = self
             .fields
             .filter(|f| !f.is_empty())
@@ -327,72 +319,9 @@ impl RawHeader {
         let sizes = list("SIZE", self.sizes, (!v07).then_some("4"))?;
         let types = list("TYPE", self.types, (!v07).then_some("F"))?;
         let counts = list("COUNT", self.counts, Some("1"))?;
-        let mut fields = Vec::with_capacity(n);
-        let mut point_size = 0usize;
-        for (((name, size), letter), count) in names.into_iter().zip(sizes).zip(types).zip(counts) {
-            let size_n: usize = size
-                .parse()
-                .map_err(|_| bad(format!("field {name}: SIZE `{size}` is not a number")))?;
-            let ty = FieldType::from_header(&letter, size_n).ok_or_else(|| {
-                bad(format!(
-                    "field {name}: TYPE `{letter}` with SIZE {size} (expected I or U with 1, 2, 4, 8 or F with 4, 8)"
-                ))
-            })?;
-            let count: usize = count.parse().ok().filter(|&c| c >= 1).ok_or_else(|| {
-                bad(format!(
-                    "field {name}: COUNT `{count}` is not a positive integer"
-                ))
-            })?;
-            point_size = count
-                .checked_mul(ty.size())
-                .and_then(|s| s.checked_add(point_size))
-                .ok_or_else(|| {
-                    bad(format!(
-                        "field {name}: COUNT {count} overflows the point size"
-                    ))
-                })?;
-            fields.push(PcdField { name, ty, count });
-        }
-        let mut special = [None; 4];
-        for (slot, required) in special.iter_mut().zip(["x", "y", "z", "label"]) {
-            let found: Vec<usize> = (0..n).filter(|&k| fields[k].name == required).collect();
-            match found.as_slice() {
-                [] if required == "label" => {}
-                [] => {
-                    return Err(bad(format!(
-                        "field {required} missing (x, y and z are required)"
-                    )));
-                }
-                [k] if fields[*k].count == 1 => *slot = Some(*k),
-                [k] => {
-                    return Err(ReadError::Unsupported {
-                        path: path.to_path_buf(),
-                        what: format!("field {required} with COUNT {}", fields[*k].count),
-                    });
-                }
-                _ => return Err(bad(format!("field {required} given more than once"))),
-            }
-        }
-        let [Some(kx), Some(ky), Some(kz), label] = special else {
-            return Err(bad("fields x, y and z are required".into()));
-        };
-        let (width, height, points) = match (self.width, self.height, self.points) {
-            (Some(w), h, p) => {
-                let h = h.unwrap_or(1);
-                let wh = w
-                    .checked_mul(h)
-                    .ok_or_else(|| bad(format!("WIDTH {w} x HEIGHT {h} overflows")))?;
-                if let Some(p) = p.filter(|&p| p != wh) {
-                    return Err(bad(format!(
-                        "POINTS {p} is not WIDTH {w} x HEIGHT {h} = {wh}"
-                    )));
-                }
-                (w, h, wh)
-            }
-            // Old files may give only POINTS: an unorganized cloud.
-            (None, None, Some(p)) => (p, 1, p),
-            (None, _, _) => return Err(bad("WIDTH line missing".into())),
-        };
+        let (fields, point_size) = typed_fields(names, sizes, types, counts, path)?;
+        let (xyz, label) = xyz_and_label(&fields, path)?;
+        let (width, height, points) = dimensions(self.width, self.height, self.points, path)?;
         let to_u32 = |key: &str, v: u64| {
             u32::try_from(v).map_err(|_| bad(format!("{key} {v} is larger than {}", u32::MAX)))
         };
@@ -410,9 +339,123 @@ impl RawHeader {
             point_size,
             data_offset,
             header_lines,
-            xyz: [kx, ky, kz],
+            xyz,
             label,
         })
+    }
+}
+
+/// Whether VERSION is 0.7 (SIZE and TYPE required) rather than 0.5 or 0.6; other versions are
+/// unsupported.
+fn is_v07(version: &str, path: &Path) -> Result<bool, ReadError> {
+    match version {
+        ".7" | "0.7" => Ok(true),
+        ".5" | "0.5" | ".6" | "0.6" => Ok(false),
+        other => Err(ReadError::Unsupported {
+            path: path.to_path_buf(),
+            what: format!("PCD VERSION {other} (this reader knows 0.5, 0.6 and 0.7)"),
+        }),
+    }
+}
+
+/// The fields from the FIELDS, SIZE, TYPE and COUNT entries (of equal length), and the point size in
+/// bytes, checked not to overflow.
+fn typed_fields(
+    names: Vec<String>,
+    sizes: Vec<String>,
+    types: Vec<String>,
+    counts: Vec<String>,
+    path: &Path,
+) -> Result<(Vec<PcdField>, usize), ReadError> {
+    let bad = |what: String| ReadError::malformed(path, "header", what);
+    let mut fields = Vec::with_capacity(names.len());
+    let mut point_size = 0usize;
+    for (((name, size), letter), count) in names.into_iter().zip(sizes).zip(types).zip(counts) {
+        let size_n: usize = size
+            .parse()
+            .map_err(|_| bad(format!("field {name}: SIZE `{size}` is not a number")))?;
+        let ty = FieldType::from_header(&letter, size_n).ok_or_else(|| {
+            bad(format!(
+                "field {name}: TYPE `{letter}` with SIZE {size} (expected I or U with 1, 2, 4, 8 or F with 4, 8)"
+            ))
+        })?;
+        let count: usize = count.parse().ok().filter(|&c| c >= 1).ok_or_else(|| {
+            bad(format!(
+                "field {name}: COUNT `{count}` is not a positive integer"
+            ))
+        })?;
+        point_size = count
+            .checked_mul(ty.size())
+            .and_then(|s| s.checked_add(point_size))
+            .ok_or_else(|| {
+                bad(format!(
+                    "field {name}: COUNT {count} overflows the point size"
+                ))
+            })?;
+        fields.push(PcdField { name, ty, count });
+    }
+    Ok((fields, point_size))
+}
+
+/// The indices of x, y and z (required) and of `label` (optional), each a single value given once.
+fn xyz_and_label(
+    fields: &[PcdField],
+    path: &Path,
+) -> Result<([usize; 3], Option<usize>), ReadError> {
+    let bad = |what: String| ReadError::malformed(path, "header", what);
+    let mut special = [None; 4];
+    for (slot, required) in special.iter_mut().zip(["x", "y", "z", "label"]) {
+        let found: Vec<usize> = (0..fields.len())
+            .filter(|&k| fields[k].name == required)
+            .collect();
+        match found.as_slice() {
+            [] if required == "label" => {}
+            [] => {
+                return Err(bad(format!(
+                    "field {required} missing (x, y and z are required)"
+                )));
+            }
+            [k] if fields[*k].count == 1 => *slot = Some(*k),
+            [k] => {
+                return Err(ReadError::Unsupported {
+                    path: path.to_path_buf(),
+                    what: format!("field {required} with COUNT {}", fields[*k].count),
+                });
+            }
+            _ => return Err(bad(format!("field {required} given more than once"))),
+        }
+    }
+    let [Some(kx), Some(ky), Some(kz), label] = special else {
+        return Err(bad("fields x, y and z are required".into()));
+    };
+    Ok(([kx, ky, kz], label))
+}
+
+/// WIDTH, HEIGHT and the point count from the lines given: HEIGHT defaults to 1, POINTS must equal
+/// WIDTH × HEIGHT, and old files may give only POINTS.
+fn dimensions(
+    width: Option<u64>,
+    height: Option<u64>,
+    points: Option<u64>,
+    path: &Path,
+) -> Result<(u64, u64, u64), ReadError> {
+    let bad = |what: String| ReadError::malformed(path, "header", what);
+    match (width, height, points) {
+        (Some(w), h, p) => {
+            let h = h.unwrap_or(1);
+            let wh = w
+                .checked_mul(h)
+                .ok_or_else(|| bad(format!("WIDTH {w} x HEIGHT {h} overflows")))?;
+            if let Some(p) = p.filter(|&p| p != wh) {
+                return Err(bad(format!(
+                    "POINTS {p} is not WIDTH {w} x HEIGHT {h} = {wh}"
+                )));
+            }
+            Ok((w, h, wh))
+        }
+        // Old files may give only POINTS: an unorganized cloud.
+        (None, None, Some(p)) => Ok((p, 1, p)),
+        (None, _, _) => Err(bad("WIDTH line missing".into())),
     }
 }
 
