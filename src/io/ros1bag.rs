@@ -464,113 +464,143 @@ impl Ros1Store {
         scan: bool,
     ) -> Result<Option<(u32, u64)>, ReadError> {
         loop {
-            if let Some(c) = self.chunk.as_mut() {
-                if c.pos >= c.data.len() {
-                    self.chunk = None;
-                    continue;
+            if self.chunk.is_some() {
+                if let Some(found) = self.next_chunk_record(wanted, msg, scan)? {
+                    return Ok(Some(found));
                 }
-                let (offset, record) = (c.offset, c.record);
-                let bad = |w: String| {
-                    ReadError::malformed(
+            } else if !self.next_top_level_record(scan)? {
+                return Ok(None);
+            }
+        }
+    }
+
+    /// Reads the current chunk's next record, dropping the chunk when it has none left: registers a
+    /// connection, or gives a message data record's connection and time when `scan` or its topic is
+    /// wanted.
+    fn next_chunk_record(
+        &mut self,
+        wanted: &[bool],
+        msg: &mut RawMessage,
+        scan: bool,
+    ) -> Result<Option<(u32, u64)>, ReadError> {
+        let Some(c) = self.chunk.as_mut() else {
+            return Ok(None);
+        };
+        if c.pos >= c.data.len() {
+            self.chunk = None;
+            return Ok(None);
+        }
+        let (offset, record) = (c.offset, c.record);
+        let bad = |w: String| {
+            ReadError::malformed(
+                &self.reader.path,
+                format!("chunk at byte {offset}, record {record}"),
+                w,
+            )
+        };
+        let (header, data, next) = split_record(&c.data, c.pos).map_err(bad)?;
+        c.pos = next;
+        c.record += 1;
+        match op_of(header).map_err(bad)? {
+            op::CONNECTION => {
+                // Copied: add_connection borrows the store, which owns the chunk.
+                let (h, d) = (header.to_vec(), data.to_vec());
+                if (scan || self.index_pos == 0)
+                    && let Err(w) = self.add_connection(&h, &d)
+                {
+                    return Err(ReadError::malformed(
                         &self.reader.path,
                         format!("chunk at byte {offset}, record {record}"),
                         w,
-                    )
-                };
-                let (header, data, next) = split_record(&c.data, c.pos).map_err(bad)?;
-                c.pos = next;
-                c.record += 1;
-                let header_op = op_of(header).map_err(bad)?;
-                match header_op {
-                    op::CONNECTION => {
-                        let (h, d) = (header.to_vec(), data.to_vec());
-                        if (scan || self.index_pos == 0)
-                            && let Err(w) = self.add_connection(&h, &d)
-                        {
-                            return Err(ReadError::malformed(
-                                &self.reader.path,
-                                format!("chunk at byte {offset}, record {record}"),
-                                w,
-                            ));
-                        }
-                    }
-                    op::MESSAGE_DATA => {
-                        let conn = required(header, "conn")
-                            .and_then(|v| le_u32(v, "conn"))
-                            .map_err(bad)?;
-                        let t = required(header, "time")
-                            .and_then(|v| time_ns(v, "time"))
-                            .map_err(bad)?;
-                        if scan {
-                            return Ok(Some((conn, t)));
-                        }
-                        let topic = self
-                            .connections
-                            .get(&conn)
-                            .ok_or_else(|| bad(format!("message of undefined connection {conn}")))?
-                            .topic;
-                        if wanted.get(topic).copied().unwrap_or(false) {
-                            msg.topic = topic;
-                            msg.log_time_ns = t;
-                            msg.at = format!("chunk at byte {offset}, record {record}");
-                            msg.data.clear();
-                            msg.data.extend_from_slice(data);
-                            return Ok(Some((conn, t)));
-                        }
-                    }
-                    _ => {}
-                }
-                continue;
-            }
-            if self.index_pos > 0 && self.reader.pos >= self.index_pos {
-                return Ok(None);
-            }
-            let mut rec = std::mem::take(&mut self.rec);
-            let more = self.reader.next(&mut rec);
-            self.rec = rec;
-            if !more? {
-                return Ok(None);
-            }
-            let at = self.rec.offset;
-            let header_op = op_of(&self.rec.header)
-                .map_err(|w| ReadError::malformed(&self.reader.path, format!("byte {at}"), w))?;
-            match header_op {
-                op::CHUNK => {
-                    self.chunk = Some(self.decompress_chunk()?);
-                    self.chunks_read += 1;
-                }
-                op::CONNECTION if scan || self.index_pos == 0 => {
-                    let (h, d) = (self.rec.header.clone(), self.rec.data.clone());
-                    self.add_connection(&h, &d).map_err(|w| {
-                        ReadError::malformed(&self.reader.path, format!("byte {at}"), w)
-                    })?;
-                }
-                op::INDEX_DATA | op::CHUNK_INFO | op::CONNECTION | op::BAG_HEADER => {}
-                op::MESSAGE_DATA => {
-                    // A message outside a chunk (not written by rosbag, tolerated).
-                    let mut c = ChunkCursor {
-                        data: Vec::new(),
-                        pos: 0,
-                        record: 0,
-                        offset: at,
-                    };
-                    let h = &self.rec.header;
-                    c.data.extend_from_slice(&(h.len() as u32).to_le_bytes());
-                    c.data.extend_from_slice(h);
-                    c.data
-                        .extend_from_slice(&(self.rec.data.len() as u32).to_le_bytes());
-                    c.data.extend_from_slice(&self.rec.data);
-                    self.chunk = Some(c);
-                }
-                other => {
-                    return Err(ReadError::malformed(
-                        &self.reader.path,
-                        format!("byte {at}"),
-                        format!("unknown record op {other:#04x}"),
                     ));
                 }
             }
+            op::MESSAGE_DATA => {
+                let conn = required(header, "conn")
+                    .and_then(|v| le_u32(v, "conn"))
+                    .map_err(bad)?;
+                let t = required(header, "time")
+                    .and_then(|v| time_ns(v, "time"))
+                    .map_err(bad)?;
+                if scan {
+                    return Ok(Some((conn, t)));
+                }
+                let topic = self
+                    .connections
+                    .get(&conn)
+                    .ok_or_else(|| bad(format!("message of undefined connection {conn}")))?
+                    .topic;
+                if wanted.get(topic).copied().unwrap_or(false) {
+                    msg.topic = topic;
+                    msg.log_time_ns = t;
+                    msg.at = format!("chunk at byte {offset}, record {record}");
+                    msg.data.clear();
+                    msg.data.extend_from_slice(data);
+                    return Ok(Some((conn, t)));
+                }
+            }
+            _ => {}
         }
+        Ok(None)
+    }
+
+    /// Reads the next record of the data section and acts on it: a chunk (or a lone message) becomes
+    /// the current chunk, a connection is registered when the index did not give them; false at the
+    /// end of the data section.
+    fn next_top_level_record(&mut self, scan: bool) -> Result<bool, ReadError> {
+        if self.index_pos > 0 && self.reader.pos >= self.index_pos {
+            return Ok(false);
+        }
+        let mut rec = std::mem::take(&mut self.rec);
+        let more = self.reader.next(&mut rec);
+        self.rec = rec;
+        if !more? {
+            return Ok(false);
+        }
+        let at = self.rec.offset;
+        let header_op = op_of(&self.rec.header)
+            .map_err(|w| ReadError::malformed(&self.reader.path, format!("byte {at}"), w))?;
+        match header_op {
+            op::CHUNK => {
+                self.chunk = Some(self.decompress_chunk()?);
+                self.chunks_read += 1;
+            }
+            op::CONNECTION if scan || self.index_pos == 0 => {
+                let (h, d) = (self.rec.header.clone(), self.rec.data.clone());
+                self.add_connection(&h, &d).map_err(|w| {
+                    ReadError::malformed(&self.reader.path, format!("byte {at}"), w)
+                })?;
+            }
+            op::INDEX_DATA | op::CHUNK_INFO | op::CONNECTION | op::BAG_HEADER => {}
+            // A message outside a chunk (not written by rosbag, tolerated).
+            op::MESSAGE_DATA => self.chunk = Some(self.lone_message_chunk(at)),
+            other => {
+                return Err(ReadError::malformed(
+                    &self.reader.path,
+                    format!("byte {at}"),
+                    format!("unknown record op {other:#04x}"),
+                ));
+            }
+        }
+        Ok(true)
+    }
+
+    /// A one-record chunk holding the current top-level record (a message data record at `at`), so
+    /// that it is read like the messages in chunks.
+    fn lone_message_chunk(&self, at: u64) -> ChunkCursor {
+        let mut c = ChunkCursor {
+            data: Vec::new(),
+            pos: 0,
+            record: 0,
+            offset: at,
+        };
+        let h = &self.rec.header;
+        c.data.extend_from_slice(&(h.len() as u32).to_le_bytes());
+        c.data.extend_from_slice(h);
+        c.data
+            .extend_from_slice(&(self.rec.data.len() as u32).to_le_bytes());
+        c.data.extend_from_slice(&self.rec.data);
+        c
     }
 }
 
