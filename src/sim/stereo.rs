@@ -23,7 +23,7 @@ use nalgebra::{Isometry3, Matrix3, Vector3};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::noise::{Channel, NoiseKey};
+use super::noise::{Channel, FrameNoise, NoiseKey};
 use super::raycast::{Primitive, Ray, nearest_hit};
 use super::robot::{PosedRobot, corners, transform_point};
 use crate::cloud::PointCloud;
@@ -242,24 +242,8 @@ impl StereoSim {
         let (v0, v1) = rect.map_or((0, 0), |r| (r.2, r.3));
         let mut depth: Vec<f32> = Vec::new();
         let mut label: Vec<u8> = Vec::new();
-        if let (Some(robot), Some((u0, u1, v0, v1))) = (robot, rect) {
-            depth.extend_from_slice(&self.static_depth_m[v0 * w..v1 * w]);
-            label.resize(depth.len(), 0);
-            for v in v0..v1 {
-                for u in u0..u1 {
-                    let ray = Ray {
-                        origin: self.origin_world,
-                        dir: self.world_from_sensor_rot * pixel_dir(m, u, v),
-                    };
-                    let i = (v - v0) * w + u;
-                    if let Some(t) = robot.intersect(&ray)
-                        && (t as f32) < depth[i]
-                    {
-                        depth[i] = t as f32;
-                        label[i] = 1;
-                    }
-                }
-            }
+        if let (Some(robot), Some(rect)) = (robot, rect) {
+            self.cast_robot(robot, rect, &mut depth, &mut label);
         }
         let row = |v: usize| -> (&[f32], Option<&[u8]>) {
             if v >= v0 && v < v1 {
@@ -277,17 +261,11 @@ impl StereoSim {
             organized: m.organized.then_some((m.width_px, m.height_px)),
         };
         let noise = key.frame(frame);
-        // Block holes for this frame, one draw per 16 × 16 block.
+        let block_hole = self.block_holes(&noise);
         let blocks_x = w.div_ceil(BLOCK_PX);
-        let block_hole: Vec<bool> = (0..blocks_x * h.div_ceil(BLOCK_PX))
-            .map(|b| {
-                noise.ray((w * h + b) as u64).uniform(Channel::Block) < m.block_hole_probability
-            })
-            .collect();
         let mut valid_buf = vec![false; w];
         let mut far_buf = vec![0.0f32; w];
-        let (z_min, z_max) = (m.min_depth_m(), m.max_depth_m);
-        let (inv_fx, inv_fy) = (1.0 / m.fx_px, 1.0 / m.fy_px);
+        let optics = RowOptics::new(m);
         for v in 0..h {
             let (z_row, l_row) = row(v);
             // Rows whose depth or neighbours the robot changed are analysed afresh.
@@ -302,45 +280,107 @@ impl StereoSim {
                     &self.static_far_m[v * w..(v + 1) * w],
                 )
             };
-            let block_row = &block_hole[(v / BLOCK_PX) * blocks_x..(v / BLOCK_PX + 1) * blocks_x];
-            let dy = (v as f64 - m.cy_px) * inv_fy;
-            for u in 0..w {
-                let draws = noise.ray((v * w + u) as u64);
-                let keep = valid[u]
-                    && !block_row[u / BLOCK_PX]
-                    && draws.uniform(Channel::Hole) >= m.hole_probability;
-                if !keep {
-                    if m.organized {
-                        cloud.points.push([f32::NAN; 3]);
-                        push_label(&mut cloud, 0);
-                    }
-                    continue;
-                }
-                let mut z = z_row[u] as f64;
-                let mut lab = l_row.map_or(0, |l| l[u]);
-                if far[u] > 0.0 && draws.uniform(Channel::Flying) < m.flying_probability {
-                    let mix = 0.05 + 0.9 * draws.uniform(Channel::FlyingMix);
-                    z += mix * (far[u] as f64 - z);
-                    lab = 0;
-                }
-                let noisy = z + m.depth_rms_m(z) * draws.normal();
-                // Round to the depth unit (a cast, not libm's round: depths are positive).
-                let zq = ((noisy / m.depth_unit_m).max(0.0) + 0.5) as u64 as f64 * m.depth_unit_m;
-                if !(zq >= z_min && zq <= z_max) {
-                    if m.organized {
-                        cloud.points.push([f32::NAN; 3]);
-                        push_label(&mut cloud, 0);
-                    }
-                    continue;
-                }
-                let dx = (u as f64 - m.cx_px) * inv_fx;
-                cloud
-                    .points
-                    .push([(dx * zq) as f32, (dy * zq) as f32, zq as f32]);
-                push_label(&mut cloud, lab);
-            }
+            let pixels = RowPixels {
+                v,
+                z_m: z_row,
+                labels: l_row,
+                valid,
+                far_m: far,
+                block_hole: &block_hole[(v / BLOCK_PX) * blocks_x..(v / BLOCK_PX + 1) * blocks_x],
+            };
+            self.push_row(&pixels, &optics, &noise, &mut cloud);
         }
         cloud
+    }
+
+    /// Casts the robot over the rows and columns of `rect`: `depth` and `label` become the static
+    /// rows `v0..v1` with the robot's nearer hits written in (label 1).
+    fn cast_robot(
+        &self,
+        robot: &PosedRobot,
+        (u0, u1, v0, v1): (usize, usize, usize, usize),
+        depth: &mut Vec<f32>,
+        label: &mut Vec<u8>,
+    ) {
+        let (m, w) = (&self.model, self.model.width_px as usize);
+        depth.extend_from_slice(&self.static_depth_m[v0 * w..v1 * w]);
+        label.resize(depth.len(), 0);
+        for v in v0..v1 {
+            for u in u0..u1 {
+                let ray = Ray {
+                    origin: self.origin_world,
+                    dir: self.world_from_sensor_rot * pixel_dir(m, u, v),
+                };
+                let i = (v - v0) * w + u;
+                if let Some(t) = robot.intersect(&ray)
+                    && (t as f32) < depth[i]
+                {
+                    depth[i] = t as f32;
+                    label[i] = 1;
+                }
+            }
+        }
+    }
+
+    /// This frame's block holes, one draw per 16 × 16 block, row-major by block.
+    fn block_holes(&self, noise: &FrameNoise) -> Vec<bool> {
+        let m = &self.model;
+        let (w, h) = (m.width_px as usize, m.height_px as usize);
+        (0..w.div_ceil(BLOCK_PX) * h.div_ceil(BLOCK_PX))
+            .map(|b| {
+                noise.ray((w * h + b) as u64).uniform(Channel::Block) < m.block_hole_probability
+            })
+            .collect()
+    }
+
+    /// Appends one image row's points: holes, flying pixels, depth noise and quantisation, the range
+    /// limits, then back-projection (NaN points for dropped pixels when organized).
+    #[inline]
+    fn push_row(
+        &self,
+        row: &RowPixels,
+        optics: &RowOptics,
+        noise: &FrameNoise,
+        cloud: &mut PointCloud,
+    ) {
+        let m = &self.model;
+        let w = row.z_m.len();
+        let dy = (row.v as f64 - m.cy_px) * optics.inv_fy;
+        for u in 0..w {
+            let draws = noise.ray((row.v * w + u) as u64);
+            let keep = row.valid[u]
+                && !row.block_hole[u / BLOCK_PX]
+                && draws.uniform(Channel::Hole) >= m.hole_probability;
+            if !keep {
+                if m.organized {
+                    cloud.points.push([f32::NAN; 3]);
+                    push_label(cloud, 0);
+                }
+                continue;
+            }
+            let mut z = row.z_m[u] as f64;
+            let mut lab = row.labels.map_or(0, |l| l[u]);
+            if row.far_m[u] > 0.0 && draws.uniform(Channel::Flying) < m.flying_probability {
+                let mix = 0.05 + 0.9 * draws.uniform(Channel::FlyingMix);
+                z += mix * (row.far_m[u] as f64 - z);
+                lab = 0;
+            }
+            let noisy = z + m.depth_rms_m(z) * draws.normal();
+            // Round to the depth unit (a cast, not libm's round: depths are positive).
+            let zq = ((noisy / m.depth_unit_m).max(0.0) + 0.5) as u64 as f64 * m.depth_unit_m;
+            if !(zq >= optics.z_min_m && zq <= optics.z_max_m) {
+                if m.organized {
+                    cloud.points.push([f32::NAN; 3]);
+                    push_label(cloud, 0);
+                }
+                continue;
+            }
+            let dx = (u as f64 - m.cx_px) * optics.inv_fx;
+            cloud
+                .points
+                .push([(dx * zq) as f32, (dy * zq) as f32, zq as f32]);
+            push_label(cloud, lab);
+        }
     }
 
     /// Pixel bounds `(u0, u1, v0, v1)` (half-open) that can see the robot; `None` when it is out of
@@ -367,6 +407,40 @@ impl StereoSim {
         let (v0, v1) = (clamp(vmin.floor() - 1.0, h), clamp(vmax.ceil() + 2.0, h));
         (u0 < u1 && v0 < v1).then_some((u0, u1, v0, v1))
     }
+}
+
+/// The per-frame constants of [`StereoSim::push_row`], computed once rather than per row.
+struct RowOptics {
+    z_min_m: f64,
+    z_max_m: f64,
+    inv_fx: f64,
+    inv_fy: f64,
+}
+
+impl RowOptics {
+    /// The range limits and inverse focal lengths of `m`.
+    fn new(m: &StereoModel) -> Self {
+        Self {
+            z_min_m: m.min_depth_m(),
+            z_max_m: m.max_depth_m,
+            inv_fx: 1.0 / m.fx_px,
+            inv_fy: 1.0 / m.fy_px,
+        }
+    }
+}
+
+/// One image row as [`StereoSim::push_row`] reads it, all slices `width` long but `block_hole`
+/// (one entry per 16-pixel block).
+struct RowPixels<'a> {
+    v: usize,
+    /// Depth, static or with the robot cast in.
+    z_m: &'a [f32],
+    /// 1 on robot pixels; `None` for a row the robot does not cover.
+    labels: Option<&'a [u8]>,
+    /// From [`analyse_row`].
+    valid: &'a [bool],
+    far_m: &'a [f32],
+    block_hole: &'a [bool],
 }
 
 /// Per pixel of one row: whether both imagers see it (`valid`) and the depth of the farthest
