@@ -23,8 +23,9 @@
 use nalgebra::{DMatrix, DVector, Vector2};
 
 use super::TrackError;
-use super::model::{CX, CY, Estimate, F0, Model, PSI, check_dims, symmetrize, wrap_angle};
+use super::model::{CX, CY, Estimate, F0, Model, PSI, check_dims, symmetrize};
 use crate::config::StopTest;
+use crate::geometry::wrap_angle;
 
 /// How the update is run: the variant keys of the config that concern it.
 #[derive(Debug, Clone, Copy, PartialEq)]
