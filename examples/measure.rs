@@ -145,8 +145,8 @@ fn main() {
 /// cluster and the candidates near the truth.
 fn missed_frame(out: &FrameOutput, t: &TruthRow, sensor: Sensor, trajectory: &str) -> String {
     let dist = |c: &Candidate| (c.center_floor.x - t.x_m).hypot(c.center_floor.y - t.y_m);
-    let found = out.detection.detection.as_ref();
-    if t.visible_points < 50 || found.is_some_and(|x| dist(&x.robot) < 0.25) {
+    let found = out.robot_candidate();
+    if t.visible_points < 50 || found.is_some_and(|x| dist(x) < 0.25) {
         return String::new();
     }
     let describe = |c: &Candidate| {
@@ -176,7 +176,7 @@ fn missed_frame(out: &FrameOutput, t: &TruthRow, sensor: Sensor, trajectory: &st
         t.x_m,
         t.y_m,
         t.visible_points,
-        found.map(|x| describe(&x.robot)),
+        found.map(describe),
         near
     )
 }

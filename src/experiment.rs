@@ -63,7 +63,7 @@ pub fn run_simulated(
             if let Some(track) = &out.track {
                 tracks.write(track)?;
             }
-            detections.write_row(out.index, out.stamp_s, out.detection.detection.as_ref())?;
+            detections.write_row(out.index, out.stamp_s, out.robot_candidate())?;
             on_frame(&out, &row);
             truth.push(row);
         }

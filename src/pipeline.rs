@@ -1,10 +1,11 @@
 //! The per-frame loop: detect, then track, once per frame, in the order the method prescribes.
 //!
 //! Takes [`Frame`]s in the sensor frame, one at a time; gives a [`FrameOutput`] per frame: the
-//! detector's result (the robot and every candidate cluster), the contour points the tracker took,
-//! and the track. The ground plane is fitted on the first frame (paper Algorithm 1, initialisation);
-//! from then on each frame is predicted once ([`Tracker::predict`]), the prediction hints the
-//! detector, and the tracker updates with the frame's detection ([`Tracker::update`]).
+//! detector's result (every candidate cluster), the track each candidate went to, the reported
+//! robot's track and the contour points it took. The ground plane is fitted on the first frame
+//! (paper Algorithm 1, initialisation); from then on each frame is detected, and every candidate with
+//! J ≤ γ3 that the height cap did not cut is offered to the [`TrackManager`], which predicts each
+//! track once, associates, updates and picks the robot.
 //!
 //! The library reads no clock: a caller that measures latency passes a [`StageClock`], which
 //! [`Pipeline::step`] calls as each stage ends.
@@ -21,24 +22,26 @@
 //! let mut pipeline = Pipeline::new(&Config::preset(Sensor::Cube1), &RobotModel::turtlebot4())?;
 //! for (frame, _truth) in sim::run(&scenario)? {
 //!     let out = pipeline.step(&frame, &mut ())?;
-//!     assert!(out.detection.detection.is_some());
+//!     assert!(out.robot_candidate().is_some());
 //! }
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
 use crate::cloud::Frame;
 use crate::config::Config;
+use crate::detect::Candidate;
 use crate::detect::{DetectError, Detector, FrameDetection};
 use crate::geometry::FloorFrame;
+use crate::io::detections::CandidateFate;
 use crate::robot::RobotModel;
-use crate::track::{Contour, TrackError, TrackOutput, Tracker};
+use crate::track::{Contour, Offer, TrackError, TrackManager, TrackOutput};
 
 /// A stage of [`Pipeline::step`], reported to the caller's [`StageClock`] as it ends.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Stage {
     /// Detection (and, on the first frame, the ground-plane fit).
     Detect,
-    /// Contour extraction and the tracker's update.
+    /// Association, the tracks' updates and the choice of the robot.
     Track,
 }
 
@@ -75,14 +78,42 @@ pub struct FrameOutput {
     pub index: usize,
     /// The frame's stamp, in seconds.
     pub stamp_s: f64,
-    /// The detector's result: the robot, if found, and every candidate cluster.
+    /// The detector's result: every candidate cluster, and the paper's choice of the robot (the
+    /// lowest cost with J ≤ γ3).
     pub detection: FrameDetection,
     /// The floor frame of the fitted ground plane (where the contour and the track live).
     pub floor: FloorFrame,
-    /// The contour points the tracker took (floor frame; empty without a detection or tracker).
+    /// Per candidate: the id of the track it was associated with or started (`None` when it was not
+    /// offered or no track took it; always `None` for a detection-only pipeline).
+    pub associations: Vec<Option<u64>>,
+    /// The candidate that is the robot this frame: the reported track's; while no track is
+    /// confirmed, the detector's choice when it was the only candidate offered; for a
+    /// detection-only pipeline, the detector's choice.
+    pub robot: Option<usize>,
+    /// The reported robot's contour points this frame (floor frame; empty when none).
     pub contour: Contour,
-    /// The track after this frame; `None` for a detection-only pipeline.
+    /// The reported robot's track after this frame; `None` for a detection-only pipeline.
     pub track: Option<TrackOutput>,
+    /// The reported robot's track id.
+    pub track_id: Option<u64>,
+}
+
+impl FrameOutput {
+    /// The robot's candidate this frame, if any.
+    pub fn robot_candidate(&self) -> Option<&Candidate> {
+        self.robot.map(|i| &self.detection.candidates[i])
+    }
+
+    /// What became of each candidate (for `candidates.csv`).
+    pub fn fates(&self, max_cost: f64) -> Vec<CandidateFate> {
+        (0..self.detection.candidates.len())
+            .map(|i| CandidateFate {
+                offered: self.detection.candidates[i].may_be_robot(max_cost),
+                track_id: self.associations[i],
+                robot: self.robot == Some(i),
+            })
+            .collect()
+    }
 }
 
 /// The detector and the tracker, driven frame by frame.
@@ -90,7 +121,7 @@ pub struct FrameOutput {
 pub struct Pipeline {
     config: Config,
     detector: Option<Detector>,
-    tracker: Option<Tracker>,
+    tracker: Option<TrackManager>,
     frames: usize,
 }
 
@@ -98,7 +129,7 @@ impl Pipeline {
     /// Detection and tracking with `config`; `robot` gives the tracker its prior extent.
     pub fn new(config: &Config, robot: &RobotModel) -> Result<Self, TrackError> {
         Ok(Self {
-            tracker: Some(Tracker::new(&config.tracker, robot)?),
+            tracker: Some(TrackManager::new(&config.tracker, robot)?),
             ..Self::detect_only(config)
         })
     }
@@ -118,8 +149,8 @@ impl Pipeline {
         self.detector.as_ref()
     }
 
-    /// The tracker (`None` for a detection-only pipeline).
-    pub fn tracker(&self) -> Option<&Tracker> {
+    /// The track manager (`None` for a detection-only pipeline).
+    pub fn tracker(&self) -> Option<&TrackManager> {
         self.tracker.as_ref()
     }
 
@@ -149,30 +180,56 @@ impl Pipeline {
                     }
                 })?),
         };
-        let prediction = match &mut self.tracker {
-            Some(t) => Some(t.predict(index, frame.stamp_s)?),
-            None => None,
-        };
-        let hint = prediction.as_ref().and_then(|p| p.hint());
-        let detection = detector.detect_near(&frame.cloud, hint.as_ref());
+        let detection = detector.detect(&frame.cloud);
         clock.stage_done(Stage::Detect);
         let floor = *detector.floor();
-        let (track, contour) = match (&mut self.tracker, prediction) {
-            (Some(t), Some(p)) => {
-                let (out, contour) = t.update(p, detection.detection.as_ref(), &floor);
-                (Some(out), contour)
-            }
-            _ => (None, Contour::default()),
-        };
-        clock.stage_done(Stage::Track);
-        self.frames += 1;
-        Ok(FrameOutput {
+        let paper_choice = detection
+            .detection
+            .as_ref()
+            .and_then(|d| detection.candidates.iter().position(|c| *c == d.robot));
+        let mut output = FrameOutput {
             index,
             stamp_s: frame.stamp_s,
+            associations: vec![None; detection.candidates.len()],
+            robot: paper_choice,
             detection,
             floor,
-            contour,
-            track,
-        })
+            contour: Contour::default(),
+            track: None,
+            track_id: None,
+        };
+        if let Some(manager) = &mut self.tracker {
+            let max_cost = self.config.target.max_cost;
+            let offered: Vec<usize> = (0..output.detection.candidates.len())
+                .filter(|&i| output.detection.candidates[i].may_be_robot(max_cost))
+                .collect();
+            let offers: Vec<Offer> = offered
+                .iter()
+                .map(|&i| {
+                    let c = &output.detection.candidates[i];
+                    Offer {
+                        centre_m: [c.center_floor.x, c.center_floor.y],
+                        cost: c.cost,
+                        points: detector.candidate_points(i),
+                    }
+                })
+                .collect();
+            let managed = manager.step(index, frame.stamp_s, &offers, &floor)?;
+            for (k, &i) in offered.iter().enumerate() {
+                output.associations[i] = managed.associations[k];
+            }
+            // With a confirmed track the robot is its candidate. Before, the detector's choice
+            // stands only when it was the one candidate offered: with two, the lower cost alone
+            // cannot tell the robot from clutter, and the tracks will.
+            if managed.reported_id.is_some() || offered.len() != 1 {
+                output.robot = managed.reported_offer.map(|k| offered[k]);
+            }
+            output.contour = managed.contour;
+            output.track = Some(managed.track);
+            output.track_id = managed.reported_id;
+        }
+        clock.stage_done(Stage::Track);
+        self.frames += 1;
+        Ok(output)
     }
 }

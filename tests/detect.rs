@@ -287,7 +287,7 @@ fn a_detection_only_pipeline_fits_once_and_detects_each() {
         };
         let out = pipeline.step(&frame, &mut ()).unwrap();
         assert_eq!(out.index, s as usize);
-        assert!(out.detection.detection.is_some());
+        assert!(out.detection.detection.is_some() && out.robot.is_some());
         assert!(out.track.is_none() && out.contour.points.is_empty());
     }
     let plane = *pipeline.detector().unwrap().plane();

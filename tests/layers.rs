@@ -17,7 +17,7 @@ const LAYERS: [(&str, u32); 12] = [
     ("detect", 2),
     ("track", 3),
     ("io", 4),
-    ("pipeline", 4),
+    ("pipeline", 5),
     ("sim", 5),
     ("eval", 5),
     ("plot", 6),

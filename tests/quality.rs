@@ -1,11 +1,13 @@
-//! The detection and end-to-end quality bars on the simulated default scene (seed 0): both sensors ×
-//! both trajectories, simulated in memory and run through the library's `Pipeline` as `startrack
-//! track` does (`startrack::experiment::run_simulated`: the sensor's preset, the detector hinted by
-//! the track's prediction), written through the real `detections.csv` / `tracks.csv` writers into
+//! The quality bars on simulated runs of the default scene: both sensors × both trajectories ×
+//! noise seeds 0–9, simulated in memory and run through the library's `Pipeline` as `startrack
+//! track` does (`startrack::experiment::run_simulated`: the sensor's preset, every candidate offered
+//! to the track manager), written through the real `detections.csv` / `tracks.csv` writers into
 //! memory, read back and scored by `startrack::eval`.
 //!
-//! The four runs are simulated once (in parallel) and shared by the tests. Bars are asserted with a
-//! margin where the measurement allows (the measured figures are in each test's comment).
+//! Seed 0 carries the original bars (per run, with the measured figures in each test's comment);
+//! seeds 0–9 carry the robustness bars, per run (the worst case) and in aggregate. The 40 runs are
+//! simulated once, in parallel, and shared by the tests. A scene variant puts a static look-alike
+//! of the robot in view from the first frame.
 
 use std::sync::OnceLock;
 
@@ -13,63 +15,102 @@ use rayon::prelude::*;
 use startrack::config::{Config, Selection};
 use startrack::detect::{DetectHint, Detector};
 use startrack::eval::Metrics;
-use startrack::experiment::run_simulated;
-use startrack::sim::{Scenario, Trajectory};
+use startrack::experiment::{SimulatedRun, run_simulated};
+use startrack::sim::{Object, Scenario, Trajectory};
+use startrack::track::TrackStatus;
 use startrack::{RobotModel, Sensor};
+
+/// The noise seeds of the robustness bars.
+const SEEDS: std::ops::Range<u64> = 0..10;
 
 /// One run's evaluation.
 struct Run {
     sensor: Sensor,
     trajectory: String,
+    seed: u64,
     metrics: Metrics,
+    /// Seconds from the first frame with ≥ 50 robot points to the first frame with a confirmed
+    /// track (`None`: never confirmed).
+    confirmed_after_s: Option<f64>,
+    /// The first frame with a confirmed track.
+    first_track_frame: Option<usize>,
 }
 
-/// Simulates, detects, tracks and evaluates one run with `config` (the library pipeline, rows
+/// Simulates, detects, tracks and evaluates one scenario with `config` (the library pipeline, rows
 /// through the real writers, read back and scored).
-fn run(sensor: Sensor, trajectory: Trajectory, config: &Config) -> Run {
-    let scenario = Scenario::preset(sensor, trajectory.clone());
-    let run = run_simulated(&scenario, config, &RobotModel::turtlebot4(), |_, _| {})
-        .expect("a preset scenario runs");
+fn simulate(scenario: &Scenario, config: &Config) -> SimulatedRun {
+    run_simulated(scenario, config, &RobotModel::turtlebot4(), |_, _| {})
+        .expect("a preset scenario runs")
+}
+
+fn run_seed(sensor: Sensor, trajectory: Trajectory, seed: u64, config: &Config) -> Run {
+    let scenario = Scenario {
+        seed,
+        ..Scenario::preset(sensor, trajectory.clone())
+    };
+    let run = simulate(&scenario, config);
+    let visible_s = run
+        .truth
+        .iter()
+        .find(|t| t.visible_points >= 50)
+        .map(|t| t.stamp_s);
+    let first_track = run.tracks.iter().find(|t| t.status.has_track());
+    let confirmed_s = first_track.map(|t| t.stamp_s);
     Run {
         sensor,
         trajectory: trajectory.name.clone(),
+        seed,
         metrics: run.metrics,
+        confirmed_after_s: visible_s.zip(confirmed_s).map(|(v, c)| c - v),
+        first_track_frame: first_track.map(|t| t.frame),
     }
 }
 
-/// The four preset runs, simulated once.
-fn runs() -> &'static [Run] {
+fn run(sensor: Sensor, trajectory: Trajectory, config: &Config) -> Run {
+    run_seed(sensor, trajectory, 0, config)
+}
+
+/// The preset runs of every seed, simulated once (the longest first, so both cores stay busy).
+fn seeded_runs() -> &'static [Run] {
     static RUNS: OnceLock<Vec<Run>> = OnceLock::new();
     RUNS.get_or_init(|| {
-        let cases: Vec<(Sensor, Trajectory)> = Sensor::ALL
+        let cases: Vec<(Sensor, Trajectory, u64)> = [Sensor::D435i, Sensor::Cube1]
             .iter()
-            .flat_map(|&s| [(s, Trajectory::straight()), (s, Trajectory::turn())])
+            .flat_map(|&s| [(s, Trajectory::turn()), (s, Trajectory::straight())])
+            .flat_map(|(s, t)| SEEDS.map(move |seed| (s, t.clone(), seed)))
             .collect();
         let runs: Vec<Run> = cases
             .into_par_iter()
-            .map(|(s, t)| run(s, t, &Config::preset(s)))
+            .map(|(s, t, seed)| run_seed(s, t, seed, &Config::preset(s)))
             .collect();
         for r in &runs {
             let m = &r.metrics;
             eprintln!(
-                "{} {}: detection {:.3} ({}/{}), rmse {:?} m, iou {:?}, nees {:?}",
+                "{} {} seed {}: detection {:.3} ({}/{}), false {:?}, rmse {:?} m, iou {:?}, nees {:?}, confirmed after {:?} s",
                 r.sensor,
                 r.trajectory,
+                r.seed,
                 m.detection_rate.unwrap_or(0.0),
                 m.detected_visible_frames.unwrap_or(0),
                 m.visible_frames,
+                m.false_detections,
                 m.position_rmse_m,
                 m.mean_iou,
-                m.mean_nees
+                m.mean_nees,
+                r.confirmed_after_s,
             );
         }
         runs
     })
 }
 
+/// The seed-0 runs.
+fn runs() -> impl Iterator<Item = &'static Run> {
+    seeded_runs().iter().filter(|r| r.seed == 0)
+}
+
 fn get(sensor: Sensor, trajectory: &str) -> &'static Metrics {
     &runs()
-        .iter()
         .find(|r| r.sensor == sensor && r.trajectory == trajectory)
         .expect("every run is simulated")
         .metrics
@@ -110,9 +151,131 @@ fn end_to_end_quality_bar() {
             assert!(m.mean_iou.unwrap() >= 0.75, "{what}");
             let nees = m.mean_nees.unwrap();
             assert!((0.55..=4.0).contains(&nees), "{what}");
-            assert!(m.track_frames as f64 >= 0.95 * m.frames as f64, "{what}");
+            // A track is reported once confirmed (3 of 4 frames associated: frame 2 at the
+            // earliest); from then on ≥ 95 % of the frames have one.
+            let first = runs()
+                .find(|r| r.sensor == sensor && r.trajectory == trajectory)
+                .and_then(|r| r.first_track_frame)
+                .expect("a track is confirmed");
+            assert!(
+                m.track_frames as f64 >= 0.95 * (m.frames - first) as f64,
+                "{what}"
+            );
         }
     }
+}
+
+/// The robustness bars over seeds 0–9, per run: a confirmed track within 1 s of the robot becoming
+/// visible (≥ 50 robot points), position RMSE ≤ 5 cm (no catastrophic run), false detections (a
+/// reported robot > 0.25 m from the truth) ≤ 1 % of the frames.
+#[test]
+fn every_seed_confirms_the_robot_early_and_never_follows_clutter() {
+    for r in seeded_runs() {
+        let m = &r.metrics;
+        let what = format!("{} {} seed {}: {m:?}", r.sensor, r.trajectory, r.seed);
+        let after = r.confirmed_after_s.expect("a track is confirmed");
+        assert!(after <= 1.0, "confirmed {after} s after visible: {what}");
+        assert!(m.position_rmse_m.unwrap() <= 0.05, "{what}");
+        let false_detections = m.false_detections.unwrap();
+        assert!(false_detections * 100 <= m.frames, "{what}");
+    }
+}
+
+/// Over seeds 0–9 the robot is found within 0.25 m in ≥ 98 % (Cube) / ≥ 97 % (D435i) of the frames
+/// it is visible in.
+#[test]
+fn over_all_seeds_the_robot_is_found() {
+    for (sensor, min_rate) in [(Sensor::Cube1, 0.98), (Sensor::D435i, 0.97)] {
+        let (found, visible) =
+            seeded_runs()
+                .iter()
+                .filter(|r| r.sensor == sensor)
+                .fold((0, 0), |(f, v), r| {
+                    let m = &r.metrics;
+                    (f + m.detected_visible_frames.unwrap(), v + m.visible_frames)
+                });
+        let rate = found as f64 / visible as f64;
+        eprintln!("{sensor}: {found}/{visible} = {rate:.4} over seeds {SEEDS:?}");
+        assert!(rate >= min_rate, "{sensor}: {found}/{visible} = {rate}");
+    }
+}
+
+/// A static bin of the robot's radius and height stands 0.9 m from the `straight` path, in view
+/// from the first frame, while a low wall hides the robot's first frames in part: the bin's track
+/// is confirmed first and reported, but from the frame the robot has moved 0.2 m on from where it
+/// was first offered, the reported robot is the moving one whenever it is visible.
+#[test]
+fn a_static_look_alike_does_not_keep_the_track() {
+    let edges = RobotModel::turtlebot4().box_edges();
+    let cases: Vec<(Sensor, u64)> = Sensor::ALL
+        .iter()
+        .flat_map(|&s| [(s, 0), (s, 1)])
+        .collect();
+    cases.into_par_iter().for_each(|(sensor, seed)| {
+        let mut scenario = Scenario {
+            seed,
+            ..Scenario::preset(sensor, Trajectory::straight())
+        };
+        // The path runs along x = 2.0 from y = −1.0 to 1.2 (world frame). Each sensor gets a bin
+        // 0.9 m from the path that it sees whole from the first frame (inside its view and
+        // operation area, clear of the path's line of sight), and a wall between it and the
+        // robot's start, as high as hides the robot's lower part from that sensor.
+        let (bin_m, wall_m, wall_height_m) = match sensor {
+            Sensor::Cube1 => ([2.6, 1.9], [1.3, -0.6], 0.45),
+            Sensor::D435i => ([2.4, -1.8], [1.3, -0.72], 0.2),
+        };
+        scenario.scene.objects.push(Object::Pillar {
+            centre_m: bin_m,
+            radius_m: edges[1] / 2.0,
+            height_m: Some(edges[2]),
+        });
+        scenario.scene.objects.push(Object::Box {
+            centre_m: wall_m,
+            size_m: [0.05, 0.3, wall_height_m],
+            yaw_deg: 0.0,
+        });
+        let config = Config::preset(sensor);
+        // The first frame a candidate on the robot is offered.
+        let mut first_offered = None;
+        let run = run_simulated(&scenario, &config, &RobotModel::turtlebot4(), |out, t| {
+            let on_robot = out.detection.candidates.iter().any(|c| {
+                c.may_be_robot(config.target.max_cost)
+                    && (c.center_floor.x - t.x_m).hypot(c.center_floor.y - t.y_m) < 0.25
+            });
+            if on_robot && first_offered.is_none() {
+                first_offered = Some(t.frame);
+            }
+        })
+        .expect("the scenario runs");
+        let first = first_offered.expect("the robot is offered");
+        let (x0, y0) = (run.truth[first].x_m, run.truth[first].y_m);
+        let moved = first
+            + run.truth[first..]
+                .iter()
+                .position(|t| (t.x_m - x0).hypot(t.y_m - y0) >= 0.2)
+                .expect("the robot drives 2.2 m");
+        let off = |i: usize| {
+            let (t, row) = (&run.truth[i], &run.tracks[i]);
+            row.x_m
+                .zip(row.y_m)
+                .map_or(f64::INFINITY, |(x, y)| (x - t.x_m).hypot(y - t.y_m))
+        };
+        let wrong: Vec<(usize, f64)> = (moved..run.truth.len())
+            .filter(|&i| run.truth[i].visible_points >= 50 && off(i) > 0.25)
+            .map(|i| (i, off(i)))
+            .collect();
+        let bin_before = (0..moved).filter(|&i| off(i).is_finite() && off(i) > 0.5).count();
+        // The look-alike was in play: it was reported before the robot moved.
+        assert!(bin_before > 0, "{sensor} seed {seed}: the bin was never reported");
+        eprintln!(
+            "{sensor} seed {seed}: robot first offered at frame {first}, moved 0.2 m at {moved}, \
+             the bin reported in {bin_before} frames before"
+        );
+        assert!(
+            wrong.is_empty(),
+            "{sensor} seed {seed}: moved at frame {moved}; frames not on the robot: {wrong:?}"
+        );
+    });
 }
 
 /// The paper's settings (`Config::paper`) do not find the robot on these runs: DBSCAN 0.03 m / 30

@@ -40,15 +40,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             let frame = frame.with_context(|| {
                 format!("reading frame {index} of {}", args.input.input.display())
             })?;
-            let result = pipeline.step(&frame, &mut ())?.detection;
+            let out = pipeline.step(&frame, &mut ())?;
             if index == 0
                 && let Some(d) = pipeline.detector()
             {
                 warn_about_meshes(d);
             }
-            writer.write_row(index, frame.stamp_s, result.detection.as_ref())?;
+            writer.write_row(index, frame.stamp_s, out.robot_candidate())?;
             frames += 1;
-            detected += usize::from(result.detection.is_some());
+            detected += usize::from(out.robot.is_some());
             if let Some(bar) = &progress {
                 bar.set_message(format!("frame {frames}, detected {detected}"));
                 bar.tick();

@@ -1,5 +1,5 @@
 //! Detection and tracking over a stream of frames with the library's [`Pipeline`], writing
-//! detections.csv, tracks.csv, summary.json and optionally an MCAP: what `startrack track` and
+//! detections.csv, candidates.csv, tracks.csv, summary.json and optionally an MCAP: what `startrack track` and
 //! `startrack demo` share.
 //!
 //! Latency is measured here, in the binary, through the pipeline's [`StageClock`]: the library never
@@ -12,7 +12,7 @@ use anyhow::Context;
 use serde::Serialize;
 use startrack::detect::{Detector, PriorSource};
 use startrack::io::ReadError;
-use startrack::io::detections::DetectionsWriter;
+use startrack::io::detections::{CandidatesWriter, DetectionsWriter};
 use startrack::io::mcap_write::{McapRecorder, OdometryData, topics};
 use startrack::io::tracks::TracksWriter;
 use startrack::pipeline::{FrameOutput, Stage, StageClock};
@@ -106,6 +106,7 @@ where
     let out = options.out;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let mut detections = DetectionsWriter::create(&out.join("detections.csv"))?;
+    let mut candidates = CandidatesWriter::create(&out.join("candidates.csv"))?;
     let tracks_path = out.join("tracks.csv");
     let mut tracks = TracksWriter::create(&tracks_path, config.tracker.test_angles)
         .with_context(|| format!("creating {}", tracks_path.display()))?;
@@ -134,7 +135,9 @@ where
             if let Some(failure) = &track.failure {
                 eprintln!("startrack: warning: frame {index}: track restarted: {failure}");
             }
-            detections.write_row(index, frame.stamp_s, out.detection.detection.as_ref())?;
+            detections.write_row(index, frame.stamp_s, out.robot_candidate())?;
+            let fates = out.fates(config.target.max_cost);
+            candidates.write_frame(index, frame.stamp_s, &out.detection.candidates, &fates)?;
             tracks
                 .write(track)
                 .with_context(|| format!("writing {}", tracks_path.display()))?;
@@ -142,14 +145,15 @@ where
                 write_mcap_frame(m, &frame, &out.floor, track, config)?;
             }
             state.record(&out, &clock);
-            if let (Some(from), Some(d)) = (options.keep_cloud_from, &out.detection.detection)
+            if let (Some(from), Some(robot), Some(detector)) =
+                (options.keep_cloud_from, out.robot, pipeline.detector())
                 && index >= from
                 && kept.is_none()
             {
                 kept = Some(KeptFrame {
                     index,
                     cloud: frame.cloud.clone(),
-                    robot_points: d.points.clone(),
+                    robot_points: detector.candidate_points(robot).to_vec(),
                     floor: out.floor,
                 });
             }
@@ -160,6 +164,7 @@ where
     // Keep what was written, whatever happened.
     let flushed = detections
         .flush()
+        .and_then(|()| candidates.flush())
         .map_err(anyhow::Error::from)
         .and_then(|()| {
             tracks
@@ -240,7 +245,7 @@ struct RunState {
 impl RunState {
     fn record(&mut self, out: &FrameOutput, laps: &Laps) {
         self.frames += 1;
-        self.detected += usize::from(out.detection.detection.is_some());
+        self.detected += usize::from(out.robot.is_some());
         let (d, t) = (
             laps.detect.as_secs_f64() * 1e3,
             laps.track.as_secs_f64() * 1e3,

@@ -11,7 +11,8 @@ use serde::{Deserialize, Serialize};
 mod tracker;
 
 pub use tracker::{
-    ContourConfig, GpMean, KernelDerivative, PriorShape, StopTest, TrackerConfig, TrackerPreset,
+    ContourConfig, GpMean, KernelDerivative, ManagerConfig, PriorShape, StopTest, TrackerConfig,
+    TrackerPreset,
 };
 
 /// The sensors with a preset.

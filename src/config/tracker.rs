@@ -189,6 +189,63 @@ pub struct TrackerConfig {
     pub max_position_std_m: f64,
     /// Contour extraction.
     pub contour: ContourConfig,
+    /// Track management: confirmation, association, deletion, which track is the robot.
+    pub manager: ManagerConfig,
+}
+
+/// Track management (`docs/tracker.md`, "Track management"): every candidate the detector accepts
+/// is offered; tracks are tentative until `confirm_hits` of their last `confirm_frames` frames had
+/// a candidate, then confirmed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ManagerConfig {
+    /// M of M-of-N confirmation: associated frames needed among the last `confirm_frames`.
+    pub confirm_hits: usize,
+    /// N of M-of-N confirmation; a tentative track that cannot reach M within N frames dies.
+    pub confirm_frames: usize,
+    /// Mahalanobis gate on the predicted centre: d² ≤ this (χ² with 2 degrees of freedom; 9.21 is
+    /// the 99 % quantile).
+    pub gate_chi2: f64,
+    /// Std of a candidate's box centre about the robot's body centre, in metres: the box of a
+    /// one-sided view sits up to a radius towards the sensor (default 0.1, about half the TurtleBot
+    /// 4's 0.171 m radius plus noise).
+    pub centre_std_m: f64,
+    /// The association cost of a pair is d² + `cost_weight` × J: between two candidates in the
+    /// gate, the better-scoring one goes to the track (a fragment of the robot, J ≈ 1.4, beside the
+    /// whole robot, J ≈ 0.2, is not taken over it). Default 4: a cost difference of 1 weighs as much
+    /// as 2 standard deviations of distance.
+    pub cost_weight: f64,
+    /// The robot's top speed, in m/s (TurtleBot 4: 0.31). A candidate farther from a track's last
+    /// associated position than `max_speed_mps` × the time since plus `speed_margin_m` is not
+    /// associated with it, and a track whose estimated speed passes 1.5 × this is re-initialised.
+    pub max_speed_mps: f64,
+    /// See `max_speed_mps`: the slack for the centre's estimation noise, in metres.
+    pub speed_margin_m: f64,
+    /// A confirmed track that has had no candidate for this long while another confirmed track has
+    /// is dropped (it was clutter, or the robot left it), in seconds.
+    pub replace_after_s: f64,
+    /// A track has moved once its centre has been this far from where it started, in metres; the
+    /// reported robot is the confirmed track with the most associated frames since it moved.
+    pub moved_m: f64,
+    /// At most this many tracks at once (tentative ones included); further candidates start none.
+    pub max_tracks: usize,
+}
+
+impl Default for ManagerConfig {
+    fn default() -> Self {
+        Self {
+            confirm_hits: 3,
+            confirm_frames: 4,
+            gate_chi2: 9.21,
+            centre_std_m: 0.1,
+            cost_weight: 4.0,
+            max_speed_mps: 0.31,
+            speed_margin_m: 0.15,
+            replace_after_s: 1.0,
+            moved_m: 0.2,
+            max_tracks: 16,
+        }
+    }
 }
 
 impl Default for TrackerConfig {
@@ -220,6 +277,7 @@ impl Default for TrackerConfig {
             max_coast_s: 2.0,
             max_position_std_m: 0.5,
             contour: ContourConfig::default(),
+            manager: ManagerConfig::default(),
         }
     }
 }
@@ -289,6 +347,26 @@ impl TrackerConfig {
         }
         positive("contour.gate_m", c.gate_m)?;
         non_negative("contour.gate_std_factor", c.gate_std_factor)?;
+        let m = &self.manager;
+        if m.confirm_hits == 0 || m.confirm_hits > m.confirm_frames || m.confirm_frames > 64 {
+            return Err(invalid(
+                "tracker.manager.confirm_hits",
+                format!(
+                    "must be at least 1 and at most confirm_frames = {} (itself at most 64), got {}",
+                    m.confirm_frames, m.confirm_hits
+                ),
+            ));
+        }
+        positive("manager.gate_chi2", m.gate_chi2)?;
+        positive("manager.centre_std_m", m.centre_std_m)?;
+        non_negative("manager.cost_weight", m.cost_weight)?;
+        positive("manager.max_speed_mps", m.max_speed_mps)?;
+        non_negative("manager.speed_margin_m", m.speed_margin_m)?;
+        non_negative("manager.replace_after_s", m.replace_after_s)?;
+        non_negative("manager.moved_m", m.moved_m)?;
+        if m.max_tracks == 0 {
+            return Err(invalid("tracker.manager.max_tracks", "must be at least 1"));
+        }
         Ok(())
     }
 }

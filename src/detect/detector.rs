@@ -348,7 +348,7 @@ impl Detector {
         };
         let i = scored
             .iter()
-            .position(|c| eligible(c) && c.cost <= self.max_cost && !c.cut)?;
+            .position(|c| eligible(c) && c.may_be_robot(self.max_cost))?;
         let max_cost = match (self.selection, hint) {
             (Selection::NearTrack, None) => self.max_cost.min(self.start_max_cost),
             _ => self.max_cost,

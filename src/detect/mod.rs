@@ -49,6 +49,13 @@ pub struct Candidate {
     pub cut: bool,
 }
 
+impl Candidate {
+    /// May this cluster be the robot: J ≤ γ3 (`max_cost`) and not cut by the height cap.
+    pub fn may_be_robot(&self, max_cost: f64) -> bool {
+        self.cost <= max_cost && !self.cut
+    }
+}
+
 /// The robot found in one frame.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Detection {

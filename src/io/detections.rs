@@ -1,17 +1,100 @@
-//! The `detections.csv` writer (docs/design.md, "Files the tool writes").
+//! The `detections.csv` and `candidates.csv` writers (docs/design.md, "Files the tool writes").
 //!
-//! Takes one row per input frame: the frame index, its stamp and the detection, if any; writes
-//! `frame,stamp_s,detected,cost,points,x_m,y_m,z_m,l1_m,l2_m,l3_m` with the box centre in the floor frame
-//! and empty fields when nothing was detected. Rows stream to the file as they come.
+//! [`DetectionsWriter`] takes one row per input frame: the frame index, its stamp and the robot's
+//! candidate, if any; writes `frame,stamp_s,detected,cost,points,x_m,y_m,z_m,l1_m,l2_m,l3_m` with the
+//! box centre in the floor frame and empty fields when nothing was detected. [`CandidatesWriter`]
+//! takes every candidate cluster of every frame ([`CANDIDATES_HEADER`]): its box, cost, whether it
+//! was offered to the track manager, the track it went to and whether it is the robot. Rows stream
+//! to the file as they come.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
-use crate::detect::Detection;
+use crate::detect::Candidate;
 
 /// The header row.
 pub const HEADER: &str = "frame,stamp_s,detected,cost,points,x_m,y_m,z_m,l1_m,l2_m,l3_m";
+
+/// The header row of `candidates.csv`.
+pub const CANDIDATES_HEADER: &str =
+    "frame,stamp_s,candidate,cost,points,x_m,y_m,z_m,l1_m,l2_m,l3_m,cut,offered,track_id,robot";
+
+/// What the tracking made of one candidate, for its `candidates.csv` row.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct CandidateFate {
+    /// Offered to the track manager (J ≤ γ3, not cut by the height cap).
+    pub offered: bool,
+    /// The track it was associated with or started.
+    pub track_id: Option<u64>,
+    /// The robot's candidate this frame.
+    pub robot: bool,
+}
+
+/// A streaming `candidates.csv` writer.
+#[derive(Debug)]
+pub struct CandidatesWriter<W: Write = BufWriter<File>> {
+    out: W,
+    path: PathBuf,
+}
+
+impl CandidatesWriter<BufWriter<File>> {
+    /// Creates (or truncates) the file and writes the header.
+    pub fn create(path: &Path) -> Result<Self, WriteError> {
+        let file = File::create(path).map_err(|source| WriteError {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::new(BufWriter::new(file), path)
+    }
+}
+
+impl<W: Write> CandidatesWriter<W> {
+    /// A writer over any sink; `path` names it in errors. Writes the header.
+    pub fn new(mut out: W, path: &Path) -> Result<Self, WriteError> {
+        writeln!(out, "{CANDIDATES_HEADER}").map_err(|source| WriteError {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Ok(Self {
+            out,
+            path: path.to_path_buf(),
+        })
+    }
+
+    /// Writes one row per candidate of a frame; `fates[i]` belongs to `candidates[i]`.
+    pub fn write_frame(
+        &mut self,
+        frame: usize,
+        stamp_s: f64,
+        candidates: &[Candidate],
+        fates: &[CandidateFate],
+    ) -> Result<(), WriteError> {
+        for (i, (c, fate)) in candidates.iter().zip(fates).enumerate() {
+            let [l1, l2, l3] = c.obb.edges_m;
+            let p = c.center_floor;
+            let track = fate.track_id.map_or(String::new(), |id| id.to_string());
+            writeln!(
+                self.out,
+                "{frame},{stamp_s},{i},{},{},{},{},{},{l1},{l2},{l3},{},{},{track},{}",
+                c.cost, c.points, p.x, p.y, p.z, c.cut, fate.offered, fate.robot
+            )
+            .map_err(|source| WriteError {
+                path: self.path.clone(),
+                source,
+            })?;
+        }
+        Ok(())
+    }
+
+    /// Flushes buffered rows to the file.
+    pub fn flush(&mut self) -> Result<(), WriteError> {
+        self.out.flush().map_err(|source| WriteError {
+            path: self.path.clone(),
+            source,
+        })
+    }
+}
 
 /// A failure writing the file, naming it.
 #[derive(Debug, thiserror::Error)]
@@ -60,17 +143,16 @@ impl<W: Write> DetectionsWriter<W> {
         })
     }
 
-    /// Writes the row of one frame.
+    /// Writes the row of one frame: the robot's candidate, if any.
     pub fn write_row(
         &mut self,
         frame: usize,
         stamp_s: f64,
-        detection: Option<&Detection>,
+        robot: Option<&Candidate>,
     ) -> Result<(), WriteError> {
-        let r = match detection {
+        let r = match robot {
             None => writeln!(self.out, "{frame},{stamp_s},false,,,,,,,,"),
-            Some(d) => {
-                let c = &d.robot;
+            Some(c) => {
                 let [l1, l2, l3] = c.obb.edges_m;
                 let p = c.center_floor;
                 writeln!(
@@ -106,25 +188,21 @@ impl<W: Write> DetectionsWriter<W> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::detect::{Candidate, OrientedBox};
+    use crate::detect::OrientedBox;
     use nalgebra::{Matrix3, Vector3};
 
-    fn detection() -> Detection {
-        Detection {
-            points: vec![[0.0; 3]; 3],
-            robot: Candidate {
-                obb: OrientedBox {
-                    center: Vector3::new(1.0, 2.0, 3.0),
-                    axes: Matrix3::identity(),
-                    edges_m: [0.4, 0.3, 0.2],
-                },
-                points: 3,
-                features: [0.0; 7],
-                cost: 0.25,
-                center_floor: Vector3::new(1.5, -0.5, 0.125),
-                cut: false,
+    fn detection() -> Candidate {
+        Candidate {
+            obb: OrientedBox {
+                center: Vector3::new(1.0, 2.0, 3.0),
+                axes: Matrix3::identity(),
+                edges_m: [0.4, 0.3, 0.2],
             },
-            others: Vec::new(),
+            points: 3,
+            features: [0.0; 7],
+            cost: 0.25,
+            center_floor: Vector3::new(1.5, -0.5, 0.125),
+            cut: false,
         }
     }
 

@@ -35,7 +35,7 @@ pub use crate::io::truth::TruthRow;
 pub use lidar::LidarModel;
 pub use pose::SensorPose;
 pub use scenario::{RobotSpec, Scenario, SensorSetup};
-pub use scene::{Scene, SceneError};
+pub use scene::{Object, Scene, SceneError};
 pub use simulator::Simulator;
 pub use stereo::{Resolution, StereoModel};
 pub use trajectory::{Trajectory, TrajectoryError, WaypointPath};

@@ -1,7 +1,7 @@
 //! Contour measurements from a detected 3D cluster (`docs/tracker.md`, "Contour
 //! measurements"; the paper: "we first remove all measurements that do not originate from the contour").
 //!
-//! Takes a [`Detection`] (robot points in the sensor frame) and the [`FloorFrame`]; gives 2D floor
+//! Takes a cluster's points (sensor frame, as a `Detection` holds the robot's) and the [`FloorFrame`]; gives 2D floor
 //! points on the contour facing the sensor: project to the floor frame, keep the height band that
 //! holds the bumper, keep the nearest point per sensor-azimuth bin (the sensor is at the floor-frame
 //! origin, so the azimuth is about (0, 0): the first surface each ray hits), gate each point on its
@@ -13,7 +13,6 @@ use nalgebra::Vector2;
 
 use super::model::{Estimate, Model};
 use crate::config::ContourConfig;
-use crate::detect::Detection;
 use crate::geometry::FloorFrame;
 
 /// One frame's contour points and what was dropped on the way.
@@ -29,20 +28,20 @@ pub struct Contour {
     pub gated_out: usize,
 }
 
-/// Extracts the contour points of `detection`; `gate` = the current estimate (predicted to this
-/// frame) and the model, or `None` for no gating (a new track).
+/// Extracts the contour points of a cluster's `points` (sensor frame, as
+/// [`crate::detect::Detection`] holds them); `gate` = the current estimate (predicted to this frame) and the model, or `None` for no
+/// gating (a new track).
 ///
 /// Returns at most `config.max_points` points, sorted by azimuth about the floor-frame origin.
 pub fn extract_contour(
-    detection: &Detection,
+    points: &[[f32; 3]],
     floor: &FloorFrame,
     config: &ContourConfig,
     gate: Option<(&Estimate, &Model)>,
 ) -> Contour {
     let bin_w = config.azimuth_bin_rad;
     // (bin, range², x, y) of every point in the band.
-    let mut binned: Vec<(i64, f64, f64, f64)> = detection
-        .points
+    let mut binned: Vec<(i64, f64, f64, f64)> = points
         .iter()
         .filter_map(|p| {
             let q = floor.point_to_floor(p);
@@ -115,30 +114,8 @@ fn cap_evenly(points: Vec<Vector2<f64>>, max: usize) -> Vec<Vector2<f64>> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::detect::{Candidate, OrientedBox};
     use crate::geometry::Plane;
-    use nalgebra::Matrix3;
     use nalgebra::Vector3;
-
-    fn detection(points: Vec<[f32; 3]>) -> Detection {
-        let obb = OrientedBox {
-            center: Vector3::zeros(),
-            axes: Matrix3::identity(),
-            edges_m: [0.3, 0.3, 0.3],
-        };
-        Detection {
-            points,
-            robot: Candidate {
-                obb,
-                points: 0,
-                features: [0.0; 7],
-                cost: 0.0,
-                center_floor: Vector3::zeros(),
-                cut: false,
-            },
-            others: vec![],
-        }
-    }
 
     /// Cube 1 convention: x right, y forward, z up; floor at z = −1. Floor (x, y, z) from sensor
     /// (sx, sy, sz): x = sy, y = −sx, z = sz + 1.
@@ -153,12 +130,7 @@ mod tests {
 
     #[test]
     fn empty_detection_gives_no_points() {
-        let c = extract_contour(
-            &detection(vec![]),
-            &cube_floor(),
-            &ContourConfig::default(),
-            None,
-        );
+        let c = extract_contour(&[], &cube_floor(), &ContourConfig::default(), None);
         assert!(c.points.is_empty());
         assert_eq!((c.in_band, c.bins, c.gated_out), (0, 0, 0));
     }
@@ -179,7 +151,7 @@ mod tests {
             pts.push(sensor_point(x + 0.1, y, 0.05)); // farther on (nearly) the same ray
             pts.push(sensor_point(x, y, 0.2)); // above the band
         }
-        let c = extract_contour(&detection(pts), &cube_floor(), &config, None);
+        let c = extract_contour(&pts, &cube_floor(), &config, None);
         assert_eq!(c.in_band, 100);
         assert!(c.bins <= 50 && c.bins >= 15, "{}", c.bins);
         for p in &c.points {
@@ -207,7 +179,7 @@ mod tests {
                 sensor_point(2.0 + 0.17 * a.cos(), 0.17 * a.sin(), 0.05)
             })
             .collect();
-        let c = extract_contour(&detection(pts), &cube_floor(), &config, None);
+        let c = extract_contour(&pts, &cube_floor(), &config, None);
         assert!(c.bins > 30);
         assert_eq!(c.points.len(), 30);
         // Even: the first and last points span most of the visible arc.
@@ -238,12 +210,7 @@ mod tests {
             azimuth_bin_rad: 0.002,
             ..Default::default()
         };
-        let c = extract_contour(
-            &detection(pts),
-            &cube_floor(),
-            &config,
-            Some((&est, &model)),
-        );
+        let c = extract_contour(&pts, &cube_floor(), &config, Some((&est, &model)));
         assert_eq!(c.gated_out, 2);
         assert_eq!(c.points.len(), 20);
     }

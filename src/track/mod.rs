@@ -24,14 +24,18 @@
 //! assert_eq!(out.status, TrackStatus::Coasting);
 //! ```
 
+mod assign;
 pub mod contour;
 pub mod gp;
 pub mod iekf;
+mod manager;
 pub mod model;
 mod tracker;
 
+pub use assign::Assigner;
 pub use contour::{Contour, extract_contour};
 pub use iekf::{IekfOptions, Updated, update};
+pub use manager::{ManagedTrack, ManagerOutput, Offer, TrackManager, TrackStage};
 pub use model::{Estimate, Model, predict};
 pub use tracker::{TrackOutput, TrackStatus, Tracker};
 

@@ -215,7 +215,7 @@ impl Tracker {
     ) -> (TrackOutput, Contour) {
         let contour = detection.map_or_else(Contour::default, |d| {
             let gate = prediction.estimate().map(|e| (e, &self.model));
-            extract_contour(d, floor, &self.config.contour, gate)
+            extract_contour(&d.points, floor, &self.config.contour, gate)
         });
         let out = self.update_points(prediction, Some(&contour.points));
         (out, contour)
@@ -363,12 +363,18 @@ impl Tracker {
 
     /// Heading from the velocity when the speed is meaningful, else ψ.
     fn heading(&self, estimate: &Estimate) -> f64 {
-        let v = estimate.velocity();
-        if v.norm() >= self.config.heading_min_speed_mps && v.norm() > 0.0 {
-            v.y.atan2(v.x)
-        } else {
-            estimate.psi()
-        }
+        reported_heading(estimate, &self.config)
+    }
+}
+
+/// The reported heading: the velocity's direction when the speed reaches
+/// `heading_min_speed_mps`, else ψ.
+pub(crate) fn reported_heading(estimate: &Estimate, config: &TrackerConfig) -> f64 {
+    let v = estimate.velocity();
+    if v.norm() >= config.heading_min_speed_mps && v.norm() > 0.0 {
+        v.y.atan2(v.x)
+    } else {
+        estimate.psi()
     }
 }
 

@@ -1,0 +1,723 @@
+//! Track management: every candidate the detector accepts is offered, and one bad frame cannot
+//! capture the track (`docs/tracker.md`, "Track management"; the vocabulary is Stone Soup's:
+//! initiator, associator, deleter).
+//!
+//! Takes, frame by frame, the stamp and the offered candidates (box centre, cost, points); gives a
+//! [`ManagerOutput`]: the reported robot's [`TrackOutput`] (what tracks.csv holds), its contour,
+//! and the track each candidate went to. Per frame:
+//! 1. **Predict** every track once (constant velocity); a track unseen for `max_coast_s`, or whose
+//!    position std passes `max_position_std_m`, is deleted.
+//! 2. **Gate** each track–candidate pair: the candidate's box centre within the Mahalanobis gate
+//!    `d² = eᵀ (P_pos + σ_c² I)⁻¹ e ≤ gate_chi2` of the predicted centre, and no farther from the
+//!    track's last associated position than the robot can drive (`max_speed_mps`).
+//! 3. **Associate** globally (Hungarian method on d² + `cost_weight` × J of the gated pairs,
+//!    [`Assigner`]), not greedily.
+//! 4. **Update** each associated track with its candidate's contour. The contour gate drops points,
+//!    never a detection association accepted: when most of its contour points fail the gate the
+//!    track is wrong, and it is re-initialised on the candidate. A track whose speed passes 1.5 ×
+//!    `max_speed_mps` is re-initialised too.
+//! 5. **Initiate** a tentative track on each candidate left over outside every track's gate (inside
+//!    one it is a fragment or a double of what that track follows); it is **confirmed** once
+//!    `confirm_hits` of its last `confirm_frames` frames had a candidate, and dies unreported if it
+//!    cannot be. A confirmed track that has missed for `replace_after_s` while another confirmed
+//!    track is being seen is deleted.
+//! 6. **Report** the robot: the confirmed track with the most associated frames since it first moved
+//!    `moved_m` from where it started; before any has moved, the one with the lowest mean cost. A
+//!    robot that never moves cannot be told from a static look-alike by shape alone: until it moves,
+//!    the better-scoring of the two is reported.
+//!
+//! Track ids count up from 1 and are never reused.
+
+use nalgebra::{Matrix2, Vector2};
+
+use super::TrackError;
+use super::assign::Assigner;
+use super::contour::{Contour, extract_contour};
+use super::iekf::{IekfOptions, update};
+use super::model::{Estimate, Model, predict};
+use super::tracker::{TrackOutput, TrackStatus, reported_heading};
+use crate::config::TrackerConfig;
+use crate::geometry::FloorFrame;
+use crate::robot::RobotModel;
+
+/// One candidate offered to the manager.
+#[derive(Debug, Clone, Copy)]
+pub struct Offer<'a> {
+    /// The candidate's box centre, horizontally in the floor frame, in metres.
+    pub centre_m: [f64; 2],
+    /// Its detection cost J.
+    pub cost: f64,
+    /// Its points, in the sensor frame.
+    pub points: &'a [[f32; 3]],
+}
+
+/// Where a track stands in its life.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TrackStage {
+    /// Not yet confirmed: never reported.
+    Tentative,
+    /// Confirmed: may be reported as the robot.
+    Confirmed,
+}
+
+/// A track's state as the manager keeps it.
+#[derive(Debug, Clone)]
+pub struct ManagedTrack {
+    /// Never reused.
+    pub id: u64,
+    pub estimate: Estimate,
+    pub stage: TrackStage,
+    /// Associated with a candidate this frame.
+    pub associated: bool,
+    /// Updated by the filter this frame (an associated candidate with no contour point in the
+    /// height band is seen but cannot update the estimate).
+    pub updated: bool,
+    /// Frames since the track started (1 in its first frame).
+    pub age_frames: usize,
+    /// Associated frames in all.
+    pub hits: usize,
+    /// Associated frames since the track first moved `moved_m` (0 until it has).
+    pub hits_since_moved: usize,
+    /// Has moved `moved_m` from where it started.
+    pub moved: bool,
+    /// The mean cost J of its associated candidates.
+    pub mean_cost: f64,
+    /// Bit k: associated k frames ago (bit 0: this frame).
+    recent: u64,
+    start_m: Vector2<f64>,
+    last_hit_s: f64,
+    last_hit_m: Vector2<f64>,
+    cost_sum: f64,
+}
+
+/// What the manager gives for one frame.
+#[derive(Debug)]
+pub struct ManagerOutput {
+    /// The reported robot, as a single-track tracker would give it (status `None` when no track is
+    /// confirmed).
+    pub track: TrackOutput,
+    /// The reported robot's id.
+    pub reported_id: Option<u64>,
+    /// The offer associated with the reported robot this frame.
+    pub reported_offer: Option<usize>,
+    /// The reported robot's contour points this frame (empty when it was not associated).
+    pub contour: Contour,
+    /// Per offer: the id of the track it was associated with or started.
+    pub associations: Vec<Option<u64>>,
+}
+
+/// The track manager: the model, the tracks, the next id and the last stamp.
+#[derive(Debug, Clone)]
+pub struct TrackManager {
+    config: TrackerConfig,
+    model: Model,
+    options: IekfOptions,
+    tracks: Vec<ManagedTrack>,
+    next_id: u64,
+    last_stamp_s: Option<f64>,
+    reported: Option<u64>,
+    assigner: Assigner,
+    costs: Vec<Option<f64>>,
+    assigned: Vec<Option<usize>>,
+}
+
+/// An update's outcome for the frame's output.
+#[derive(Debug, Default)]
+struct Step {
+    iterations: usize,
+    converged: bool,
+    points_used: usize,
+    started: bool,
+    failure: Option<TrackError>,
+    contour: Contour,
+}
+
+impl TrackManager {
+    /// A manager for `config` (validated here) with the prior extent from `robot`.
+    pub fn new(config: &TrackerConfig, robot: &RobotModel) -> Result<Self, TrackError> {
+        Ok(Self {
+            model: Model::new(config, robot)?,
+            options: IekfOptions::from_config(config),
+            config: config.clone(),
+            tracks: Vec::new(),
+            next_id: 1,
+            last_stamp_s: None,
+            reported: None,
+            assigner: Assigner::default(),
+            costs: Vec::new(),
+            assigned: Vec::new(),
+        })
+    }
+
+    /// The filter's model.
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    /// The live tracks, tentative ones included, oldest first.
+    pub fn tracks(&self) -> &[ManagedTrack] {
+        &self.tracks
+    }
+
+    /// Advances to the frame at `stamp_s` with the offered candidates.
+    ///
+    /// Errors: a non-finite stamp, or a stamp before the previous frame's (both name the frame).
+    /// Filter failures re-initialise or end the track concerned and are reported in the output when
+    /// they concern the reported robot.
+    pub fn step(
+        &mut self,
+        frame: usize,
+        stamp_s: f64,
+        offers: &[Offer],
+        floor: &FloorFrame,
+    ) -> Result<ManagerOutput, TrackError> {
+        if !stamp_s.is_finite() {
+            return Err(TrackError::InvalidStamp { frame, stamp_s });
+        }
+        if let Some(previous_s) = self.last_stamp_s
+            && stamp_s < previous_s
+        {
+            return Err(TrackError::TimeWentBackwards {
+                frame,
+                stamp_s,
+                previous_s,
+            });
+        }
+        self.last_stamp_s = Some(stamp_s);
+        let mut failure = self.predict_all(stamp_s);
+        self.associate(stamp_s, offers);
+
+        let mut associations = vec![None; offers.len()];
+        // The update of every associated track this frame, by id.
+        let mut steps: Vec<(u64, Step)> = Vec::new();
+        for i in 0..self.tracks.len() {
+            let Some(j) = self.assigned[i] else { continue };
+            let step = self.update_track(i, &offers[j], stamp_s, floor);
+            associations[j] = Some(self.tracks[i].id);
+            steps.push((self.tracks[i].id, step));
+        }
+        for (j, offer) in offers.iter().enumerate() {
+            if associations[j].is_none()
+                && self.tracks.len() < self.config.manager.max_tracks
+                && !self.in_a_gate(offer)
+            {
+                let mut step = Step::default();
+                associations[j] = self.initiate(offer, stamp_s, floor, &mut step);
+                if let Some(id) = associations[j] {
+                    steps.push((id, step));
+                }
+            }
+        }
+        self.confirm_and_delete(stamp_s);
+        let robot = self.pick_robot();
+        let mut step = steps
+            .into_iter()
+            .find(|(id, _)| Some(*id) == robot)
+            .map(|(_, s)| s)
+            .unwrap_or_default();
+        if robot.is_some() && robot == self.reported {
+            failure = failure.or(step.failure.take());
+        }
+        Ok(self.report(frame, stamp_s, robot, step, failure, &associations))
+    }
+
+    /// Predicts every track to `stamp_s` and deletes the lost ones; returns the reported robot's
+    /// filter failure, if its prediction failed.
+    fn predict_all(&mut self, stamp_s: f64) -> Option<TrackError> {
+        let (model, config, reported) = (&self.model, &self.config, self.reported);
+        let mut failure = None;
+        self.tracks.retain_mut(|t| {
+            let lost = stamp_s - t.last_hit_s > config.max_coast_s;
+            let predicted =
+                predict(&t.estimate, stamp_s - t.estimate.stamp_s, model).and_then(|e| {
+                    if e.is_finite() {
+                        Ok(e)
+                    } else {
+                        Err(TrackError::NonFinite { what: "estimate" })
+                    }
+                });
+            match predicted {
+                Ok(e) if !lost && e.pos_std_m() <= config.max_position_std_m => {
+                    t.estimate = e;
+                    t.associated = false;
+                    t.updated = false;
+                    t.age_frames += 1;
+                    t.recent <<= 1;
+                    true
+                }
+                Ok(_) => false,
+                Err(e) => {
+                    if Some(t.id) == reported {
+                        failure = Some(e);
+                    }
+                    false
+                }
+            }
+        });
+        failure
+    }
+
+    /// Fills `assigned` (per track: its offer) by global assignment on the gated costs.
+    fn associate(&mut self, stamp_s: f64, offers: &[Offer]) {
+        let m = &self.config.manager;
+        self.costs.clear();
+        for t in &self.tracks {
+            let p = t.estimate.position();
+            let s = t.estimate.pos_cov() + Matrix2::identity() * m.centre_std_m.powi(2);
+            let s_inv = s.try_inverse();
+            let reach_m = m.max_speed_mps * (stamp_s - t.last_hit_s) + m.speed_margin_m;
+            self.costs.extend(offers.iter().map(|o| {
+                let z = Vector2::new(o.centre_m[0], o.centre_m[1]);
+                let e = z - p;
+                let d2 = s_inv.map(|si| (e.transpose() * si * e)[(0, 0)])?;
+                let reachable = (z - t.last_hit_m).norm() <= reach_m;
+                (d2 <= m.gate_chi2 && reachable).then_some(d2 + m.cost_weight * o.cost)
+            }));
+        }
+        // A miss costs as much as the dearest pair the gate admits.
+        let max_cost = self.costs.iter().flatten().fold(0.0, |a: f64, &c| a.max(c));
+        self.assigner.assign(
+            &self.costs,
+            self.tracks.len(),
+            offers.len(),
+            max_cost + 1.0,
+            &mut self.assigned,
+        );
+    }
+
+    /// Does `offer` lie in the gate of a live track (a fragment or a double of what it tracks)?
+    fn in_a_gate(&self, offer: &Offer) -> bool {
+        let m = &self.config.manager;
+        let z = Vector2::new(offer.centre_m[0], offer.centre_m[1]);
+        self.tracks.iter().any(|t| {
+            let s = t.estimate.pos_cov() + Matrix2::identity() * m.centre_std_m.powi(2);
+            let e = z - t.estimate.position();
+            s.try_inverse()
+                .is_some_and(|si| (e.transpose() * si * e)[(0, 0)] <= m.gate_chi2)
+        })
+    }
+
+    /// Updates track `i` with its associated offer (re-initialising it when the contour disowns
+    /// it, the filter fails, or the speed is implausible).
+    fn update_track(&mut self, i: usize, offer: &Offer, stamp_s: f64, floor: &FloorFrame) -> Step {
+        let contour_config = &self.config.contour;
+        let t = &self.tracks[i];
+        let gated = extract_contour(
+            offer.points,
+            floor,
+            contour_config,
+            Some((&t.estimate, &self.model)),
+        );
+        let mut step = Step::default();
+        let wrong_track = gated.bins > 0 && 2 * gated.gated_out > gated.bins;
+        let updated = if wrong_track || gated.points.is_empty() {
+            None
+        } else {
+            match update(&t.estimate, &gated.points, &self.model, &self.options) {
+                Ok(up) if up.estimate.is_finite() => Some(up),
+                Ok(_) => {
+                    step.failure = Some(TrackError::NonFinite { what: "estimate" });
+                    None
+                }
+                Err(e) => {
+                    step.failure = Some(e);
+                    None
+                }
+            }
+        };
+        let max_speed = 1.5 * self.config.manager.max_speed_mps;
+        let estimate = match updated {
+            Some(up) if up.estimate.velocity().norm() <= max_speed => {
+                step.iterations = up.iterations;
+                step.converged = up.converged;
+                step.points_used = up.points_used;
+                step.contour = gated;
+                Some(up.estimate)
+            }
+            _ => {
+                // The track is wrong, not the detection: start it again on the candidate.
+                let restarted = self.start_estimate(offer, stamp_s, floor, &mut step);
+                step.started = restarted.is_some();
+                restarted
+            }
+        };
+        let t = &mut self.tracks[i];
+        // Without a usable contour (no point in the height band) the candidate is still the
+        // track's detection: seen, but the estimate stays the prediction.
+        if let Some(e) = estimate {
+            t.estimate = e;
+            t.updated = true;
+        }
+        t.record_hit(offer, stamp_s, self.config.manager.moved_m);
+        step
+    }
+
+    /// A new estimate from the offer's ungated contour: the prior extent, the centre corrected for
+    /// the one-sided view, velocity 0, then one update.
+    fn start_estimate(
+        &self,
+        offer: &Offer,
+        stamp_s: f64,
+        floor: &FloorFrame,
+        step: &mut Step,
+    ) -> Option<Estimate> {
+        let contour = extract_contour(offer.points, floor, &self.config.contour, None);
+        let initial = self
+            .model
+            .initial_estimate(stamp_s, &contour.points, &self.config)?;
+        match update(&initial, &contour.points, &self.model, &self.options) {
+            Ok(up) if up.estimate.is_finite() => {
+                step.iterations = up.iterations;
+                step.converged = up.converged;
+                step.points_used = up.points_used;
+                step.contour = contour;
+                Some(up.estimate)
+            }
+            Ok(_) => {
+                step.failure
+                    .get_or_insert(TrackError::NonFinite { what: "estimate" });
+                None
+            }
+            Err(e) => {
+                step.failure.get_or_insert(e);
+                None
+            }
+        }
+    }
+
+    /// Starts a tentative track on an offer no track took; returns its id.
+    fn initiate(
+        &mut self,
+        offer: &Offer,
+        stamp_s: f64,
+        floor: &FloorFrame,
+        step: &mut Step,
+    ) -> Option<u64> {
+        let estimate = self.start_estimate(offer, stamp_s, floor, step)?;
+        step.started = true;
+        let id = self.next_id;
+        self.next_id += 1;
+        let start_m = estimate.position();
+        let mut t = ManagedTrack {
+            id,
+            estimate,
+            stage: TrackStage::Tentative,
+            associated: false,
+            updated: true,
+            age_frames: 1,
+            hits: 0,
+            hits_since_moved: 0,
+            moved: false,
+            mean_cost: 0.0,
+            recent: 0,
+            start_m,
+            last_hit_s: stamp_s,
+            last_hit_m: start_m,
+            cost_sum: 0.0,
+        };
+        t.record_hit(offer, stamp_s, self.config.manager.moved_m);
+        self.tracks.push(t);
+        Some(id)
+    }
+
+    /// Confirms tentative tracks with M of their last N frames associated, deletes those that can no
+    /// longer be, and deletes confirmed tracks replaced by another.
+    fn confirm_and_delete(&mut self, stamp_s: f64) {
+        let m = &self.config.manager;
+        let window = if m.confirm_frames >= 64 {
+            u64::MAX
+        } else {
+            (1u64 << m.confirm_frames) - 1
+        };
+        for t in &mut self.tracks {
+            if t.stage == TrackStage::Tentative
+                && (t.recent & window).count_ones() as usize >= m.confirm_hits
+            {
+                t.stage = TrackStage::Confirmed;
+            }
+        }
+        let another_seen = |id: u64, tracks: &[ManagedTrack]| {
+            tracks
+                .iter()
+                .any(|o| o.id != id && o.stage == TrackStage::Confirmed && o.associated)
+        };
+        let keep: Vec<bool> = self
+            .tracks
+            .iter()
+            .map(|t| match t.stage {
+                TrackStage::Tentative => t.age_frames < m.confirm_frames,
+                TrackStage::Confirmed => {
+                    t.associated
+                        || stamp_s - t.last_hit_s < m.replace_after_s
+                        || !another_seen(t.id, &self.tracks)
+                }
+            })
+            .collect();
+        let mut k = keep.iter();
+        self.tracks
+            .retain(|_| *k.next().expect("one flag per track"));
+    }
+
+    /// The reported robot: the confirmed track with the most associated frames since it moved;
+    /// before any has moved, the one with the lowest mean cost.
+    fn pick_robot(&self) -> Option<u64> {
+        let confirmed = self
+            .tracks
+            .iter()
+            .filter(|t| t.stage == TrackStage::Confirmed);
+        let cheaper = |a: &&ManagedTrack, b: &&ManagedTrack| b.mean_cost.total_cmp(&a.mean_cost);
+        let moved = confirmed.clone().filter(|t| t.moved).max_by(|a, b| {
+            a.hits_since_moved
+                .cmp(&b.hits_since_moved)
+                .then_with(|| cheaper(a, b))
+        });
+        moved.or_else(|| confirmed.max_by(cheaper)).map(|t| t.id)
+    }
+
+    /// The frame's output for the reported `robot`, with its update `step` of this frame.
+    fn report(
+        &mut self,
+        frame: usize,
+        stamp_s: f64,
+        robot: Option<u64>,
+        step: Step,
+        failure: Option<TrackError>,
+        associations: &[Option<u64>],
+    ) -> ManagerOutput {
+        let previous = std::mem::replace(&mut self.reported, robot);
+        let mut out = TrackOutput {
+            frame,
+            stamp_s,
+            status: TrackStatus::None,
+            estimate: None,
+            heading_rad: None,
+            iterations: 0,
+            converged: true,
+            points_used: 0,
+            points_skipped: 0,
+            started: false,
+            failure,
+        };
+        let mut contour = Contour::default();
+        let mut reported_offer = None;
+        if let Some(t) = self.tracks.iter().find(|t| Some(t.id) == robot) {
+            out.status = if t.updated {
+                TrackStatus::Tracking
+            } else {
+                TrackStatus::Coasting
+            };
+            out.heading_rad = Some(reported_heading(&t.estimate, &self.config));
+            out.estimate = Some(t.estimate.clone());
+            out.started = previous != robot || step.started;
+            if t.updated {
+                out.iterations = step.iterations;
+                out.converged = step.converged;
+                out.points_used = step.points_used;
+                contour = step.contour;
+            }
+            if t.associated {
+                reported_offer = associations.iter().position(|a| *a == robot);
+            }
+        }
+        ManagerOutput {
+            track: out,
+            reported_id: robot,
+            reported_offer,
+            contour,
+            associations: associations.to_vec(),
+        }
+    }
+}
+
+impl ManagedTrack {
+    /// Records an association with `offer` at `stamp_s`.
+    fn record_hit(&mut self, offer: &Offer, stamp_s: f64, moved_m: f64) {
+        self.associated = true;
+        self.recent |= 1;
+        self.hits += 1;
+        self.cost_sum += offer.cost;
+        self.mean_cost = self.cost_sum / self.hits as f64;
+        self.last_hit_s = stamp_s;
+        self.last_hit_m = self.estimate.position();
+        if !self.moved && (self.last_hit_m - self.start_m).norm() >= moved_m {
+            self.moved = true;
+        }
+        if self.moved {
+            self.hits_since_moved += 1;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Plane;
+    use nalgebra::Vector3;
+
+    /// Cube 1 convention, floor at z = −1: floor (x, y, z) is sensor (−y, x, z − 1).
+    fn floor() -> FloorFrame {
+        let plane = Plane::from_coefficients([0.0, 0.0, 1.0, 1.0]).unwrap();
+        FloorFrame::new(&plane, &Vector3::y()).unwrap()
+    }
+
+    /// The sensor-facing half of a 0.17 m cylinder at floor (x, y), at bumper height.
+    fn robot_points(x: f64, y: f64) -> Vec<[f32; 3]> {
+        let towards = (-y).atan2(-x);
+        (0..40)
+            .map(|i| {
+                let a = towards + std::f64::consts::FRAC_PI_2 * (i as f64 / 39.0 * 2.0 - 1.0);
+                let (px, py) = (x + 0.17 * a.cos(), y + 0.17 * a.sin());
+                [(-py) as f32, px as f32, (0.05 - 1.0) as f32]
+            })
+            .collect()
+    }
+
+    struct Scene {
+        points: Vec<(Vec<[f32; 3]>, [f64; 2], f64)>,
+    }
+
+    impl Scene {
+        fn at(objects: &[([f64; 2], f64)]) -> Self {
+            Self {
+                points: objects
+                    .iter()
+                    .map(|&(c, cost)| (robot_points(c[0], c[1]), c, cost))
+                    .collect(),
+            }
+        }
+
+        fn offers(&self) -> Vec<Offer<'_>> {
+            self.points
+                .iter()
+                .map(|(p, c, cost)| Offer {
+                    centre_m: *c,
+                    cost: *cost,
+                    points: p,
+                })
+                .collect()
+        }
+    }
+
+    fn manager() -> TrackManager {
+        TrackManager::new(&TrackerConfig::default(), &RobotModel::turtlebot4()).unwrap()
+    }
+
+    #[test]
+    fn no_candidates_no_track_and_bad_stamps_are_errors() {
+        let mut m = manager();
+        let out = m.step(0, 0.0, &[], &floor()).unwrap();
+        assert_eq!(out.track.status, TrackStatus::None);
+        assert!(out.reported_id.is_none() && out.associations.is_empty());
+        assert!(matches!(
+            m.step(1, f64::NAN, &[], &floor()),
+            Err(TrackError::InvalidStamp { .. })
+        ));
+        assert!(matches!(
+            m.step(1, -1.0, &[], &floor()),
+            Err(TrackError::TimeWentBackwards { .. })
+        ));
+    }
+
+    #[test]
+    fn a_track_is_confirmed_after_m_of_n_and_a_lone_frame_dies_unreported() {
+        let mut m = manager();
+        let robot = Scene::at(&[([2.0, 0.0], 0.2)]);
+        // Frames 0 and 1: tentative, not reported; frame 2: 3 of 3, confirmed.
+        for k in 0..3 {
+            let out = m.step(k, k as f64 * 0.1, &robot.offers(), &floor()).unwrap();
+            assert_eq!(out.associations, [Some(1)], "frame {k}");
+            let confirmed = k + 1 >= m.config.manager.confirm_hits;
+            assert_eq!(out.track.status.has_track(), confirmed, "frame {k}");
+        }
+        assert_eq!(m.tracks()[0].stage, TrackStage::Confirmed);
+        // A one-frame flash of clutter far away starts a tentative track that dies within N.
+        let flash = Scene::at(&[([2.0, 0.0], 0.2), ([3.5, 1.5], 0.3)]);
+        let out = m.step(3, 0.3, &flash.offers(), &floor()).unwrap();
+        assert_eq!(out.associations, [Some(1), Some(2)]);
+        assert_eq!(out.reported_id, Some(1));
+        for k in 4..8 {
+            m.step(k, k as f64 * 0.1, &robot.offers(), &floor()).unwrap();
+        }
+        assert_eq!(m.tracks().len(), 1, "{:?}", m.tracks());
+        assert_eq!(m.tracks()[0].id, 1);
+        // Ids are never reused: the next new track is 3.
+        let out = m.step(8, 0.8, &flash.offers(), &floor()).unwrap();
+        assert_eq!(out.associations, [Some(1), Some(3)]);
+    }
+
+    #[test]
+    fn a_jump_faster_than_the_robot_drives_is_not_associated() {
+        let mut m = manager();
+        for k in 0..4 {
+            let robot = Scene::at(&[([2.0, 0.0], 0.2)]);
+            m.step(k, k as f64 * 0.1, &robot.offers(), &floor()).unwrap();
+        }
+        // 0.4 m in 0.1 s (4 m/s): inside a loose gate, but no robot drives that fast.
+        let jumped = Scene::at(&[([2.0, 0.4], 0.2)]);
+        let out = m.step(4, 0.4, &jumped.offers(), &floor()).unwrap();
+        assert_ne!(out.associations[0], Some(1));
+        assert_eq!(out.track.status, TrackStatus::Coasting);
+        let v = out.track.estimate.unwrap().velocity();
+        assert!(v.norm() < 0.1, "{v}");
+    }
+
+    #[test]
+    fn a_lost_track_is_deleted_after_max_coast() {
+        let mut m = manager();
+        let robot = Scene::at(&[([2.0, 0.0], 0.2)]);
+        for k in 0..4 {
+            m.step(k, k as f64 * 0.1, &robot.offers(), &floor()).unwrap();
+        }
+        let coast = m.config.max_coast_s;
+        let out = m.step(4, 0.3 + coast * 0.5, &[], &floor()).unwrap();
+        assert_eq!(out.track.status, TrackStatus::Coasting);
+        let out = m.step(5, 0.3 + coast + 0.01, &[], &floor()).unwrap();
+        assert_eq!(out.track.status, TrackStatus::None);
+        assert!(m.tracks().is_empty());
+    }
+
+    #[test]
+    fn a_static_look_alike_is_reported_until_the_robot_moves_and_then_never() {
+        let mut m = manager();
+        let bin = ([1.5, 1.0], 0.1);
+        let mut moved_at = None;
+        for k in 0..40usize {
+            let t = k as f64 * 0.1;
+            // The robot drives at 0.2 m/s along x = 2.5 from y = −1; it scores worse than the bin.
+            let robot = ([2.5, -1.0 + 0.2 * t], 0.4);
+            let out = m
+                .step(k, t, &Scene::at(&[bin, robot]).offers(), &floor())
+                .unwrap();
+            let Some(e) = out.track.estimate.as_ref() else {
+                continue;
+            };
+            let p = e.position();
+            let on_robot = (p.x - 2.5).abs() < 0.15 && (p.y - robot.0[1]).abs() < 0.15;
+            if 0.2 * t >= 0.2 + 0.05 {
+                moved_at.get_or_insert(k);
+                assert!(on_robot, "frame {k}: reported {p} with the robot at {:?}", robot.0);
+            } else if k >= 2 && 0.2 * t < 0.15 {
+                // Before it has moved, the better-scoring static bin is the robot.
+                assert!((p - Vector2::new(1.5, 1.0)).norm() < 0.15, "frame {k}: {p}");
+            }
+        }
+        assert!(moved_at.is_some());
+    }
+
+    #[test]
+    fn a_look_alike_that_never_moves_keeps_the_report_by_its_cost() {
+        // Neither object moves: the lower mean cost is the robot, whatever the order of the offers.
+        for order in [[0, 1], [1, 0]] {
+            let objects = [([1.5, 1.0], 0.5), ([2.5, -0.5], 0.2)];
+            let scene = Scene::at(&[objects[order[0]], objects[order[1]]]);
+            let mut m = manager();
+            let mut out = None;
+            for k in 0..10 {
+                out = Some(m.step(k, k as f64 * 0.1, &scene.offers(), &floor()).unwrap());
+            }
+            let p = out.unwrap().track.estimate.unwrap().position();
+            assert!((p - Vector2::new(2.5, -0.5)).norm() < 0.15, "{p}");
+        }
+    }
+}
