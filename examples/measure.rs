@@ -1,8 +1,11 @@
 //! Measures detection and tracking quality on the simulated runs (the four runs in parallel) through
-//! the library pipeline (`startrack::experiment::run_simulated`), evaluated by `startrack::eval`. Env: SENSOR, TRAJ, SEED, PAPER (start from the paper's settings), EPS, MINPTS, N,
+//! the library pipeline (`startrack::experiment::run_simulated`), evaluated by `startrack::eval`. Env: SENSOR, TRAJ, SEED, SEEDS
+//! (a range `0-9` or a list `0,3,5`: every run on each seed, then the aggregate per sensor and
+//! trajectory), PAPER (start from the paper's settings), EPS, MINPTS, N,
 //! REFIT, SIGMA_M, SEL (lowest_cost|near_track), GATE, CMIN (target.min_points), HMIN, HMAX, CGATE,
 //! MAXPTS, LMIN (target.min_length_m), HCAP (ground.max_height_m), JSTART, MAXCOST, PPRIOR (paper f_p),
-//! URDF, VERBOSE (the frames where the robot was missed). The preset comments in src/config.rs cite its figures; run it with
+//! URDF, ROBOT (a URDF driven as the robot: the scenario's robot, `target.urdf` and the tracker's and
+//! evaluator's model), VERBOSE (the frames where the robot was missed). The preset comments in src/config.rs cite its figures; run it with
 //! `cargo run --release --example measure` (add e.g. `PAPER=true` or `SEED=1` in front).
 use rayon::prelude::*;
 use startrack::config::{Config, Selection};
@@ -88,7 +91,11 @@ fn config_for(sensor: Sensor) -> Config {
 }
 
 fn main() {
-    let robot = RobotModel::turtlebot4();
+    let robot_urdf: Option<std::path::PathBuf> = std::env::var("ROBOT").ok().map(Into::into);
+    let robot = match &robot_urdf {
+        Some(p) => RobotModel::from_urdf_file(p).expect("ROBOT: a URDF"),
+        None => RobotModel::turtlebot4(),
+    };
     let sensors: Vec<Sensor> = match std::env::var("SENSOR").ok() {
         Some(s) => vec![s.parse().expect("SENSOR: cube1 or d435i")],
         None => Sensor::ALL.to_vec(),
@@ -98,19 +105,29 @@ fn main() {
         None => vec![Trajectory::straight(), Trajectory::turn()],
     };
     let verbose: bool = env("VERBOSE").unwrap_or(false);
-    let seed: u64 = env("SEED").unwrap_or(0);
-    let runs: Vec<(Sensor, Trajectory)> = sensors
+    let seeds: Vec<u64> = match std::env::var("SEEDS").ok() {
+        Some(s) => parse_seeds(&s),
+        None => vec![env("SEED").unwrap_or(0)],
+    };
+    let runs: Vec<(Sensor, Trajectory, u64)> = sensors
         .iter()
         .flat_map(|s| trajs.iter().map(move |t| (*s, t.clone())))
+        .flat_map(|(s, t)| seeds.iter().map(move |&seed| (s, t.clone(), seed)))
         .collect();
-    let lines: Vec<String> = runs
+    let results: Vec<(String, Tally)> = runs
         .par_iter()
-        .map(|(sensor, traj)| {
-            let config = config_for(*sensor);
-            let scenario = Scenario {
+        .map(|(sensor, traj, seed)| {
+            let seed = *seed;
+            let mut config = config_for(*sensor);
+            let mut scenario = Scenario {
                 seed,
                 ..Scenario::preset(*sensor, traj.clone())
             };
+            if let Some(p) = &robot_urdf {
+                scenario.robot.name = robot.name.clone();
+                scenario.robot.urdf = Some(p.clone());
+                config.target.urdf = Some(p.clone());
+            }
             let mut log = String::new();
             let run = run_simulated(&scenario, &config, &robot, |out, t| {
                 if verbose {
@@ -119,8 +136,17 @@ fn main() {
             })
             .expect("the scenario runs");
             let m = &run.metrics;
-            format!(
-                "{log}{sensor} {:8} frames {:3} det-rate {:5.1}% ({}/{}) false {:3} rmse {:.4} iou {:.3} nees {:.2} radial {:.4} track {} plane d {:.3}",
+            let tally = Tally {
+                detected: m.detected_visible_frames.unwrap_or(0),
+                visible: m.visible_frames,
+                false_detections: m.false_detections.unwrap_or(0),
+                frames: m.frames,
+                squared_error_m2: m.position_rmse_m.unwrap_or(f64::NAN).powi(2)
+                    * m.track_frames as f64,
+                track_frames: m.track_frames,
+            };
+            let line = format!(
+                "{log}{sensor} {:8} seed {seed:2} frames {:3} det-rate {:5.1}% ({}/{}) false {:3} rmse {:.4} iou {:.3} nees {:.2} radial {:.4} track {} plane d {:.3}",
                 traj.name,
                 m.frames,
                 100.0 * m.detection_rate.unwrap_or(0.0),
@@ -133,11 +159,76 @@ fn main() {
                 m.radial_rmse_m.unwrap_or(f64::NAN),
                 m.track_frames,
                 run.ground_plane.map_or(f64::NAN, |p| p[3]),
-            )
+            );
+            (line, tally)
         })
         .collect();
-    for l in lines {
+    for (l, _) in &results {
         println!("{l}");
+    }
+    if seeds.len() > 1 {
+        println!("aggregate over seeds {seeds:?}:");
+        for sensor in &sensors {
+            for traj in &trajs {
+                let mut sum = Tally::default();
+                for ((s, t, _), (_, tally)) in runs.iter().zip(&results) {
+                    if s == sensor && t.name == traj.name {
+                        sum.add(tally);
+                    }
+                }
+                println!(
+                    "{sensor} {:8} det-rate {:5.1}% ({}/{}) false {:3} ({:.2} % of {} frames) rmse {:.4}",
+                    traj.name,
+                    100.0 * sum.detected as f64 / sum.visible.max(1) as f64,
+                    sum.detected,
+                    sum.visible,
+                    sum.false_detections,
+                    100.0 * sum.false_detections as f64 / sum.frames.max(1) as f64,
+                    sum.frames,
+                    (sum.squared_error_m2 / sum.track_frames.max(1) as f64).sqrt(),
+                );
+            }
+        }
+    }
+}
+
+/// Counts of one run, summed over seeds for the aggregate.
+#[derive(Debug, Default, Clone, Copy)]
+struct Tally {
+    detected: usize,
+    visible: usize,
+    false_detections: usize,
+    frames: usize,
+    /// RMSE² × tracked frames, so that the aggregate RMSE weighs every tracked frame alike.
+    squared_error_m2: f64,
+    track_frames: usize,
+}
+
+impl Tally {
+    fn add(&mut self, o: &Tally) {
+        self.detected += o.detected;
+        self.visible += o.visible;
+        self.false_detections += o.false_detections;
+        self.frames += o.frames;
+        self.squared_error_m2 += o.squared_error_m2;
+        self.track_frames += o.track_frames;
+    }
+}
+
+/// `0-9` (inclusive) or `0,3,5`.
+fn parse_seeds(s: &str) -> Vec<u64> {
+    match s.split_once('-') {
+        Some((a, b)) => {
+            let (a, b): (u64, u64) = (
+                a.trim().parse().expect("SEEDS: a-b"),
+                b.trim().parse().expect("SEEDS: a-b"),
+            );
+            (a..=b).collect()
+        }
+        None => s
+            .split(',')
+            .map(|v| v.trim().parse().expect("SEEDS: a list of integers"))
+            .collect(),
     }
 }
 
