@@ -270,6 +270,53 @@ impl RobotModel {
             .map(|p| p[0].hypot(p[1]))
             .fold(0.0, f64::max)
     }
+
+    /// The robot's height: the top of its highest primitive above the floor (z = 0), in metres.
+    pub fn height_m(&self) -> f64 {
+        self.bounds().1.z
+    }
+
+    /// The radius of the largest circle about the body centre inside the footprint (the distance from
+    /// the centre to the nearest footprint edge; 0 when the centre lies outside it): anything nearer
+    /// than this to the centre, horizontally, is inside the robot.
+    pub fn footprint_inner_radius_m(&self) -> f64 {
+        let hull = self.footprint(64);
+        let n = hull.len();
+        if n < 3 {
+            return 0.0;
+        }
+        (0..n)
+            .map(|i| {
+                let (a, b) = (hull[i], hull[(i + 1) % n]);
+                let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
+                // Signed distance of the origin to the left of edge a → b (the hull is
+                // counter-clockwise, so the inside is on the left).
+                (ex * (-a[1]) - ey * (-a[0])) / ex.hypot(ey).max(f64::MIN_POSITIVE)
+            })
+            .fold(f64::INFINITY, f64::min)
+            .max(0.0)
+    }
+
+    /// The footprint's smallest width: the least distance between two parallel lines enclosing it
+    /// (a circle's diameter), in metres. From any side, a sensor sees the robot at least this wide.
+    pub fn footprint_min_width_m(&self) -> f64 {
+        let hull = self.footprint(64);
+        let n = hull.len();
+        if n < 3 {
+            return 0.0;
+        }
+        // The smallest width is attained with one line along a hull edge (rotating calipers).
+        (0..n)
+            .map(|i| {
+                let (a, b) = (hull[i], hull[(i + 1) % n]);
+                let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
+                let len = ex.hypot(ey).max(f64::MIN_POSITIVE);
+                hull.iter()
+                    .map(|p| (ex * (p[1] - a[1]) - ey * (p[0] - a[0])).abs() / len)
+                    .fold(0.0, f64::max)
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
 }
 
 fn box_corners(size: &Vector3<f64>) -> [Vector3<f64>; 8] {
@@ -418,6 +465,17 @@ mod tests {
         let lidar = tb.collisions.iter().find(|c| c.name == "rplidar").unwrap();
         assert!((lidar.pose.translation.vector - Vector3::new(-0.04, 0.0, 0.174)).norm() < 1e-12);
         assert!((tb.footprint_radius_m() - 0.171).abs() < 1e-9);
+    }
+
+    #[test]
+    fn height_inner_radius_and_width_of_the_turtlebot4() {
+        let r = RobotModel::turtlebot4();
+        assert!((r.height_m() - 0.349).abs() < 1e-9, "{}", r.height_m());
+        // A 64-gon of radius 0.171: inner radius 0.171 cos(π/64), width twice that.
+        let inner = 0.171 * (std::f64::consts::PI / 64.0).cos();
+        assert!((r.footprint_inner_radius_m() - inner).abs() < 1e-9);
+        assert!((r.footprint_min_width_m() - 2.0 * inner).abs() < 1e-9);
+        assert!(r.footprint_inner_radius_m() <= r.footprint_radius_m());
     }
 
     #[test]
