@@ -4,11 +4,12 @@
 //! trajectory), PAPER (start from the paper's settings), EPS, MINPTS, N,
 //! REFIT, SIGMA_M, SEL (lowest_cost|near_track), GATE, CMIN (target.min_points), HMIN, HMAX, CGATE,
 //! MAXPTS, LMIN (target.min_length_m), HCAP (ground.max_height_m), JSTART, MAXCOST, PPRIOR (paper f_p),
+//! LIMITS (config|robot: `target.limits`), CUTBAND, CUTR (`ground.cut_band_m`, `ground.cut_radius_m`),
 //! URDF, ROBOT (a URDF driven as the robot: the scenario's robot, `target.urdf` and the tracker's and
 //! evaluator's model), VERBOSE (the frames where the robot was missed). The preset comments in src/config.rs cite its figures; run it with
 //! `cargo run --release --example measure` (add e.g. `PAPER=true` or `SEED=1` in front).
 use rayon::prelude::*;
-use startrack::config::{Config, Selection};
+use startrack::config::{Config, LimitSource, Selection};
 use startrack::detect::Candidate;
 use startrack::experiment::run_simulated;
 use startrack::io::truth::TruthRow;
@@ -26,6 +27,19 @@ fn config_for(sensor: Sensor) -> Config {
     } else {
         Config::preset(sensor)
     };
+    if let Some(e) = env::<String>("LIMITS") {
+        c.target.limits = if e == "config" {
+            LimitSource::Config
+        } else {
+            LimitSource::Robot
+        };
+    }
+    if let Some(e) = env("CUTBAND") {
+        c.ground.cut_band_m = Some(e);
+    }
+    if let Some(e) = env("CUTR") {
+        c.ground.cut_radius_m = Some(e);
+    }
     if let Some(e) = env("EPS") {
         c.cluster.eps_m = e;
     }

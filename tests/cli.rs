@@ -336,12 +336,18 @@ fn config_errors_quote_the_users_file_and_line_on_one_line() {
     );
     std::fs::write(&file, "[sensor]\nkind = \"cube1\"\n").unwrap();
     ok(&["config", "--sensor", "cube1", "--config", f]);
-    // "none" unsets a key whose default is none (the Cube preset caps the height).
+    // "none" unsets a key whose default is none (the Cube preset derives its height cap from the
+    // robot, so a file sets a fixed one first).
     let cap = |text: &str| {
         let config = startrack::Config::preset_with_overrides(startrack::Sensor::Cube1, text);
         config.unwrap().ground.max_height_m
     };
-    assert_eq!(cap(&ok(&["config", "--sensor", "cube1"])), Some(0.38));
+    assert_eq!(cap(&ok(&["config", "--sensor", "cube1"])), None);
+    std::fs::write(&file, "[ground]\nmax_height_m = 0.38\n").unwrap();
+    assert_eq!(
+        cap(&ok(&["config", "--sensor", "cube1", "--config", f])),
+        Some(0.38)
+    );
     std::fs::write(&file, "[ground]\nmax_height_m = \"none\"\n").unwrap();
     let unset = ok(&["config", "--sensor", "cube1", "--config", f]);
     assert!(unset.contains("max_height_m = \"none\""), "{unset}");

@@ -129,7 +129,7 @@ fn camera_frame_with_clutter_finds_the_robot() {
     assert!(result.candidates[1].cost > 1.0);
     // The PCA box of the whole robot surface gives f_p.
     let f = result.candidates[0].features;
-    for (a, b) in f.iter().zip(config.target.features) {
+    for (a, b) in f.iter().zip(config.target.features.unwrap()) {
         assert!((a - b).abs() < 0.02, "{f:?}");
     }
     let s = result.stats;
@@ -323,7 +323,7 @@ fn urdf_prior_comes_from_the_box_edges() {
     let config = Config::paper(Sensor::D435i);
     let detector = Detector::from_plane(&config, plane).unwrap();
     assert_eq!(detector.prior().source, PriorSource::Config);
-    assert_eq!(detector.prior().features, config.target.features);
+    assert_eq!(Some(detector.prior().features), config.target.features);
 }
 
 #[test]
@@ -396,4 +396,40 @@ fn target_urdf_in_a_config_file_is_used() {
     assert!(matches!(detector.prior().source, PriorSource::Urdf(_)));
     let result = detector.detect(&cloud);
     assert_found(&result, &detector, &cloud, [1.5, 0.1]);
+}
+
+/// PCL's stereo table scene (a table with a mug and clutter, no robot; `tests/data/README.md`):
+/// nothing in it is the TurtleBot. Its most robot-like cluster (0.35 × 0.22 × 0.14 m) costs
+/// J ≈ 1.17 against the URDF prior: above the paper's γ3 = 1.0 the preset uses, so neither the
+/// library nor `startrack detect` reports a robot.
+#[test]
+fn the_pcl_table_scene_holds_no_robot() {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/realdata/pcl/table_scene_mug_stereo_textured.pcd");
+    let config = Config::preset(Sensor::D435i);
+    let cloud = startrack::io::pcd::read_pcd_file(&path).unwrap().cloud;
+    let mut detector = Detector::new(&config, &cloud).unwrap();
+    let result = detector.detect(&cloud);
+    assert!(result.detection.is_none(), "{:?}", result.detection);
+    assert!(
+        result
+            .candidates
+            .iter()
+            .all(|c| c.cut || c.cost > config.target.max_cost),
+        "{:?}",
+        result.candidates
+    );
+    let out = tempfile::tempdir().unwrap();
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_startrack"))
+        .arg("detect")
+        .arg(&path)
+        .args(["--sensor", "d435i", "--out"])
+        .arg(out.path())
+        .output()
+        .unwrap();
+    assert!(status.status.success(), "{status:?}");
+    let csv = std::fs::read_to_string(out.path().join("detections.csv")).unwrap();
+    let rows: Vec<&str> = csv.lines().skip(1).collect();
+    assert_eq!(rows.len(), 1, "{csv}");
+    assert!(rows[0].starts_with("0,0,false,"), "{csv}");
 }

@@ -118,6 +118,35 @@ mod number_or_none {
     }
 }
 
+/// The prior features in a file: seven numbers, or the string `"urdf"` (computed from the robot
+/// description when the detector is built).
+mod features_or_urdf {
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer>(value: &Option<[f64; 7]>, s: S) -> Result<S::Ok, S::Error> {
+        match value {
+            Some(v) => v.serialize(s),
+            None => s.serialize_str("urdf"),
+        }
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<[f64; 7]>, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(untagged)]
+        enum FeaturesOrUrdf {
+            Numbers([f64; 7]),
+            Text(String),
+        }
+        match FeaturesOrUrdf::deserialize(d)? {
+            FeaturesOrUrdf::Numbers(v) => Ok(Some(v)),
+            FeaturesOrUrdf::Text(t) if t == "urdf" => Ok(None),
+            FeaturesOrUrdf::Text(t) => Err(serde::de::Error::custom(format!(
+                "expected seven numbers or \"urdf\", got \"{t}\""
+            ))),
+        }
+    }
+}
+
 /// `, line N (`text`)` for an error message, or nothing without a line.
 fn line_suffix(line: Option<usize>, text: &str) -> String {
     match line {
@@ -191,10 +220,22 @@ pub struct GroundConfig {
     pub refit_iterations: usize,
     /// Points farther than this above the fitted plane are dropped with the ground, before
     /// clustering, in metres (default none: the paper keeps them). Set above the robot's height, it
-    /// cuts table tops and chair seats off their legs, which then no longer join the robot's cluster.
+    /// cuts table tops and chair seats off their legs, which then no longer join the robot's cluster;
+    /// a cluster cut by it (points just above the cap over its centre) is not the robot. With
+    /// `target.limits = "robot"` (the presets) a number here overrides the cap derived from the
+    /// robot's height and the sensor's noise (`detect::limits`), and none means the derived cap.
     /// `"none"` in a file unsets it.
     #[serde(with = "number_or_none")]
     pub max_height_m: Option<f64>,
+    /// With a height cap, points up to this far above it mark the objects it cut, in metres (default
+    /// none: k·σ of the sensor's noise, `detect::limits`). `"none"` in a file unsets it.
+    #[serde(with = "number_or_none")]
+    pub cut_band_m: Option<f64>,
+    /// A candidate is a cut object when a marking point lies within this of its box centre,
+    /// horizontally, in metres (default none: half the robot footprint's inner radius,
+    /// `detect::limits`). `"none"` in a file unsets it.
+    #[serde(with = "number_or_none")]
+    pub cut_radius_m: Option<f64>,
 }
 
 impl Default for GroundConfig {
@@ -210,6 +251,8 @@ impl Default for GroundConfig {
             remove_m: 0.02,
             refit_iterations: 1,
             max_height_m: None,
+            cut_band_m: None,
+            cut_radius_m: None,
         }
     }
 }
@@ -247,14 +290,26 @@ impl Default for ClusterConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TargetConfig {
-    /// f_p: prior features [l1, l2, l3, var(l), l1·l2, l1·l3, l2·l3] (ignored when `urdf` is set).
-    pub features: [f64; 7],
+    /// f_p: prior features [l1, l2, l3, var(l), l1·l2, l1·l3, l2·l3], or none (`"urdf"` in a file,
+    /// the presets): the features of the robot description's box, computed when the detector is
+    /// built (`detect::features::prior_features`). Ignored when `urdf` is set. Default: the paper's
+    /// [0.39, 0.33, 0.21, 0.005, 0.13, 0.08, 0.07].
+    #[serde(with = "features_or_urdf")]
+    pub features: Option<[f64; 7]>,
     /// w_f: feature weights of the cost J = Σ w_i |f_i − f_p,i|.
     pub weights: [f64; 7],
     /// γ3: the robot is the lowest-cost cluster with J ≤ this.
     pub max_cost: f64,
-    /// A URDF whose collision primitives give the prior features instead of `features`.
+    /// The robot description: a URDF whose collision primitives give the prior features (instead of
+    /// `features`) and, with `limits = "robot"`, the detector's limits. Unset: the shipped TurtleBot 4
+    /// (`assets/turtlebot4.urdf`, `RobotModel::turtlebot4`).
     pub urdf: Option<PathBuf>,
+    /// Where the height cap, the minimum candidate length and the cut-object test come from:
+    /// `config` (the paper's default: `ground.max_height_m` and `min_length_m` as given) or `robot`
+    /// (the presets: derived when the detector is built from the robot description and the sensor's
+    /// noise, each formula in `detect::limits`; a number in `ground.max_height_m`, or a
+    /// `min_length_m` above 0, overrides the derived value).
+    pub limits: LimitSource,
     /// Which cluster is the robot: `lowest_cost` (the paper: the lowest cost J ≤ γ3 anywhere) or
     /// `near_track` (when the caller passes a track's predicted position, only clusters whose box
     /// centre lies within `gate_m` of it, horizontally in the floor frame, are eligible; without a
@@ -274,8 +329,21 @@ pub struct TargetConfig {
     /// Clusters with fewer points are not candidates (default 1: the paper keeps every cluster).
     pub min_points: usize,
     /// Clusters whose longest box edge l1 is shorter than this are not candidates, in metres
-    /// (default 0: the paper keeps every cluster). The robot is about 0.34 m across from any side.
+    /// (default 0: the paper keeps every cluster). With `limits = "robot"`, 0 means the length
+    /// derived from the robot's footprint and height (`detect::limits`), a positive value overrides it.
     pub min_length_m: f64,
+}
+
+/// Where the detector's limits come from (`target.limits`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LimitSource {
+    /// `ground.max_height_m` and `target.min_length_m` as configured (the paper: none and 0).
+    #[default]
+    Config,
+    /// Derived from the robot description and the sensor's noise (`detect::limits`), the configured
+    /// values overriding where set.
+    Robot,
 }
 
 /// How the detector picks the robot among the clusters (`target.selection`).
@@ -292,10 +360,11 @@ pub enum Selection {
 impl Default for TargetConfig {
     fn default() -> Self {
         Self {
-            features: [0.39, 0.33, 0.21, 0.005, 0.13, 0.08, 0.07],
+            features: Some([0.39, 0.33, 0.21, 0.005, 0.13, 0.08, 0.07]),
             weights: [0.5, 0.5, 0.5, 100.0, 2.0, 1.0, 1.0],
             max_cost: 1.0,
             urdf: None,
+            limits: LimitSource::Config,
             selection: Selection::LowestCost,
             gate_m: 0.3,
             gate_std_factor: 3.0,
@@ -308,74 +377,29 @@ impl Default for TargetConfig {
 
 impl Config {
     /// The preset for a sensor: the paper's values ([`Config::paper`]) with the changes measured on the
-    /// simulated default scene (for the quality bars of `tests/quality.rs`), each commented with its
-    /// reason and measurement.
+    /// simulated default scene, one line each here; `docs/presets.md` holds each measurement and the
+    /// command that repeats it.
     pub fn preset(sensor: Sensor) -> Self {
         let mut c = Self::paper(sensor);
-        // Measured with `examples/measure.rs` (sim → detect → track → eval, default scene, seed 0).
-        //
-        // Prior: the paper's f_p (a 0.39 × 0.33 × 0.21 box, var 0.005 × weight 100 = 0.5 of the cost
-        // alone) scores the whole robot (0.35 × 0.35 × 0.34, var ≈ 0) at J ≈ 0.70, no better than a
-        // 0.23 × 0.11 × 0.09 fragment of the clutter box at (2.6, 1.0) (J ≈ 0.68). These are the
-        // features of the shipped URDF's collision box (`detect::features::prior_features`, what
-        // `target.urdf = "assets/turtlebot4.urdf"` gives): the robot scores 0.05–0.4 on the Cube.
-        // With the paper's f_p (all other preset changes kept) Cube straight / turn: 93.8 / 96.6 %
-        // found (3 / 1 false); with these 100 / 98.3 % (0 false). Paper: [0.39, 0.33, 0.21, 0.005,
-        // 0.13, 0.08, 0.07].
-        c.target.features = [0.344, 0.342, 0.342, 0.0, 0.1176, 0.1176, 0.1170];
-        // Candidates shorter than the robot cannot be it: flat junk (0.08 × 0.04 × 0.01 m, J ≈ 1.0)
-        // and clutter fragments (0.24 × 0.17 × 0.12, J ≈ 0.84) otherwise win while the robot is
-        // merged with the chair at the start of `turn` or partly hidden; the robot's l1 is 0.33–0.42
-        // m on both sensors. Without it (all else kept): D435i straight / turn 95.5 / 93.6 %, RMSE
-        // 0.91 / 0.83 m (13 / 26 false); with it 96.4 / 96.8 %, 0.029 / 0.030 m. Paper: 0.
-        c.target.min_length_m = 0.28;
-        // γ3: the Cube's last `straight` frame (robot partly out of view, J 1.20) needs 1.5: 97.9 →
-        // 100 % found, no false detection on any run (the length and height filters keep clutter
-        // out). Paper: 1.0.
-        c.target.max_cost = 1.5;
-        // `target.selection` stays `lowest_cost` (the paper's): with the changes here
-        // `near_track` measures the same (Cube 100 / 98.3 %, D435i 96.4 / 96.5 %), so it is an
-        // option (`Detector::detect_near`, used by `startrack track`), not the default.
+        // Prior from the robot description (the shipped TurtleBot 4 unless `target.urdf`), not the
+        // paper's hand-measured f_p, which scores clutter fragments as low as the robot.
+        c.target.features = None;
+        // Height cap, minimum length and cut test from the robot and the sensor (`detect::limits`).
+        c.target.limits = LimitSource::Robot;
         match sensor {
             Sensor::Cube1 => {
-                // DBSCAN 0.03 m / 30 finds no core point on Cube data (~9 neighbours within 3 cm on
-                // the robot): 0 % found. 0.06 m / 8: straight 97.9 %, turn 83.1 % (0.08 / 10: turn
-                // 78 %; 0.04 / 4 and below split the robot). Paper: 0.03 / 30.
+                // DBSCAN 0.06 m / 8: 0.03 m / 30 finds no core point in the Cube's sparse returns.
                 c.cluster.eps_m = 0.06;
                 c.cluster.min_points = 8;
-                // γ2: range noise σ 1.5 cm on rays grazing the floor leaves floor points above 2 cm
-                // that chain clusters; 0.05 m (the Cube sees the robot from above, the bumper is not
-                // needed): straight RMSE 0.0166 → 0.0123 m, IoU 0.882 → 0.913. Paper: 0.02.
+                // γ2 0.05 m: floor points of rays grazing the floor (σ 1.5 cm) chain clusters.
                 c.ground.remove_m = 0.05;
-                // At the top of `turn` the robot passes within ~5 cm of a table leg, under the
-                // table's edge: robot, leg and table top form one 1.1 × 0.9 m cluster (frames 33–39)
-                // at every eps that keeps the robot whole (0.04–0.08). Cutting at 0.38 m (the robot
-                // is 0.34 m tall) leaves robot + leg stub (J ≤ 1.2); clusters cut by the cap (a
-                // pillar's stub) are rejected. turn 83.1 % → 98.3 %, RMSE 0.066 → 0.017 m. Paper: none.
-                c.ground.max_height_m = Some(0.38);
-                // σ_m: with the paper's 0.1 m the NEES is 0.40 on `straight` (below 0.5: the Cube's
-                // 1.5 cm noise is far below σ_m). NEES straight / turn, seed 0: 0.07 → 0.57 / 1.36,
-                // 0.06 → 0.66 / 1.42, 0.05 → 0.78 / 1.49 (seeds 1, 2: 0.68 / 1.45, 0.57 / 1.22;
-                // 0.06 gives 0.49 on seed 2); RMSE 0.012 / 0.016 m. Paper: 0.1.
+                // σ_m 0.05 m: the paper's 0.1 m is far above the Cube's noise (NEES 0.40).
                 c.tracker.sigma_m_m = 0.05;
             }
             Sensor::D435i => {
-                // RANSAC n = 10 is unstable in this room (the ±1 m band holds walls and clutter; a
-                // clean 10-sample of ~60 % floor voxels is rare): fitted d 0.436–0.69 over seeds 0–4
-                // (true 0.5), seed 0 d = 0.667: 0 % found on `straight`. n = 3: d within 3 mm of 0.5
-                // on all seeds, straight 100 %. Iterating the inlier refit
-                // (`ground.refit_iterations = 10`) with n = 10 does not recover (d stays 0.667).
-                // Paper: 10.
+                // RANSAC n = 3: n = 10 rarely draws a clean floor sample in this room.
                 c.ground.sample_size = 3;
-                // The height cap drops walls, the pillar and the table above the robot before
-                // DBSCAN: detection 24 → 10 ms/frame; straight / turn 99.1 / 96.0 % → 96.4 / 96.8 %
-                // found (the robot's top points near the cap are lost in some frames), RMSE and IoU
-                // unchanged. Paper: none.
-                c.ground.max_height_m = Some(0.40);
-                // σ_m: the camera sees only the robot's front arc, so the contour points are biased
-                // (position RMSE ≈ 3 cm) while 40 points per frame at σ_m = 0.1 m give a ~1.6 cm
-                // position std: NEES 5.2 / 4.9 (straight / turn) with the paper's 0.1, 3.6 / 3.5 with
-                // 0.15, 2.6 / 2.7 with 0.2 (RMSE unchanged, 0.029–0.030 m). Paper: 0.1.
+                // σ_m 0.2 m: the camera sees only the front arc, so its contour is biased.
                 c.tracker.sigma_m_m = 0.2;
             }
         }
@@ -536,6 +560,12 @@ impl Config {
                 ),
             ));
         }
+        if let Some(b) = g.cut_band_m {
+            positive("ground.cut_band_m", b)?;
+        }
+        if let Some(r) = g.cut_radius_m {
+            positive("ground.cut_radius_m", r)?;
+        }
         if g.refit_iterations == 0 {
             return Err(invalid("ground.refit_iterations", "must be at least 1"));
         }
@@ -559,7 +589,9 @@ impl Config {
             return Err(invalid("cluster.min_points", "must be at least 1"));
         }
         let t = &self.target;
-        if t.urdf.is_none() && !t.features.iter().all(|v| v.is_finite() && *v >= 0.0) {
+        if let Some(f) = &t.features
+            && !f.iter().all(|v| v.is_finite() && *v >= 0.0)
+        {
             return Err(invalid(
                 "target.features",
                 "must be finite and non-negative",
@@ -693,12 +725,18 @@ mod tests {
             assert_eq!(paper.ground.remove_m, 0.02);
             let mut preset = Config::preset(sensor);
             assert_eq!(preset.target.selection, Selection::LowestCost);
+            // The limits and the prior come from the robot; γ3 is the paper's.
+            assert_eq!(preset.target.limits, LimitSource::Robot);
+            assert_eq!(preset.target.features, None);
+            assert_eq!(preset.ground.max_height_m, None);
+            assert_eq!(preset.target.min_length_m, 0.0);
+            assert_eq!(preset.target.max_cost, 1.0);
             // Undoing the documented changes gives the paper's configuration back.
-            preset.target = TargetConfig::default();
+            preset.target.features = paper.target.features;
+            preset.target.limits = LimitSource::Config;
             preset.cluster = ClusterConfig::default();
             preset.ground.sample_size = 10;
             preset.ground.remove_m = 0.02;
-            preset.ground.max_height_m = None;
             preset.tracker.sigma_m_m = 0.1;
             assert_eq!(preset, paper);
         }
@@ -709,7 +747,7 @@ mod tests {
     #[test]
     fn new_target_and_ground_keys_are_validated_by_name() {
         type Change = fn(&mut Config);
-        let cases: [(Change, &str); 6] = [
+        let cases: [(Change, &str); 8] = [
             (
                 |c| c.ground.max_height_m = Some(0.01),
                 "ground.max_height_m",
@@ -725,6 +763,11 @@ mod tests {
             ),
             (|c| c.target.min_length_m = f64::NAN, "target.min_length_m"),
             (|c| c.ground.refit_iterations = 0, "ground.refit_iterations"),
+            (|c| c.ground.cut_band_m = Some(0.0), "ground.cut_band_m"),
+            (
+                |c| c.ground.cut_radius_m = Some(-0.1),
+                "ground.cut_radius_m",
+            ),
         ];
         for (change, key) in cases {
             let mut c = Config::preset(Sensor::Cube1);
@@ -740,6 +783,42 @@ mod tests {
             Config::preset_with_overrides(Sensor::Cube1, "[target]\nselection = \"nearest\"\n")
                 .is_err()
         );
+    }
+
+    #[test]
+    fn features_are_numbers_or_urdf_and_errors_name_the_key() {
+        let text = Config::preset(Sensor::Cube1).to_toml();
+        assert!(text.contains("features = \"urdf\""), "{text}");
+        assert!(text.contains("limits = \"robot\""), "{text}");
+        let paper = Config::paper(Sensor::Cube1).to_toml();
+        assert!(paper.contains("limits = \"config\""), "{paper}");
+        let c = Config::preset_with_overrides(
+            Sensor::Cube1,
+            "[target]\nfeatures = [0.39, 0.33, 0.21, 0.005, 0.13, 0.08, 0.07]\n",
+        )
+        .unwrap();
+        assert_eq!(
+            c.target.features,
+            Config::paper(Sensor::Cube1).target.features
+        );
+        let back = Config::preset_with_overrides(Sensor::Cube1, "[target]\nfeatures = \"urdf\"\n")
+            .unwrap();
+        assert_eq!(back.target.features, None);
+        let err = Config::preset_with_overrides(Sensor::Cube1, "[target]\nfeatures = \"box\"\n")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("features") && err.contains("\"urdf\""),
+            "{err}"
+        );
+        let err = Config::preset_with_overrides(Sensor::Cube1, "[target]\nlimits = \"scene\"\n")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("limits"), "{err}");
+        let mut c = Config::preset(Sensor::Cube1);
+        c.target.features = Some([0.3, 0.3, 0.3, -1.0, 0.1, 0.1, 0.1]);
+        let err = c.validate().unwrap_err().to_string();
+        assert!(err.contains("target.features"), "{err}");
     }
 
     #[test]

@@ -3,15 +3,18 @@
 //!
 //! Takes a [`Config`] and the recording's first cloud (or a known plane); gives, per frame, a
 //! [`FrameDetection`]: the robot [`Detection`] if any, every cluster as a [`Candidate`] sorted by cost,
-//! and the point counts of each stage. The prior features come from `target.urdf` (the union of the
-//! URDF's collision primitives, [`features::prior_features`](super::features::prior_features)) when set, else `target.features`.
-//! All per-frame buffers are owned by the [`Detector`] and reused.
+//! and the point counts of each stage. The robot description is `target.urdf`, else the shipped
+//! TurtleBot 4; the prior features are those of its collision primitives' box
+//! ([`features::prior_features`](super::features::prior_features)) unless `target.features` gives
+//! numbers and no URDF is set. All per-frame buffers are owned by the [`Detector`] and reused.
 //!
 //! Beyond the paper, each switchable in the config (defaults are the paper's; the presets set what
-//! was measured to help): `ground.max_height_m` drops points above the robot's height with the
-//! ground, and a cluster with points just above that cap over its centre (a taller object's stub) is
-//! not the robot; `target.min_points` / `target.min_length_m` drop small clusters from the
-//! candidates; `target.selection = "near_track"` with [`Detector::detect_near`] restricts the robot
+//! was measured to help): a height cap drops points above the robot's height with the ground, and a
+//! cluster with points just above that cap over its centre (a taller object's stub) is not the robot;
+//! `target.min_points` and a minimum length drop small clusters from the candidates. With
+//! `target.limits = "robot"` (the presets) the cap, the cut test and the minimum length are derived
+//! from the robot description and the sensor's noise ([`Limits`], formulas in
+//! [`super::limits`]); `target.selection = "near_track"` with [`Detector::detect_near`] restricts the robot
 //! to the clusters near a track's predicted position ([`DetectHint`]), with `target.start_max_cost`
 //! for a new track.
 
@@ -23,6 +26,7 @@ use super::crop::Area;
 use super::dbscan::{Dbscan, DbscanError};
 use super::features::{box_features, cost, prior_features};
 use super::ground::{GroundError, fit_ground_plane, height_above};
+use super::limits::Limits;
 use super::obb::fit_box;
 use super::{Candidate, Detection};
 use crate::cloud::PointCloud;
@@ -57,6 +61,9 @@ pub enum PriorSource {
     Config,
     /// The collision primitives of this URDF (`target.urdf`).
     Urdf(PathBuf),
+    /// The collision primitives of the shipped TurtleBot 4 (`RobotModel::turtlebot4`): no
+    /// `target.urdf` and `target.features = "urdf"`.
+    Shipped,
 }
 
 /// The robot prior the cost compares against.
@@ -70,23 +77,39 @@ pub struct Prior {
 }
 
 impl Prior {
-    /// The prior of a configuration: from `target.urdf` when set, else `target.features`.
+    /// The prior of a configuration: from `target.urdf` when set, else the numbers of
+    /// `target.features`, else (`"urdf"`) the shipped TurtleBot 4's.
     pub fn from_config(config: &Config) -> Result<Self, RobotError> {
-        match &config.target.urdf {
-            Some(path) => {
-                let robot = RobotModel::from_urdf_file(path)?;
-                Ok(Self {
-                    features: prior_features(&robot),
-                    source: PriorSource::Urdf(path.clone()),
-                    meshes: robot.meshes,
-                })
-            }
-            None => Ok(Self {
-                features: config.target.features,
+        Ok(Self::of(config, &robot_of(config)?))
+    }
+
+    /// The prior of `config` whose robot description is `robot` (what [`robot_of`] gives).
+    fn of(config: &Config, robot: &RobotModel) -> Self {
+        match (&config.target.urdf, config.target.features) {
+            (Some(path), _) => Self {
+                features: prior_features(robot),
+                source: PriorSource::Urdf(path.clone()),
+                meshes: robot.meshes.clone(),
+            },
+            (None, Some(features)) => Self {
+                features,
                 source: PriorSource::Config,
                 meshes: Vec::new(),
-            }),
+            },
+            (None, None) => Self {
+                features: prior_features(robot),
+                source: PriorSource::Shipped,
+                meshes: Vec::new(),
+            },
         }
+    }
+}
+
+/// The robot description of a configuration: `target.urdf` when set, else the shipped TurtleBot 4.
+pub fn robot_of(config: &Config) -> Result<RobotModel, RobotError> {
+    match &config.target.urdf {
+        Some(path) => RobotModel::from_urdf_file(path),
+        None => Ok(RobotModel::turtlebot4()),
     }
 }
 
@@ -112,13 +135,6 @@ pub struct FrameDetection {
     pub stats: DetectStats,
 }
 
-/// With `ground.max_height_m`, points up to this far above the cap mark the objects it cut, in metres.
-const CUT_BAND_M: f64 = 0.1;
-/// A candidate is a cut object when a marking point lies within this of its box centre, horizontally
-/// (a pillar's stub: its centre column continues above the cap; the robot beside a table leg or under
-/// a table's edge: the leg is ≥ 0.17 m from the robot's centre, the top is above the band).
-const CUT_RADIUS_M: f64 = 0.1;
-
 /// Where a track expects the robot: what `target.selection = "near_track"` gates on (the tracker's
 /// prediction gives it: `track::Prediction::hint`).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -129,6 +145,11 @@ pub struct DetectHint {
     pub pos_std_m: f64,
 }
 
+/// The grid cell of a floor-frame point, for cells of `size` metres.
+fn grid_cell(q: &[f64; 2], size: f64) -> [i64; 2] {
+    [(q[0] / size).floor() as i64, (q[1] / size).floor() as i64]
+}
+
 /// The heuristic detector of paper Algorithm 1, with its fitted ground plane and reusable buffers.
 #[derive(Debug)]
 pub struct Detector {
@@ -137,6 +158,9 @@ pub struct Detector {
     prior: Prior,
     area: Area,
     remove_m: f64,
+    /// The resolved height cap, cut test and minimum length.
+    limits: Limits,
+    /// `limits.max_height_m`, infinite without a cap.
     max_height_m: f64,
     weights: [f64; 7],
     max_cost: f64,
@@ -145,31 +169,38 @@ pub struct Detector {
     gate_std_factor: f64,
     start_max_cost: f64,
     min_points: usize,
-    min_length_m: f64,
     dbscan: Dbscan,
     kept: Vec<[f32; 3]>,
-    /// Floor-frame (x, y) of the points just above the height cap (`CUT_BAND_M`).
+    /// Floor-frame (x, y) of the points just above the height cap (within `limits.cut_band_m`).
     cut_xy: Vec<[f64; 2]>,
+    /// `cut_xy` on a grid of `limits.continue_radius_m` cells, sorted by cell, for the continuation
+    /// test (`continues_above_cap`).
+    cut_cells: Vec<([i64; 2], [f64; 2])>,
     /// The candidates' points, one after the other in candidate order (`candidate_ranges`).
     cluster_points: Vec<[f32; 3]>,
     candidate_ranges: Vec<std::ops::Range<usize>>,
 }
 
 impl Detector {
-    /// Fits the ground plane on `init_cloud` (paper Algorithm 1, initialisation) and resolves the prior.
+    /// Fits the ground plane on `init_cloud` (paper Algorithm 1, initialisation) and resolves the prior
+    /// and the limits.
     pub fn new(config: &Config, init_cloud: &PointCloud) -> Result<Self, DetectError> {
         let fit = fit_ground_plane(&init_cloud.points, &config.ground)?;
         Self::from_plane(config, fit.plane)
     }
 
-    /// A detector for a known ground plane (in the sensor frame).
+    /// A detector for a known ground plane (in the sensor frame); the robot description
+    /// (`target.urdf`, else the TurtleBot 4) gives the prior and, with `target.limits = "robot"`, the
+    /// limits ([`Limits::from_config`]).
     pub fn from_plane(config: &Config, plane: Plane) -> Result<Self, DetectError> {
         let forward = Vector3::from(config.sensor.forward_axis);
         let floor = FloorFrame::new(&plane, &forward).ok_or(DetectError::FloorFrame {
             plane: plane.coefficients(),
             forward_axis: config.sensor.forward_axis,
         })?;
-        let prior = Prior::from_config(config)?;
+        let robot = robot_of(config)?;
+        let prior = Prior::of(config, &robot);
+        let limits = Limits::from_config(config, &robot);
         let dbscan = Dbscan::new(config.cluster.eps_m, config.cluster.min_points)?;
         // Cropped points lie in the area, so DBSCAN accepts every frame when it accepts the area.
         let area = Area::from_config(&config.area);
@@ -189,7 +220,8 @@ impl Detector {
             prior,
             area,
             remove_m: config.ground.remove_m,
-            max_height_m: config.ground.max_height_m.unwrap_or(f64::INFINITY),
+            limits,
+            max_height_m: limits.max_height_m.unwrap_or(f64::INFINITY),
             weights: config.target.weights,
             max_cost: config.target.max_cost,
             selection: config.target.selection,
@@ -200,10 +232,10 @@ impl Detector {
                 .start_max_cost
                 .unwrap_or(config.target.max_cost),
             min_points: config.target.min_points,
-            min_length_m: config.target.min_length_m,
             dbscan,
             kept: Vec::new(),
             cut_xy: Vec::new(),
+            cut_cells: Vec::new(),
             cluster_points: Vec::new(),
             candidate_ranges: Vec::new(),
         })
@@ -224,6 +256,11 @@ impl Detector {
         &self.prior
     }
 
+    /// The height cap, cut test and minimum candidate length in use.
+    pub fn limits(&self) -> &Limits {
+        &self.limits
+    }
+
     /// Finds the robot in one cloud (paper Algorithm 1, detection), without a track: the lowest-cost
     /// cluster with J ≤ γ3 whatever `target.selection` says.
     pub fn detect(&mut self, cloud: &PointCloud) -> FrameDetection {
@@ -234,8 +271,8 @@ impl Detector {
     /// clusters within `target.gate_m` + `target.gate_std_factor` × the hint's position std of the hint
     /// (horizontally, floor frame) may be the robot, and without a hint the robot needs
     /// J ≤ `target.start_max_cost` (a track starts on it).
-    /// `candidates` lists every cluster of at least `target.min_points` points and `target.min_length_m`
-    /// length.
+    /// `candidates` lists every cluster of at least `target.min_points` points and the minimum length
+    /// ([`Detector::limits`]).
     pub fn detect_near(&mut self, cloud: &PointCloud, hint: Option<&DetectHint>) -> FrameDetection {
         let mut stats = self.crop(cloud);
         // Cannot fail: the kept points lie in the area, whose extent `from_plane` checked.
@@ -249,7 +286,7 @@ impl Detector {
         }
     }
 
-    /// Crop, ground removal (γ2) and the height cap (`ground.max_height_m`) in one pass: fills
+    /// Crop, ground removal (γ2) and the height cap ([`Limits::max_height_m`]) in one pass: fills
     /// `kept` with the points to cluster and `cut_xy` with those just above the cap.
     fn crop(&mut self, cloud: &PointCloud) -> DetectStats {
         let mut stats = DetectStats {
@@ -264,18 +301,23 @@ impl Detector {
                 let h = height_above(&self.plane, p);
                 if h.abs() > self.remove_m && h <= self.max_height_m {
                     self.kept.push(*p);
-                } else if h > self.max_height_m && h <= self.max_height_m + CUT_BAND_M {
+                } else if h > self.max_height_m && h <= self.max_height_m + self.limits.cut_band_m {
                     let q = self.floor.point_to_floor(p);
                     self.cut_xy.push([q.x, q.y]);
                 }
             }
         }
         stats.after_ground = self.kept.len();
+        let cell = self.limits.continue_radius_m;
+        self.cut_cells.clear();
+        self.cut_cells
+            .extend(self.cut_xy.iter().map(|q| (grid_cell(q, cell), *q)));
+        self.cut_cells.sort_unstable_by_key(|(c, _)| *c);
         stats
     }
 
     /// The PCA box, features and cost of each of the `clusters` DBSCAN clusters that passes the size
-    /// filters (`target.min_points`, `target.min_length_m`), sorted by cost; their points go to
+    /// filters (`target.min_points`, the minimum length), sorted by cost; their points go to
     /// `candidate_points`, in the same order (`candidate_ranges`).
     fn score(&mut self, clusters: usize) -> Vec<Candidate> {
         let mut scored: Vec<(Candidate, std::ops::Range<usize>)> = Vec::with_capacity(clusters);
@@ -289,7 +331,7 @@ impl Detector {
             let accepted = (points.len() >= self.min_points)
                 .then(|| fit_box(points))
                 .flatten()
-                .filter(|obb| obb.edges_m[0] >= self.min_length_m);
+                .filter(|obb| obb.edges_m[0] >= self.limits.min_length_m);
             let Some(obb) = accepted else {
                 self.cluster_points.truncate(start);
                 continue;
@@ -302,7 +344,7 @@ impl Detector {
                 features,
                 cost: cost(&features, &self.prior.features, &self.weights),
                 center_floor,
-                cut: self.is_cut(&center_floor),
+                cut: self.is_cut(&center_floor) || self.continues_above_cap(points),
             };
             scored.push((candidate, start..self.cluster_points.len()));
         }
@@ -313,13 +355,46 @@ impl Detector {
         scored.into_iter().map(|(c, _)| c).collect()
     }
 
-    /// A cluster with points just above the cap over its centre is the stub of a taller object
-    /// (a pillar cut at the cap looks like the robot), not the robot.
+    /// A cluster with points just above the cap within the cut radius of its centre is the stub of a
+    /// taller object (a pillar cut at the cap looks like the robot), not the robot.
     fn is_cut(&self, center_floor: &Vector3<f64>) -> bool {
         let (x, y) = (center_floor.x, center_floor.y);
-        self.cut_xy
+        let r = self.limits.cut_radius_m;
+        self.cut_xy.iter().any(|q| (q[0] - x).hypot(q[1] - y) <= r)
+    }
+
+    /// A cluster whose top is mostly a taller object cut by the cap is not the robot: most of its
+    /// points within `limits.cut_band_m` below the cap have points just above the cap within
+    /// `limits.continue_radius_m` of them, horizontally (a box joined to a table leg: only the leg
+    /// reaches the cap, and it continues). The robot's own top (its plate, up to its height) does not
+    /// continue, so the robot joined to a leg beside it is kept.
+    fn continues_above_cap(&self, points: &[[f32; 3]]) -> bool {
+        if self.cut_cells.is_empty() {
+            return false;
+        }
+        let (r, below) = (
+            self.limits.continue_radius_m,
+            self.max_height_m - self.limits.cut_band_m,
+        );
+        let (mut top, mut continuing) = (0usize, 0usize);
+        for p in points
             .iter()
-            .any(|q| (q[0] - x).hypot(q[1] - y) <= CUT_RADIUS_M)
+            .filter(|p| height_above(&self.plane, p) >= below)
+        {
+            top += 1;
+            let q = self.floor.point_to_floor(p);
+            let [cx, cy] = grid_cell(&[q.x, q.y], r);
+            let near = (-1..=1).any(|dx| {
+                let key = [cx + dx, cy - 1];
+                let start = self.cut_cells.partition_point(|(c, _)| *c < key);
+                self.cut_cells[start..]
+                    .iter()
+                    .take_while(|(c, _)| c[0] == cx + dx && c[1] <= cy + 1)
+                    .any(|(_, m)| (m[0] - q.x).hypot(m[1] - q.y) <= r)
+            });
+            continuing += usize::from(near);
+        }
+        2 * continuing > top
     }
 
     /// The points (sensor frame) of candidate `i` of the last frame's [`FrameDetection::candidates`];

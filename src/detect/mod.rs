@@ -2,14 +2,16 @@
 //! ground removal, DBSCAN, a PCA box per cluster, and the lowest-cost cluster against the robot prior.
 //!
 //! Stages, one file each: [`ground`] (initial band, RANSAC, ground removal), [`voxel`], [`crop`],
-//! [`dbscan`], [`obb`] (PCA box), [`features`] (features and cost), and [`detector`], which strings them
-//! together. `Pipeline::detect_only` (in `crate::pipeline`) runs it over a whole recording.
+//! [`dbscan`], [`obb`] (PCA box), [`features`] (features and cost), [`limits`] (the height cap, cut
+//! test and minimum length from the robot description and the sensor's noise), and [`detector`],
+//! which strings them together. `Pipeline::detect_only` (in `crate::pipeline`) runs it over a whole recording.
 
 pub mod crop;
 pub mod dbscan;
 pub mod detector;
 pub mod features;
 pub mod ground;
+pub mod limits;
 pub mod obb;
 pub mod voxel;
 
@@ -17,9 +19,10 @@ use nalgebra::{Matrix3, Vector3};
 
 pub use dbscan::{Dbscan, DbscanError, NOISE};
 pub use detector::{
-    DetectError, DetectHint, DetectStats, Detector, FrameDetection, Prior, PriorSource,
+    DetectError, DetectHint, DetectStats, Detector, FrameDetection, Prior, PriorSource, robot_of,
 };
 pub use ground::{GroundError, GroundFit, fit_ground_plane, refine_plane};
+pub use limits::Limits;
 pub use obb::fit_box;
 
 /// A PCA-aligned box, in the sensor frame.
@@ -44,7 +47,7 @@ pub struct Candidate {
     pub cost: f64,
     /// The box centre in the floor frame.
     pub center_floor: Vector3<f64>,
-    /// Cut by the height cap (`ground.max_height_m`): points just above the cap lie over its centre,
+    /// Cut by the height cap ([`Limits::max_height_m`]): points just above the cap lie over its centre,
     /// so it is the stub of a taller object and never the robot.
     pub cut: bool,
 }
