@@ -1,0 +1,159 @@
+//! Robots other than the TurtleBot 4: the detector's limits follow the robot description
+//! (`target.urdf`), so a 0.6 m tall robot (`assets/turtlebot4_payload.urdf`, the TurtleBot 4 with a
+//! payload box) driving the demo paths is found as often as the TurtleBot with no other config change.
+//!
+//! Each run is simulated in memory and scored against the simulator's truth
+//! (`startrack::experiment::run_simulated`), the runs in parallel. Release mode: `cargo test --release
+//! --test robots`.
+
+use std::path::PathBuf;
+
+use rayon::prelude::*;
+use startrack::config::Config;
+use startrack::detect::limits::{self, Limits};
+use startrack::detect::{Detector, PriorSource};
+use startrack::geometry::Plane;
+use startrack::sim::{Scenario, Trajectory};
+use startrack::{RobotModel, Sensor};
+
+fn tall_urdf() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/turtlebot4_payload.urdf")
+}
+
+/// The seeds the rates are summed over.
+const SEEDS: [u64; 4] = [0, 1, 2, 3];
+/// The D435i's frame rate in these runs: the same paths at a fifth of the demo's 30 Hz, so that the
+/// test keeps to its time budget on 2 cores. The detector sees each frame on its own (the ground plane
+/// is fitted on the first), so the detection rate per frame does not depend on the frame rate.
+const D435I_RATE_HZ: f64 = 6.0;
+
+/// Detected and visible frames (≥ 50 robot points), and false detections, of one run.
+#[derive(Debug, Clone, Copy, Default)]
+struct Counts {
+    detected: usize,
+    visible: usize,
+    false_detections: usize,
+}
+
+/// Runs the demo scenario for `sensor` × `trajectory` × `seed` with the robot `urdf` (None: the
+/// shipped TurtleBot 4) and the preset whose only change is `target.urdf`.
+fn run(sensor: Sensor, trajectory: &Trajectory, seed: u64, urdf: Option<&PathBuf>) -> Counts {
+    let mut scenario = Scenario {
+        seed,
+        ..Scenario::preset(sensor, trajectory.clone())
+    };
+    scenario.stereo.rate_hz = D435I_RATE_HZ;
+    let mut config = Config::preset(sensor);
+    let robot = match urdf {
+        Some(p) => {
+            scenario.robot.urdf = Some(p.clone());
+            config.target.urdf = Some(p.clone());
+            RobotModel::from_urdf_file(p).unwrap()
+        }
+        None => RobotModel::turtlebot4(),
+    };
+    scenario.robot.name = robot.name.clone();
+    let m = startrack::experiment::run_simulated(&scenario, &config, &robot, |_, _| {})
+        .expect("the scenario runs")
+        .metrics;
+    Counts {
+        detected: m.detected_visible_frames.unwrap_or(0),
+        visible: m.visible_frames,
+        false_detections: m.false_detections.unwrap_or(0),
+    }
+}
+
+/// The tall robot's detection rate on both sensors × both demo paths, summed over `SEEDS`, is within
+/// 2 points of the TurtleBot 4's, and it is not reported more often where it is not.
+#[test]
+fn a_tall_robot_is_found_as_often_as_the_turtlebot() {
+    let tall = tall_urdf();
+    let cases: Vec<(Sensor, Trajectory, u64, bool)> = Sensor::ALL
+        .iter()
+        .flat_map(|&s| [(s, Trajectory::straight()), (s, Trajectory::turn())])
+        .flat_map(|(s, t)| SEEDS.iter().map(move |&seed| (s, t.clone(), seed)))
+        .flat_map(|(s, t, seed)| [(s, t.clone(), seed, false), (s, t, seed, true)])
+        .collect();
+    let counts: Vec<Counts> = cases
+        .par_iter()
+        .map(|(s, t, seed, is_tall)| run(*s, t, *seed, is_tall.then_some(&tall)))
+        .collect();
+    for sensor in Sensor::ALL {
+        for trajectory in ["straight", "turn"] {
+            let sum = |want_tall: bool| {
+                let mut c = Counts::default();
+                for ((s, t, _, is_tall), n) in cases.iter().zip(&counts) {
+                    if *s == sensor && t.name == trajectory && *is_tall == want_tall {
+                        c.detected += n.detected;
+                        c.visible += n.visible;
+                        c.false_detections += n.false_detections;
+                    }
+                }
+                c
+            };
+            let (turtlebot, tall) = (sum(false), sum(true));
+            let rate = |c: &Counts| c.detected as f64 / c.visible.max(1) as f64;
+            eprintln!(
+                "{sensor} {trajectory}: turtlebot4 {:.1} % ({}/{}, {} false), tall {:.1} % ({}/{}, {} false)",
+                100.0 * rate(&turtlebot),
+                turtlebot.detected,
+                turtlebot.visible,
+                turtlebot.false_detections,
+                100.0 * rate(&tall),
+                tall.detected,
+                tall.visible,
+                tall.false_detections
+            );
+            let what = format!("{sensor} {trajectory}: turtlebot4 {turtlebot:?}, tall {tall:?}");
+            assert!(tall.visible >= 100, "{what}");
+            assert!((rate(&tall) - rate(&turtlebot)).abs() <= 0.02, "{what}");
+            assert!(
+                tall.false_detections <= turtlebot.false_detections + tall.visible / 100,
+                "{what}"
+            );
+        }
+    }
+}
+
+/// The derived limits follow the robot: the tall robot's cap is above its 0.6 m top, its prior is its
+/// own box, and the TurtleBot 4's cap stays below the tall robot's payload.
+#[test]
+fn limits_follow_the_urdf() {
+    let plane = |s: Sensor| match s {
+        Sensor::Cube1 => Plane::from_coefficients([0.0, 0.0, 1.0, 1.0]).unwrap(),
+        Sensor::D435i => Plane::from_coefficients([0.0, 1.0, 0.0, -0.5]).unwrap(),
+    };
+    for sensor in Sensor::ALL {
+        let mut config = Config::preset(sensor);
+        let turtlebot = Detector::from_plane(&config, plane(sensor)).unwrap();
+        assert_eq!(turtlebot.prior().source, PriorSource::Shipped);
+        config.target.urdf = Some(tall_urdf());
+        let tall = Detector::from_plane(&config, plane(sensor)).unwrap();
+        let model = RobotModel::from_urdf_file(&tall_urdf()).unwrap();
+        assert!((model.height_m() - 0.6).abs() < 1e-9);
+        assert_eq!(*tall.limits(), Limits::derived(&config, &model));
+        let (cap_tb, cap_tall) = (
+            turtlebot.limits().max_height_m.unwrap(),
+            tall.limits().max_height_m.unwrap(),
+        );
+        assert!(cap_tb > 0.349 && cap_tb < 0.45, "{:?}", turtlebot.limits());
+        assert!(cap_tall > 0.6 && cap_tall < 0.7, "{:?}", tall.limits());
+        assert!((tall.prior().features[0] - 0.595).abs() < 1e-9);
+        eprintln!(
+            "{sensor}: turtlebot4 {:?}, tall {:?}",
+            turtlebot.limits(),
+            tall.limits()
+        );
+    }
+}
+
+/// The noise figures the limits are derived from are the simulator's (and `docs/sensors.md`'s).
+#[test]
+fn noise_figures_match_the_simulator() {
+    let lidar = startrack::sim::lidar::LidarModel::default();
+    assert_eq!(lidar.range_sigma_m, limits::CUBE1_RANGE_SIGMA_M);
+    let stereo = startrack::sim::stereo::StereoModel::default();
+    assert_eq!(stereo.subpixel_px, limits::D435I_SUBPIXEL_PX);
+    assert_eq!(stereo.fx_px, limits::D435I_FOCAL_PX);
+    assert_eq!(stereo.baseline_m, limits::D435I_BASELINE_M);
+}
