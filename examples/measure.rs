@@ -2,14 +2,14 @@
 //! the library pipeline (`startrack::experiment::run_simulated`), evaluated by `startrack::eval`. Env: SENSOR, TRAJ, SEED, SEEDS
 //! (a range `0-9` or a list `0,3,5`: every run on each seed, then the aggregate per sensor and
 //! trajectory), PAPER (start from the paper's settings), EPS, MINPTS, N,
-//! REFIT, SIGMA_M, SEL (lowest_cost|near_track), GATE, CMIN (target.min_points), HMIN, HMAX, CGATE,
-//! MAXPTS, LMIN (target.min_length_m), HCAP (ground.max_height_m), JSTART, MAXCOST, PPRIOR (paper f_p),
+//! REFIT, SIGMA_M, CMIN (target.min_points), HMIN, HMAX, CGATE,
+//! MAXPTS, LMIN (target.min_length_m), HCAP (ground.max_height_m), MAXCOST, PPRIOR (paper f_p),
 //! LIMITS (config|robot: `target.limits`), CUTBAND, CUTR (`ground.cut_band_m`, `ground.cut_radius_m`),
 //! URDF, ROBOT (a URDF driven as the robot: the scenario's robot, `target.urdf` and the tracker's and
 //! evaluator's model), VERBOSE (the frames where the robot was missed). The preset comments in src/config.rs cite its figures; run it with
 //! `cargo run --release --example measure` (add e.g. `PAPER=true` or `SEED=1` in front).
 use rayon::prelude::*;
-use startrack::config::{Config, LimitSource, Selection};
+use startrack::config::{Config, LimitSource};
 use startrack::detect::Candidate;
 use startrack::experiment::run_simulated;
 use startrack::io::truth::TruthRow;
@@ -55,27 +55,14 @@ fn config_for(sensor: Sensor) -> Config {
     if let Some(e) = env("SIGMA_M") {
         c.tracker.sigma_m_m = e;
     }
-    if let Some(e) = env::<String>("SEL") {
-        c.target.selection = if e == "near_track" {
-            Selection::NearTrack
-        } else {
-            Selection::LowestCost
-        };
-    }
     if env::<bool>("URDF").unwrap_or(false) {
         c.target.urdf = Some(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/turtlebot4.urdf").into());
-    }
-    if let Some(e) = env("GATE") {
-        c.target.gate_m = e;
     }
     if env::<bool>("PPRIOR").unwrap_or(false) {
         c.target.features = startrack::config::TargetConfig::default().features;
     }
     if let Some(e) = env("MAXCOST") {
         c.target.max_cost = e;
-    }
-    if let Some(e) = env("JSTART") {
-        c.target.start_max_cost = Some(e);
     }
     if let Some(e) = env("HCAP") {
         c.ground.max_height_m = Some(e);

@@ -311,22 +311,6 @@ pub struct TargetConfig {
     /// noise, each formula in `detect::limits`; a number in `ground.max_height_m`, or a
     /// `min_length_m` above 0, overrides the derived value).
     pub limits: LimitSource,
-    /// Which cluster is the robot: `lowest_cost` (the paper: the lowest cost J ≤ γ3 anywhere) or
-    /// `near_track` (when the caller passes a track's predicted position, only clusters whose box
-    /// centre lies within `gate_m` of it, horizontally in the floor frame, are eligible; without a
-    /// track it is `lowest_cost`). Default `lowest_cost`.
-    pub selection: Selection,
-    /// The `near_track` gate radius, in metres (default 0.3): the robot moves ≤ 0.3 m/s, so it is
-    /// well inside between two frames; clutter farther than this from the track is never chosen.
-    pub gate_m: f64,
-    /// The `near_track` gate widens by this many position stds of the predicted track (default 3), so
-    /// a coasting track whose prediction drifts still finds the robot again.
-    pub gate_std_factor: f64,
-    /// With `near_track` and no track (no hint), the robot must have J ≤ this to start one, so that a
-    /// track does not start (and stay, gated) on robot-like clutter (default none: γ3 = `max_cost`).
-    /// `"none"` in a file unsets it.
-    #[serde(with = "number_or_none")]
-    pub start_max_cost: Option<f64>,
     /// Clusters with fewer points are not candidates (default 1: the paper keeps every cluster).
     pub min_points: usize,
     /// Clusters whose longest box edge l1 is shorter than this are not candidates, in metres
@@ -347,17 +331,6 @@ pub enum LimitSource {
     Robot,
 }
 
-/// How the detector picks the robot among the clusters (`target.selection`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Selection {
-    /// The paper: the lowest-cost cluster with J ≤ γ3.
-    LowestCost,
-    /// As `LowestCost` among the clusters within `target.gate_m` of the track's predicted position,
-    /// when there is a track.
-    NearTrack,
-}
-
 impl Default for TargetConfig {
     fn default() -> Self {
         Self {
@@ -366,10 +339,6 @@ impl Default for TargetConfig {
             max_cost: 1.0,
             urdf: None,
             limits: LimitSource::Config,
-            selection: Selection::LowestCost,
-            gate_m: 0.3,
-            gate_std_factor: 3.0,
-            start_max_cost: None,
             min_points: 1,
             min_length_m: 0.0,
         }
@@ -602,16 +571,6 @@ impl Config {
             return Err(invalid("target.weights", "must be finite and non-negative"));
         }
         positive("target.max_cost", t.max_cost)?;
-        positive("target.gate_m", t.gate_m)?;
-        if let Some(j) = t.start_max_cost {
-            positive("target.start_max_cost", j)?;
-        }
-        if !(t.gate_std_factor.is_finite() && t.gate_std_factor >= 0.0) {
-            return Err(invalid(
-                "target.gate_std_factor",
-                format!("must be a non-negative number, got {}", t.gate_std_factor),
-            ));
-        }
         if !(t.min_length_m.is_finite() && t.min_length_m >= 0.0) {
             return Err(invalid(
                 "target.min_length_m",
@@ -725,7 +684,6 @@ mod tests {
             assert_eq!(paper.ground.sample_size, 10);
             assert_eq!(paper.ground.remove_m, 0.02);
             let mut preset = Config::preset(sensor);
-            assert_eq!(preset.target.selection, Selection::LowestCost);
             // The limits and the prior come from the robot; γ3 is the paper's.
             assert_eq!(preset.target.limits, LimitSource::Robot);
             assert_eq!(preset.target.features, None);
@@ -748,19 +706,10 @@ mod tests {
     #[test]
     fn new_target_and_ground_keys_are_validated_by_name() {
         type Change = fn(&mut Config);
-        let cases: [(Change, &str); 8] = [
+        let cases: [(Change, &str); 5] = [
             (
                 |c| c.ground.max_height_m = Some(0.01),
                 "ground.max_height_m",
-            ),
-            (
-                |c| c.target.start_max_cost = Some(0.0),
-                "target.start_max_cost",
-            ),
-            (|c| c.target.gate_m = 0.0, "target.gate_m"),
-            (
-                |c| c.target.gate_std_factor = -1.0,
-                "target.gate_std_factor",
             ),
             (|c| c.target.min_length_m = f64::NAN, "target.min_length_m"),
             (|c| c.ground.refit_iterations = 0, "ground.refit_iterations"),
@@ -776,14 +725,13 @@ mod tests {
             let err = c.validate().unwrap_err().to_string();
             assert!(err.contains(key), "{err}");
         }
-        let c =
-            Config::preset_with_overrides(Sensor::Cube1, "[target]\nselection = \"lowest_cost\"\n")
-                .unwrap();
-        assert_eq!(c.target.selection, Selection::LowestCost);
-        assert!(
-            Config::preset_with_overrides(Sensor::Cube1, "[target]\nselection = \"nearest\"\n")
-                .is_err()
-        );
+        // `target.selection` (the detector-side track gate) is gone: the track manager takes
+        // every candidate. An old file naming it gets an error that names the key.
+        let err =
+            Config::preset_with_overrides(Sensor::Cube1, "[target]\nselection = \"near_track\"\n")
+                .unwrap_err()
+                .to_string();
+        assert!(err.contains("selection"), "{err}");
     }
 
     #[test]

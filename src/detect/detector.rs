@@ -14,9 +14,9 @@
 //! `target.min_points` and a minimum length drop small clusters from the candidates. With
 //! `target.limits = "robot"` (the presets) the cap, the cut test and the minimum length are derived
 //! from the robot description and the sensor's noise ([`Limits`], formulas in
-//! [`super::limits`]); `target.selection = "near_track"` with [`Detector::detect_near`] restricts the robot
-//! to the clusters near a track's predicted position ([`DetectHint`]), with `target.start_max_cost`
-//! for a new track.
+//! [`super::limits`]). Choosing among the candidates with the help of tracks is the track manager's
+//! job (`crate::track::TrackManager`): every candidate is returned with its points
+//! ([`Detector::candidate_points`]).
 
 use std::path::PathBuf;
 
@@ -30,7 +30,7 @@ use super::limits::Limits;
 use super::obb::fit_box;
 use super::{Candidate, Detection};
 use crate::cloud::PointCloud;
-use crate::config::{Config, Selection};
+use crate::config::Config;
 use crate::geometry::{FloorFrame, Plane};
 use crate::robot::{RobotError, RobotModel};
 
@@ -135,16 +135,6 @@ pub struct FrameDetection {
     pub stats: DetectStats,
 }
 
-/// Where a track expects the robot: what `target.selection = "near_track"` gates on (the tracker's
-/// prediction gives it: `track::Prediction::hint`).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct DetectHint {
-    /// The predicted centre, horizontally in the floor frame, in metres.
-    pub center_floor_m: [f64; 2],
-    /// The prediction's position std sqrt((pxx + pyy)/2), in metres (widens the gate).
-    pub pos_std_m: f64,
-}
-
 /// The grid cell of a floor-frame point, for cells of `size` metres.
 fn grid_cell(q: &[f64; 2], size: f64) -> [i64; 2] {
     [(q[0] / size).floor() as i64, (q[1] / size).floor() as i64]
@@ -164,10 +154,6 @@ pub struct Detector {
     max_height_m: f64,
     weights: [f64; 7],
     max_cost: f64,
-    selection: Selection,
-    gate_m: f64,
-    gate_std_factor: f64,
-    start_max_cost: f64,
     min_points: usize,
     dbscan: Dbscan,
     kept: Vec<[f32; 3]>,
@@ -224,13 +210,6 @@ impl Detector {
             max_height_m: limits.max_height_m.unwrap_or(f64::INFINITY),
             weights: config.target.weights,
             max_cost: config.target.max_cost,
-            selection: config.target.selection,
-            gate_m: config.target.gate_m,
-            gate_std_factor: config.target.gate_std_factor,
-            start_max_cost: config
-                .target
-                .start_max_cost
-                .unwrap_or(config.target.max_cost),
             min_points: config.target.min_points,
             dbscan,
             kept: Vec::new(),
@@ -261,24 +240,15 @@ impl Detector {
         &self.limits
     }
 
-    /// Finds the robot in one cloud (paper Algorithm 1, detection), without a track: the lowest-cost
-    /// cluster with J ≤ γ3 whatever `target.selection` says.
+    /// Finds the robot in one cloud (paper Algorithm 1, detection): every cluster that passes the
+    /// size filters is a candidate, scored and sorted by cost; the robot is the lowest-cost one with
+    /// J ≤ γ3 that the height cap did not cut.
     pub fn detect(&mut self, cloud: &PointCloud) -> FrameDetection {
-        self.detect_near(cloud, None)
-    }
-
-    /// Finds the robot in one cloud; with `target.selection = "near_track"` and a `hint`, only the
-    /// clusters within `target.gate_m` + `target.gate_std_factor` × the hint's position std of the hint
-    /// (horizontally, floor frame) may be the robot, and without a hint the robot needs
-    /// J ≤ `target.start_max_cost` (a track starts on it).
-    /// `candidates` lists every cluster of at least `target.min_points` points and the minimum length
-    /// ([`Detector::limits`]).
-    pub fn detect_near(&mut self, cloud: &PointCloud, hint: Option<&DetectHint>) -> FrameDetection {
         let mut stats = self.crop(cloud);
         // Cannot fail: the kept points lie in the area, whose extent `from_plane` checked.
         stats.clusters = self.dbscan.cluster(&self.kept).unwrap_or(0);
         let scored = self.score(stats.clusters);
-        let detection = self.select(&scored, hint);
+        let detection = self.select(&scored);
         FrameDetection {
             detection,
             candidates: scored,
@@ -407,29 +377,11 @@ impl Detector {
     }
 
     /// The robot among the `scored` candidates: the lowest cost with J ≤ γ3 that is not a cut
-    /// object, within the hint's gate under `near_track` (and J ≤ `start_max_cost` without a hint).
-    fn select(&self, scored: &[Candidate], hint: Option<&DetectHint>) -> Option<Detection> {
-        let gate = match (self.selection, hint) {
-            (Selection::NearTrack, Some(h)) => Some((
-                h.center_floor_m,
-                self.gate_m + self.gate_std_factor * h.pos_std_m.max(0.0),
-            )),
-            _ => None,
-        };
-        let eligible = |c: &Candidate| {
-            gate.is_none_or(|(at, r)| {
-                (c.center_floor.x - at[0]).hypot(c.center_floor.y - at[1]) <= r
-            })
-        };
-        let i = scored
-            .iter()
-            .position(|c| eligible(c) && c.may_be_robot(self.max_cost))?;
-        let max_cost = match (self.selection, hint) {
-            (Selection::NearTrack, None) => self.max_cost.min(self.start_max_cost),
-            _ => self.max_cost,
-        };
+    /// object.
+    fn select(&self, scored: &[Candidate]) -> Option<Detection> {
+        let i = scored.iter().position(|c| c.may_be_robot(self.max_cost))?;
         let best = &scored[i];
-        (best.cost <= max_cost).then(|| Detection {
+        Some(Detection {
             points: self.candidate_points(i).to_vec(),
             robot: best.clone(),
             others: scored

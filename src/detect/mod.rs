@@ -19,7 +19,7 @@ use nalgebra::{Matrix3, Vector3};
 
 pub use dbscan::{Dbscan, DbscanError, NOISE};
 pub use detector::{
-    DetectError, DetectHint, DetectStats, Detector, FrameDetection, Prior, PriorSource, robot_of,
+    DetectError, DetectStats, Detector, FrameDetection, Prior, PriorSource, robot_of,
 };
 pub use ground::{GroundError, GroundFit, fit_ground_plane, refine_plane};
 pub use limits::Limits;

@@ -625,7 +625,9 @@ mod tests {
         let robot = Scene::at(&[([2.0, 0.0], 0.2)]);
         // Frames 0 and 1: tentative, not reported; frame 2: 3 of 3, confirmed.
         for k in 0..3 {
-            let out = m.step(k, k as f64 * 0.1, &robot.offers(), &floor()).unwrap();
+            let out = m
+                .step(k, k as f64 * 0.1, &robot.offers(), &floor())
+                .unwrap();
             assert_eq!(out.associations, [Some(1)], "frame {k}");
             let confirmed = k + 1 >= m.config.manager.confirm_hits;
             assert_eq!(out.track.status.has_track(), confirmed, "frame {k}");
@@ -637,7 +639,8 @@ mod tests {
         assert_eq!(out.associations, [Some(1), Some(2)]);
         assert_eq!(out.reported_id, Some(1));
         for k in 4..8 {
-            m.step(k, k as f64 * 0.1, &robot.offers(), &floor()).unwrap();
+            m.step(k, k as f64 * 0.1, &robot.offers(), &floor())
+                .unwrap();
         }
         assert_eq!(m.tracks().len(), 1, "{:?}", m.tracks());
         assert_eq!(m.tracks()[0].id, 1);
@@ -651,7 +654,8 @@ mod tests {
         let mut m = manager();
         for k in 0..4 {
             let robot = Scene::at(&[([2.0, 0.0], 0.2)]);
-            m.step(k, k as f64 * 0.1, &robot.offers(), &floor()).unwrap();
+            m.step(k, k as f64 * 0.1, &robot.offers(), &floor())
+                .unwrap();
         }
         // 0.4 m in 0.1 s (4 m/s): inside a loose gate, but no robot drives that fast.
         let jumped = Scene::at(&[([2.0, 0.4], 0.2)]);
@@ -667,7 +671,8 @@ mod tests {
         let mut m = manager();
         let robot = Scene::at(&[([2.0, 0.0], 0.2)]);
         for k in 0..4 {
-            m.step(k, k as f64 * 0.1, &robot.offers(), &floor()).unwrap();
+            m.step(k, k as f64 * 0.1, &robot.offers(), &floor())
+                .unwrap();
         }
         let coast = m.config.max_coast_s;
         let out = m.step(4, 0.3 + coast * 0.5, &[], &floor()).unwrap();
@@ -696,7 +701,11 @@ mod tests {
             let on_robot = (p.x - 2.5).abs() < 0.15 && (p.y - robot.0[1]).abs() < 0.15;
             if 0.2 * t >= 0.2 + 0.05 {
                 moved_at.get_or_insert(k);
-                assert!(on_robot, "frame {k}: reported {p} with the robot at {:?}", robot.0);
+                assert!(
+                    on_robot,
+                    "frame {k}: reported {p} with the robot at {:?}",
+                    robot.0
+                );
             } else if k >= 2 && 0.2 * t < 0.15 {
                 // Before it has moved, the better-scoring static bin is the robot.
                 assert!((p - Vector2::new(1.5, 1.0)).norm() < 0.15, "frame {k}: {p}");
@@ -714,7 +723,10 @@ mod tests {
             let mut m = manager();
             let mut out = None;
             for k in 0..10 {
-                out = Some(m.step(k, k as f64 * 0.1, &scene.offers(), &floor()).unwrap());
+                out = Some(
+                    m.step(k, k as f64 * 0.1, &scene.offers(), &floor())
+                        .unwrap(),
+                );
             }
             let p = out.unwrap().track.estimate.unwrap().position();
             assert!((p - Vector2::new(2.5, -0.5)).norm() < 0.15, "{p}");

@@ -15,7 +15,7 @@ use super::contour::{Contour, extract_contour};
 use super::iekf::{IekfOptions, update};
 use super::model::{Estimate, Model, predict};
 use crate::config::TrackerConfig;
-use crate::detect::{DetectHint, Detection};
+use crate::detect::Detection;
 use crate::geometry::FloorFrame;
 use crate::robot::RobotModel;
 
@@ -101,18 +101,6 @@ impl Prediction {
             Some(Ok(track)) => Some(&track.estimate),
             _ => None,
         }
-    }
-
-    /// Where the detector should look for the robot (`target.selection = "near_track"`): the
-    /// predicted centre and its position std; `None` without a track.
-    pub fn hint(&self) -> Option<DetectHint> {
-        self.estimate().map(|e| {
-            let p = e.position();
-            DetectHint {
-                center_floor_m: [p.x, p.y],
-                pos_std_m: e.pos_std_m(),
-            }
-        })
     }
 }
 
@@ -453,7 +441,7 @@ mod tests {
         // Without a track: no gate.
         let mut fresh = tracker.clone();
         let prediction = fresh.predict(0, 0.0).unwrap();
-        assert!(prediction.hint().is_none());
+        assert!(prediction.estimate().is_none());
         let (_, ungated) = fresh.update(prediction, Some(&detection), &floor);
         assert_eq!(ungated.gated_out, 0);
         let outlier = |p: &Vector2<f64>| (p - Vector2::new(2.0, 0.8)).norm() < 1e-6;
@@ -466,8 +454,8 @@ mod tests {
             .collect();
         tracker.step(0, 0.0, Some(&robot)).unwrap();
         let prediction = tracker.predict(1, 0.1).unwrap();
-        let hint = prediction.hint().unwrap();
-        assert!((hint.center_floor_m[0] - 2.0).abs() < 0.05, "{hint:?}");
+        let predicted = prediction.estimate().unwrap().position();
+        assert!((predicted.x - 2.0).abs() < 0.05, "{predicted}");
         let (out, gated) = tracker.update(prediction, Some(&detection), &floor);
         assert_eq!(out.status, TrackStatus::Tracking);
         assert_eq!(gated.gated_out, 1);
