@@ -1,6 +1,9 @@
 //! Criterion benches of the tracker's hot paths: one IEKF update (information form) with 60 contour
 //! points, paper and reference presets, and one predict. Seeded synthetic input: a 0.17 m circle seen
-//! from one side, 2 cm noise, the prior from the previous frame of a converged track.
+//! from one side, 2 cm noise, the prior from the previous frame of a converged track. Track
+//! management: the assignment of 10 candidates to 5 tracks, and one frame with one robot through the
+//! single-track path (contour + `Tracker`) and through the `TrackManager`
+//! (`examples/step_instructions.rs` counts their instructions under callgrind).
 //!
 //! `cargo bench --bench track`
 
@@ -9,7 +12,10 @@ use nalgebra::Vector2;
 use rand::{RngExt, SeedableRng};
 use startrack::RobotModel;
 use startrack::config::{TrackerConfig, TrackerPreset};
-use startrack::track::{IekfOptions, Model, Tracker, predict, update};
+use startrack::geometry::{FloorFrame, Plane};
+use startrack::track::{
+    Assigner, IekfOptions, Model, Offer, TrackManager, Tracker, extract_contour, predict, update,
+};
 
 fn points(c: Vector2<f64>, m: usize, rng: &mut rand_chacha::ChaCha8Rng) -> Vec<Vector2<f64>> {
     let towards = (-c).y.atan2(-c.x);
@@ -60,5 +66,78 @@ fn bench(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, bench);
+/// Sensor-frame points (Cube convention, floor at z = −1) of the sensor-facing half of a 0.17 m
+/// cylinder at floor (x, y), 4 cm high, 600 points with 1 cm noise.
+fn robot_cluster(x: f64, y: f64, rng: &mut rand_chacha::ChaCha8Rng) -> Vec<[f32; 3]> {
+    let towards = (-y).atan2(-x);
+    (0..600)
+        .map(|j| {
+            let a = towards + std::f64::consts::PI * (j as f64 / 599.0 - 0.5);
+            let mut g = || (rng.random::<f64>() - 0.5) * 0.02 * 3f64.sqrt();
+            let (px, py) = (x + 0.17 * a.cos() + g(), y + 0.17 * a.sin() + g());
+            let z = 0.02 + 0.06 * (j % 7) as f64 / 6.0;
+            [(-py) as f32, px as f32, (z - 1.0) as f32]
+        })
+        .collect()
+}
+
+fn bench_management(c: &mut Criterion) {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let (tracks, candidates) = (5, 10);
+    let costs: Vec<Option<f64>> = (0..tracks * candidates)
+        .map(|_| rng.random_bool(0.5).then(|| rng.random_range(0.0..9.0)))
+        .collect();
+    let mut assigner = Assigner::default();
+    let mut out = Vec::new();
+    c.bench_function("assign_10_candidates_5_tracks", |b| {
+        b.iter(|| {
+            assigner.assign(
+                std::hint::black_box(&costs),
+                tracks,
+                candidates,
+                10.0,
+                &mut out,
+            )
+        })
+    });
+
+    let robot = RobotModel::turtlebot4();
+    let config = TrackerConfig::default();
+    let plane = Plane::from_coefficients([0.0, 0.0, 1.0, 1.0]).unwrap();
+    let floor = FloorFrame::new(&plane, &nalgebra::Vector3::y()).unwrap();
+    let cluster = robot_cluster(2.0, 0.0, &mut rng);
+    let offer = [Offer {
+        centre_m: [2.05, 0.0],
+        cost: 0.2,
+        points: &cluster,
+    }];
+    let mut tracker = Tracker::new(&config, &robot).unwrap();
+    let mut manager = TrackManager::new(&config, &robot).unwrap();
+    for k in 0..10 {
+        let contour = extract_contour(&cluster, &floor, &config.contour, None);
+        tracker
+            .step(k, k as f64 * 0.1, Some(&contour.points))
+            .unwrap();
+        manager.step(k, k as f64 * 0.1, &offer, &floor).unwrap();
+    }
+    let mut k = 10;
+    c.bench_function("frame_one_robot_tracker", |b| {
+        b.iter(|| {
+            k += 1;
+            let prediction = tracker.predict(k, k as f64 * 0.1).unwrap();
+            let gate = prediction.estimate().map(|e| (e, tracker.model()));
+            let contour = extract_contour(&cluster, &floor, &config.contour, gate);
+            tracker.update_points(prediction, Some(&contour.points))
+        })
+    });
+    let mut k = 10;
+    c.bench_function("frame_one_robot_manager", |b| {
+        b.iter(|| {
+            k += 1;
+            manager.step(k, k as f64 * 0.1, &offer, &floor).unwrap()
+        })
+    });
+}
+
+criterion_group!(benches, bench, bench_management);
 criterion_main!(benches);
