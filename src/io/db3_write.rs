@@ -53,7 +53,7 @@ pub struct Db3Recorder {
     path: PathBuf,
     conn: Connection,
     topics: HashMap<String, i64>,
-    definitions: Vec<&'static str>,
+    definitions: Vec<String>,
     encoder: Encoder,
 }
 
@@ -91,13 +91,13 @@ impl Db3Recorder {
     fn topic(
         &mut self,
         topic: &str,
-        type_name: &'static str,
-        definition: fn() -> String,
+        type_name: &str,
+        definition: &dyn Fn() -> String,
     ) -> Result<i64, Db3WriteError> {
         if let Some(&id) = self.topics.get(topic) {
             return Ok(id);
         }
-        if !self.definitions.contains(&type_name) {
+        if !self.definitions.iter().any(|d| d == type_name) {
             self.conn
                 .execute(
                     "INSERT INTO message_definitions (topic_type, encoding, \
@@ -105,7 +105,7 @@ impl Db3Recorder {
                     (type_name, definition()),
                 )
                 .map_err(|e| self.err(e))?;
-            self.definitions.push(type_name);
+            self.definitions.push(type_name.to_string());
         }
         self.conn
             .execute(
@@ -120,7 +120,19 @@ impl Db3Recorder {
     }
 
     fn insert(&mut self, topic_id: i64, stamp_s: f64) -> Result<(), Db3WriteError> {
-        let t = i64::try_from(stamp_ns(stamp_s)).unwrap_or(i64::MAX);
+        let data = std::mem::take(&mut self.encoder);
+        let result = self.insert_bytes(topic_id, stamp_ns(stamp_s), data.as_bytes());
+        self.encoder = data;
+        result
+    }
+
+    fn insert_bytes(
+        &mut self,
+        topic_id: i64,
+        time_ns: u64,
+        data: &[u8],
+    ) -> Result<(), Db3WriteError> {
+        let t = i64::try_from(time_ns).unwrap_or(i64::MAX);
         let mut stmt = self
             .conn
             .prepare_cached("INSERT INTO messages (topic_id, timestamp, data) VALUES (?1, ?2, ?3)")
@@ -128,7 +140,7 @@ impl Db3Recorder {
                 path: self.path.clone(),
                 source: e,
             })?;
-        stmt.execute((topic_id, t, self.encoder.as_bytes()))
+        stmt.execute((topic_id, t, data))
             .map_err(|e| Db3WriteError::Sqlite {
                 path: self.path.clone(),
                 source: e,
@@ -144,7 +156,7 @@ impl Db3Recorder {
         stamp_s: f64,
         cloud: &PointCloud,
     ) -> Result<(), Db3WriteError> {
-        let id = self.topic(topic, "sensor_msgs/msg/PointCloud2", pointcloud2_def)?;
+        let id = self.topic(topic, "sensor_msgs/msg/PointCloud2", &pointcloud2_def)?;
         pointcloud2::encode_cdr(&mut self.encoder, stamp_s, frame_id, cloud);
         self.insert(id, stamp_s)
     }
@@ -157,7 +169,7 @@ impl Db3Recorder {
         stamp_s: f64,
         odom: &OdometryData,
     ) -> Result<(), Db3WriteError> {
-        let id = self.topic(topic, "nav_msgs/msg/Odometry", odometry_def)?;
+        let id = self.topic(topic, "nav_msgs/msg/Odometry", &odometry_def)?;
         encode_odometry(&mut self.encoder, stamp_s, frame_id, odom);
         self.insert(id, stamp_s)
     }
@@ -173,10 +185,24 @@ impl Db3Recorder {
         let id = self.topic(
             topic,
             "geometry_msgs/msg/PolygonStamped",
-            polygon_stamped_def,
+            &polygon_stamped_def,
         )?;
         encode_polygon(&mut self.encoder, stamp_s, frame_id, polygon_m);
         self.insert(id, stamp_s)
+    }
+
+    /// Writes a message serialized elsewhere (CDR bytes) on `topic` at receive time `log_time_ns`
+    /// (see [`super::mcap_write::McapRecorder::write_serialized`]).
+    pub fn write_serialized(
+        &mut self,
+        topic: &str,
+        type_name: &str,
+        definition: &str,
+        log_time_ns: u64,
+        cdr: &[u8],
+    ) -> Result<(), Db3WriteError> {
+        let id = self.topic(topic, type_name, &|| definition.to_string())?;
+        self.insert_bytes(id, log_time_ns, cdr)
     }
 
     /// Commits the rows and closes the file.

@@ -134,7 +134,7 @@ pub fn polygon_stamped_def() -> String {
 pub struct McapRecorder {
     path: PathBuf,
     writer: mcap::Writer<BufWriter<File>>,
-    schemas: HashMap<&'static str, u16>,
+    schemas: HashMap<String, u16>,
     channels: HashMap<String, u16>,
     sequence: u32,
     encoder: Encoder,
@@ -184,8 +184,8 @@ impl McapRecorder {
     fn channel(
         &mut self,
         topic: &str,
-        type_name: &'static str,
-        definition: fn() -> String,
+        type_name: &str,
+        definition: &dyn Fn() -> String,
     ) -> Result<u16, WriteError> {
         if let Some(&id) = self.channels.get(topic) {
             return Ok(id);
@@ -197,7 +197,7 @@ impl McapRecorder {
                     .writer
                     .add_schema(type_name, "ros2msg", definition().as_bytes())
                     .map_err(|e| self.mcap_err(e))?;
-                self.schemas.insert(type_name, id);
+                self.schemas.insert(type_name.to_string(), id);
                 id
             }
         };
@@ -236,7 +236,7 @@ impl McapRecorder {
         stamp_s: f64,
         cloud: &PointCloud,
     ) -> Result<(), WriteError> {
-        let ch = self.channel(topic, "sensor_msgs/msg/PointCloud2", pointcloud2_def)?;
+        let ch = self.channel(topic, "sensor_msgs/msg/PointCloud2", &pointcloud2_def)?;
         pointcloud2::encode_cdr(&mut self.encoder, stamp_s, frame_id, cloud);
         self.write_encoded(ch, stamp_s)
     }
@@ -250,7 +250,7 @@ impl McapRecorder {
         stamp_s: f64,
         odom: &OdometryData,
     ) -> Result<(), WriteError> {
-        let ch = self.channel(topic, "nav_msgs/msg/Odometry", odometry_def)?;
+        let ch = self.channel(topic, "nav_msgs/msg/Odometry", &odometry_def)?;
         encode_odometry(&mut self.encoder, stamp_s, frame_id, odom);
         self.write_encoded(ch, stamp_s)
     }
@@ -266,10 +266,36 @@ impl McapRecorder {
         let ch = self.channel(
             topic,
             "geometry_msgs/msg/PolygonStamped",
-            polygon_stamped_def,
+            &polygon_stamped_def,
         )?;
         encode_polygon(&mut self.encoder, stamp_s, frame_id, polygon_m);
         self.write_encoded(ch, stamp_s)
+    }
+
+    /// Writes a message serialized elsewhere (CDR bytes) on `topic` at receive time `log_time_ns`,
+    /// for types this recorder has no encoder for; `definition` is the schema text (may be empty).
+    pub fn write_serialized(
+        &mut self,
+        topic: &str,
+        type_name: &str,
+        definition: &str,
+        log_time_ns: u64,
+        cdr: &[u8],
+    ) -> Result<(), WriteError> {
+        let ch = self.channel(topic, type_name, &|| definition.to_string())?;
+        self.sequence = self.sequence.wrapping_add(1);
+        let header = mcap::records::MessageHeader {
+            channel_id: ch,
+            sequence: self.sequence,
+            log_time: log_time_ns,
+            publish_time: log_time_ns,
+        };
+        self.writer
+            .write_to_known_channel(&header, cdr)
+            .map_err(|source| WriteError::Mcap {
+                path: self.path.clone(),
+                source,
+            })
     }
 
     /// Writes the summary and closes the file.
