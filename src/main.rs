@@ -51,18 +51,28 @@ fn main() {
 }
 
 /// The error and its causes on one line, `a: b: c`, leaving out a cause whose text the message before
-/// it already ends with (library errors show their I/O cause themselves).
+/// it already ends with (library errors show their I/O cause themselves). A cause of several lines (a
+/// summary and a list of candidates) puts its summary in the chain and its list after it, so the
+/// first line stays the whole story and the list is never glued to a later cause.
 fn error_chain(e: &anyhow::Error) -> String {
     let mut line = String::new();
+    let mut seen = String::new();
+    let mut details = String::new();
     for cause in e.chain() {
         let text = cause.to_string();
-        if line.ends_with(&text) {
+        if seen.ends_with(&text) {
             continue;
         }
+        seen.push_str(&text);
+        let (first, rest) = text.split_once('\n').unwrap_or((&text, ""));
         if !line.is_empty() {
             line.push_str(": ");
         }
-        line.push_str(&text);
+        line.push_str(first);
+        if !rest.is_empty() {
+            details.push('\n');
+            details.push_str(rest);
+        }
     }
-    line
+    line + &details
 }

@@ -301,3 +301,86 @@ fn demo_writes_the_report_the_summary_and_the_figures() {
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(report.contains("tracking.svg") && report.contains("detection_d435i.svg"));
 }
+
+/// The shared real files, found as `tests/io_bags.rs` finds them.
+fn realdata(rel: &str) -> std::path::PathBuf {
+    let shared = match std::env::var("STARTRACK_SHARED") {
+        Ok(p) => std::path::PathBuf::from(p),
+        Err(_) => {
+            let beside = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared");
+            if beside.join("realdata").is_dir() {
+                beside
+            } else {
+                std::path::PathBuf::from("/work/shared")
+            }
+        }
+    };
+    shared.join("realdata").join(rel)
+}
+
+#[test]
+fn realsense_bag_info_and_detect() {
+    let bag = realdata("realsense/single_depth_color_640x480.bag");
+    let b = bag.to_str().unwrap();
+    let info = ok(&["info", b]);
+    for want in [
+        "topic read: /device_0/sensor_0/Depth_0/image/data\n",
+        "frames: 2\n",
+        "point fields: depth image 640x480 mono16\n",
+        "intrinsics: 640x480 fx 390.4315 fy 390.4315 cx 331.3879 cy 242.1873\n",
+        "depth unit: 0.001 m per step",
+    ] {
+        assert!(info.contains(want), "{want}: {info}");
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let out = startrack(&[
+        "detect",
+        b,
+        "--sensor",
+        "d435i",
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    if out.status.success() {
+        assert_eq!(csv_rows(&dir.path().join("detections.csv")).len(), 3);
+    } else {
+        assert!(err.contains("ground plane"), "{err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    }
+    assert!(!err.contains("no PointCloud2"), "{err}");
+}
+
+#[test]
+fn no_usable_topic_is_a_summary_line_then_a_short_list() {
+    let bag = realdata("rosbags-rs/test_bag_mcap");
+    let dir = tempfile::tempdir().unwrap();
+    let out = startrack(&[
+        "detect",
+        bag.to_str().unwrap(),
+        "--topic",
+        "/nope",
+        "--sensor",
+        "d435i",
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    let lines: Vec<&str> = err.trim_end().lines().collect();
+    assert!(lines.len() <= 12 && lines.len() > 2, "{err}");
+    assert!(lines.iter().all(|l| l.chars().count() <= 300), "{err}");
+    // The summary line carries the whole chain; the list follows it, never glued to a cause.
+    assert!(
+        lines[0].starts_with("startrack: error:")
+            && lines[0].contains("test_bag_mcap.mcap")
+            && lines[0].ends_with("no topic `/nope`; the bag has 94 topics:"),
+        "{err}"
+    );
+    assert!(
+        lines[1..]
+            .iter()
+            .all(|l| l.starts_with("  /") || l.starts_with("  ...")),
+        "{err}"
+    );
+}

@@ -1333,3 +1333,299 @@ fn split_rosbag2_directories_read_their_files_in_order() {
     let err = read_all(dir.path(), &OpenOptions::default()).unwrap_err();
     assert!(err.to_string().contains("run_1.mcap"), "{err}");
 }
+
+// ---------------------------------------------------------------------------------------------
+// librealsense's layout: the real D435 `.bag`, and the same layout written as rosbag2
+
+const RS_BAG: &str = "realsense/single_depth_color_640x480.bag";
+const RS_DEPTH: &str = "/device_0/sensor_0/Depth_0/image/data";
+
+fn describe_map(source: &dyn startrack::io::FrameSource) -> BTreeMap<String, String> {
+    source
+        .describe()
+        .into_iter()
+        .filter(|(k, _)| k != "topic" && k != "storage file")
+        .collect()
+}
+
+#[test]
+fn realsense_bag_reads_its_depth_stream_with_intrinsics_and_depth_unit() {
+    let path = realdata(RS_BAG);
+    let mut source = recordings::open(&path, &OpenOptions::default())
+        .unwrap()
+        .unwrap();
+    let d = describe_map(source.as_ref());
+    assert_eq!(d["topic read"], RS_DEPTH);
+    assert_eq!(d["frames"], "2");
+    assert_eq!(d["point fields"], "depth image 640x480 mono16");
+    assert_eq!(
+        d["intrinsics"],
+        "640x480 fx 390.4315 fy 390.4315 cx 331.3879 cy 242.1873"
+    );
+    assert_eq!(
+        d["depth unit"],
+        "0.001 m per step (from /device_0/sensor_0/option/Depth Units/value)"
+    );
+    assert_eq!(
+        d["camera info topic"],
+        "/device_0/sensor_0/Depth_0/info/camera_info"
+    );
+    assert!(
+        d["extrinsics"].starts_with("/device_0/sensor_0/Depth_0/tf/0: translation 0.000000"),
+        "{}",
+        d["extrinsics"]
+    );
+    let frames: Vec<Frame> = source.by_ref().map(|f| f.unwrap()).collect();
+    assert_eq!(frames.len(), 2);
+    // Stamped from the image header (the device clock, ms), not the bag's time from record start.
+    assert!(
+        (frames[0].stamp_s - 360.815089).abs() < 1e-6,
+        "{}",
+        frames[0].stamp_s
+    );
+    assert!(
+        (frames[1].stamp_s - 360.981765).abs() < 1e-6,
+        "{}",
+        frames[1].stamp_s
+    );
+    for f in &frames {
+        assert_eq!(f.cloud.organized, Some((640, 480)));
+        assert!(
+            (280_000..295_000).contains(&f.cloud.len()),
+            "{}",
+            f.cloud.len()
+        );
+        let (lo, hi) = f
+            .cloud
+            .points
+            .iter()
+            .fold((f32::MAX, f32::MIN), |(a, b), p| (a.min(p[2]), b.max(p[2])));
+        assert!(
+            (0.3..0.4).contains(&lo) && (3.0..3.5).contains(&hi),
+            "{lo} {hi}"
+        );
+    }
+    let d = describe_map(source.as_ref());
+    assert_eq!(
+        d["stamps"],
+        "message header stamp for 2 frames, bag receive time for 0 (header stamp zero)"
+    );
+    // --topic names the stream as librealsense does, or its image topic.
+    for topic in ["/device_0/sensor_0/Depth_0", RS_DEPTH] {
+        let options = OpenOptions {
+            topic: Some(topic.into()),
+            ..Default::default()
+        };
+        let again = read_all(&path, &options).unwrap();
+        assert_eq!(again.len(), 2, "{topic}");
+        assert_eq!(again[1].cloud, frames[1].cloud, "{topic}");
+    }
+    // The colour stream is an image but not depth: refused by its encoding, naming file and message.
+    let options = OpenOptions {
+        topic: Some("/device_0/sensor_1/Color_0".into()),
+        ..Default::default()
+    };
+    let err = read_all(&path, &options).unwrap_err().to_string();
+    assert!(
+        err.contains("single_depth_color_640x480.bag") && err.contains("not a depth encoding"),
+        "{err}"
+    );
+}
+
+/// ROS 1 serialization of the librealsense message types → CDR, as `ros2 bag convert` would
+/// (`None` for types the test leaves out).
+fn ros1_to_cdr(type_name: &str, data: &[u8]) -> Option<Vec<u8>> {
+    let mut d = Decoder::ros1(data);
+    let mut e = Encoder::new();
+    let header = |d: &mut Decoder, e: &mut Encoder| {
+        d.u32().unwrap();
+        let (sec, nsec) = (d.u32().unwrap(), d.u32().unwrap());
+        e.i32(sec as i32);
+        e.u32(nsec);
+        e.string(d.string().unwrap());
+    };
+    match type_name {
+        "sensor_msgs/Image" => {
+            header(&mut d, &mut e);
+            e.u32(d.u32().unwrap());
+            e.u32(d.u32().unwrap());
+            e.string(d.string().unwrap());
+            e.u8(d.u8().unwrap());
+            e.u32(d.u32().unwrap());
+            let px = d.byte_sequence().unwrap();
+            e.sequence_len(px.len());
+            e.raw(px);
+        }
+        "sensor_msgs/CameraInfo" => {
+            header(&mut d, &mut e);
+            e.u32(d.u32().unwrap());
+            e.u32(d.u32().unwrap());
+            e.string(d.string().unwrap());
+            let n = d.sequence_len(8).unwrap();
+            e.sequence_len(n);
+            for _ in 0..n + 9 + 9 + 12 {
+                e.f64(d.f64().unwrap());
+            }
+            for _ in 0..6 {
+                e.u32(d.u32().unwrap());
+            }
+            e.bool(d.u8().unwrap() != 0);
+        }
+        "std_msgs/Float32" => e.f32(d.f32().unwrap()),
+        "geometry_msgs/Transform" => {
+            for _ in 0..7 {
+                e.f64(d.f64().unwrap());
+            }
+        }
+        "std_msgs/String" => e.string(d.string().unwrap()),
+        "diagnostic_msgs/KeyValue" => {
+            e.string(d.string().unwrap());
+            e.string(d.string().unwrap());
+        }
+        _ => return None,
+    }
+    assert_eq!(d.remaining(), 0, "{type_name}");
+    Some(e.as_bytes().to_vec())
+}
+
+/// Writes the real librealsense bag's messages as a rosbag2 file (`.mcap` or `.db3` by extension),
+/// topic names kept, types spelt the ROS 2 way; `depth_units` overrides the Depth Units value.
+fn realsense_as_rosbag2(out: &Path, depth_units: Option<f32>) {
+    let mut store = recordings::open_bag(&realdata(RS_BAG)).unwrap().unwrap();
+    let mut mcap = (out.extension().unwrap() == "mcap").then(|| McapRecorder::create(out).unwrap());
+    let mut db3 = (out.extension().unwrap() == "db3")
+        .then(|| startrack::io::db3_write::Db3Recorder::create(out).unwrap());
+    let wanted = vec![true; store.topics().len()];
+    let mut msg = RawMessage::default();
+    while store.next_message(&wanted, &mut msg).unwrap() {
+        let t = store.topics()[msg.topic].clone();
+        let Some(mut cdr) = ros1_to_cdr(&t.type_name, &msg.data) else {
+            continue;
+        };
+        if let (Some(u), true) = (depth_units, t.name.ends_with("Depth Units/value")) {
+            cdr[4..8].copy_from_slice(&u.to_le_bytes());
+        }
+        let ros2_type = t.type_name.replacen('/', "/msg/", 1);
+        if let Some(w) = mcap.as_mut() {
+            w.write_serialized(&t.name, &ros2_type, "", msg.log_time_ns, &cdr)
+                .unwrap();
+        }
+        if let Some(w) = db3.as_mut() {
+            w.write_serialized(&t.name, &ros2_type, "", msg.log_time_ns, &cdr)
+                .unwrap();
+        }
+    }
+    if let Some(w) = mcap {
+        w.finish().unwrap();
+    }
+    if let Some(w) = db3 {
+        w.finish().unwrap();
+    }
+}
+
+#[test]
+fn librealsense_layout_as_rosbag2_reads_like_the_ros1_bag() {
+    let dir = tempfile::tempdir().unwrap();
+    let original = read_all(&realdata(RS_BAG), &OpenOptions::default()).unwrap();
+    for name in ["rs.mcap", "rs.db3"] {
+        let path = dir.path().join(name);
+        realsense_as_rosbag2(&path, None);
+        let source = recordings::open(&path, &OpenOptions::default())
+            .unwrap()
+            .unwrap();
+        let d = describe_map(source.as_ref());
+        assert_eq!(d["topic read"], RS_DEPTH, "{name}");
+        assert_eq!(d["frames"], "2", "{name}");
+        assert_eq!(
+            d["intrinsics"],
+            "640x480 fx 390.4315 fy 390.4315 cx 331.3879 cy 242.1873"
+        );
+        assert!(d["depth unit"].starts_with("0.001 m per step"), "{name}");
+        let frames: Vec<Frame> = source.map(|f| f.unwrap()).collect();
+        assert_eq!(frames, original, "{name}");
+    }
+    // The Depth Units option is applied: half the unit, half the coordinates (exact in binary).
+    let path = dir.path().join("half.mcap");
+    realsense_as_rosbag2(&path, Some(0.0005));
+    let frames = read_all(&path, &OpenOptions::default()).unwrap();
+    assert_eq!(frames.len(), 2);
+    for (f, o) in frames.iter().zip(&original) {
+        assert_eq!(f.stamp_s, o.stamp_s);
+        assert_eq!(f.cloud.len(), o.cloud.len());
+        for (p, q) in f.cloud.points.iter().zip(&o.cloud.points) {
+            assert_eq!(*p, [q[0] / 2.0, q[1] / 2.0, q[2] / 2.0]);
+        }
+    }
+}
+
+#[test]
+fn damaged_realsense_bags_give_errors_never_panics() {
+    mutate_file(&realdata(RS_BAG), 11);
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("rs.mcap");
+    realsense_as_rosbag2(&path, None);
+    mutate_file(&path, 12);
+    // A Depth Units value that is no depth scale is an error naming file, message and topic.
+    let path = dir.path().join("bad_units.db3");
+    realsense_as_rosbag2(&path, Some(-1.0));
+    let err = read_all(&path, &OpenOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("bad_units.db3")
+            && err.contains("message id")
+            && err.contains("Depth Units/value")
+            && err.contains("not a depth scale"),
+        "{err}"
+    );
+    assert_eq!(err.lines().count(), 1, "{err}");
+}
+
+#[test]
+fn a_bag_without_a_usable_topic_gets_a_short_readable_error() {
+    // The rosbags-rs bag: 94 topics, its one cloud hidden by naming a topic that is not there.
+    for (rel, options) in [
+        (
+            "rosbags-rs/test_bag_mcap",
+            OpenOptions {
+                topic: Some("/nope".into()),
+                ..Default::default()
+            },
+        ),
+        ("rosbag2/talker_sqlite3", OpenOptions::default()),
+    ] {
+        let err = read_all(&realdata(rel), &options).unwrap_err().to_string();
+        let lines: Vec<&str> = err.lines().collect();
+        assert!((2..=12).contains(&lines.len()), "{err}");
+        assert!(lines.iter().all(|l| l.chars().count() <= 300), "{err}");
+        assert!(lines[0].contains(" topics"), "{err}");
+        assert!(lines[1..].iter().all(|l| l.starts_with("  ")), "{err}");
+    }
+    let err = read_all(
+        &realdata("rosbags-rs/test_bag_sqlite3"),
+        &OpenOptions {
+            topic: Some("/nope".into()),
+            ..Default::default()
+        },
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        err.lines()
+            .next()
+            .unwrap()
+            .ends_with("the bag has 94 topics:"),
+        "{err}"
+    );
+    // The image and cloud topics are the likeliest candidates, so they are listed first.
+    let first_two: Vec<&str> = err.lines().skip(1).take(2).collect();
+    assert!(first_two[0].contains("(sensor_msgs/msg/Image)"), "{err}");
+    assert!(
+        first_two[1].contains("(sensor_msgs/msg/PointCloud2)"),
+        "{err}"
+    );
+    assert!(
+        err.ends_with("... and 84 more (`startrack info` lists them all)"),
+        "{err}"
+    );
+}

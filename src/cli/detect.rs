@@ -24,7 +24,8 @@ pub struct Args {
     /// Output directory (created if missing).
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
-    /// The point-cloud topic to read from a bag (default: the only one).
+    /// The point-cloud topic to read from a bag (default: the only one); a librealsense stream
+    /// may be named by its prefix, `/device_0/sensor_0/Depth_0`.
     #[arg(long, value_name = "NAME")]
     pub topic: Option<String>,
 }

@@ -13,7 +13,8 @@ pub struct Args {
     /// A directory of .pcd/.ply frames, a directory holding a frames/ folder, a .pcd/.ply file, or a
     /// recording.
     pub input: PathBuf,
-    /// The topic to describe in a bag (default: the only point-cloud topic).
+    /// The topic to describe in a bag (default: the only point-cloud topic); a librealsense stream
+    /// may be named by its prefix, `/device_0/sensor_0/Depth_0`.
     #[arg(long, value_name = "NAME")]
     pub topic: Option<String>,
 }

@@ -10,11 +10,13 @@
 //! CameraInfo topic (in the same namespace, else the bag's only one); exactly one must exist. When
 //! no topic can be read the source still describes the bag, and its first `next()` is the error.
 
+use std::collections::VecDeque;
 use std::path::Path;
 
 use super::cdr::{DecodeError, Encoding};
 use super::depth::{CameraModel, DepthImage};
 use super::pointcloud2::PointCloud2;
+use super::realsense::{self, Extrinsics};
 use super::{FrameSource, OpenOptions, ReadError};
 use crate::cloud::{Frame, PointCloud};
 
@@ -75,6 +77,9 @@ enum Kind {
     Depth {
         image: usize,
         info: usize,
+        /// librealsense's `Depth Units` option topic and the stream's extrinsics topic.
+        units: Option<usize>,
+        tf: Option<usize>,
     },
     /// No topic can be read; `pending` says why.
     Unusable,
@@ -86,9 +91,16 @@ pub struct BagSource {
     kind: Kind,
     wanted: Vec<bool>,
     msg: RawMessage,
-    /// A message read at open to learn where stamps come from; returned first.
-    peeked: bool,
+    /// Messages read at open to learn where stamps come from (the first frame message, and for a
+    /// librealsense stream at most one more image read past to its extrinsics); returned first.
+    ahead: VecDeque<RawMessage>,
+    /// An error met while reading ahead, returned once the messages before it are.
+    deferred: Option<ReadError>,
     camera: Option<CameraModel>,
+    /// Metres per 16-bit depth step, once the bag's `Depth Units` option has been read.
+    depth_unit_m: Option<f64>,
+    extrinsics: Option<Extrinsics>,
+    images_before_depth_units: u64,
     frames: u64,
     header_stamps: u64,
     receive_stamps: u64,
@@ -118,8 +130,12 @@ fn namespace(topic: &str) -> &str {
     topic.rsplit_once('/').map_or("", |(ns, _)| ns)
 }
 
-/// The CameraInfo topic for an Image topic: the one in the same namespace, else the only one.
+/// The CameraInfo topic for an Image topic: the stream's `info/camera_info` in librealsense's layout,
+/// else the one in the same namespace, else the only one.
 fn camera_info_for(topics: &[TopicInfo], image: usize) -> Option<usize> {
+    if let Some(info) = realsense::stream_of(topics, image).and_then(|s| s.camera_info) {
+        return Some(info);
+    }
     let ns = namespace(&topics[image].name);
     let infos: Vec<usize> = (0..topics.len())
         .filter(|&i| is_camera_info(&topics[i]))
@@ -131,12 +147,16 @@ fn camera_info_for(topics: &[TopicInfo], image: usize) -> Option<usize> {
         .or_else(|| (infos.len() == 1).then(|| infos[0]))
 }
 
-fn list_topics(topics: &[TopicInfo]) -> String {
-    topics
-        .iter()
-        .map(|t| format!("{} ({})", t.name, t.type_name))
-        .collect::<Vec<_>>()
-        .join(", ")
+/// The depth topic kind of an Image topic, with librealsense's option and extrinsics topics.
+fn depth_kind(topics: &[TopicInfo], image: usize) -> Option<Kind> {
+    let info = camera_info_for(topics, image)?;
+    let stream = realsense::stream_of(topics, image);
+    Some(Kind::Depth {
+        image,
+        info,
+        units: stream.as_ref().and_then(|s| s.depth_units),
+        tf: stream.as_ref().and_then(|s| s.extrinsics),
+    })
 }
 
 impl BagSource {
@@ -152,19 +172,25 @@ impl BagSource {
             let t = &topics[i];
             if is_pointcloud2(t) {
                 Some(Kind::Cloud { topic: i })
-            } else if is_image(t) && (explicit || t.name.contains("depth")) {
-                camera_info_for(topics, i).map(|info| Kind::Depth { image: i, info })
+            } else if is_image(t)
+                && (explicit || t.name.contains("depth") || realsense::is_depth_stream(topics, i))
+            {
+                depth_kind(topics, i)
             } else {
                 None
             }
         };
         if let Some(name) = &options.topic {
-            let i = topics.iter().position(|t| &t.name == name).ok_or_else(|| {
-                input_error(format!(
-                    "no topic `{name}`; topics: {}",
-                    list_topics(topics)
-                ))
-            })?;
+            let i = topics
+                .iter()
+                .position(|t| &t.name == name)
+                .or_else(|| realsense::image_topic_of_prefix(topics, name))
+                .ok_or_else(|| {
+                    input_error(super::topic_list::summary(
+                        &format!("no topic `{name}`"),
+                        topics,
+                    ))
+                })?;
             let kind = kind_of(i, true).ok_or_else(|| {
                 input_error(format!(
                     "topic `{name}` ({}) is neither sensor_msgs PointCloud2 nor an Image with a \
@@ -183,9 +209,11 @@ impl BagSource {
                     Self::check_encoding(store, *k)?;
                     Ok(*k)
                 }
-                [] => Err(input_error(format!(
-                    "no PointCloud2 or depth Image topic; topics: {}",
-                    list_topics(topics)
+                [] => Err(input_error(super::topic_list::summary(
+                    "no PointCloud2 or depth Image topic (wanted: sensor_msgs/PointCloud2, or a \
+                     sensor_msgs/Image named *depth* or a librealsense Depth_N stream, with a \
+                     CameraInfo)",
+                    topics,
                 ))),
                 several => {
                     let names: Vec<&str> = several
@@ -196,10 +224,7 @@ impl BagSource {
                             Kind::Unusable => "",
                         })
                         .collect();
-                    Err(input_error(format!(
-                        "several suitable topics, choose one with --topic: {}",
-                        names.join(", ")
-                    )))
+                    Err(input_error(super::topic_list::several(&names)))
                 }
             }
         }
@@ -209,9 +234,15 @@ impl BagSource {
         let mut wanted = vec![false; n];
         match kind {
             Kind::Cloud { topic } => wanted[topic] = true,
-            Kind::Depth { image, info } => {
-                wanted[image] = true;
-                wanted[info] = true;
+            Kind::Depth {
+                image,
+                info,
+                units,
+                tf,
+            } => {
+                for t in [Some(image), Some(info), units, tf].into_iter().flatten() {
+                    wanted[t] = true;
+                }
             }
             Kind::Unusable => {}
         }
@@ -248,8 +279,12 @@ impl BagSource {
             kind,
             wanted,
             msg: RawMessage::default(),
-            peeked: false,
+            ahead: VecDeque::new(),
+            deferred: None,
             camera: None,
+            depth_unit_m: None,
+            extrinsics: None,
+            images_before_depth_units: 0,
             frames: 0,
             header_stamps: 0,
             receive_stamps: 0,
@@ -257,14 +292,14 @@ impl BagSource {
             dropped_points: 0,
             fields: None,
             first_stamp_zero: false,
-            unusable: pending.as_ref().map(|e| e.to_string()),
+            unusable: pending.as_ref().map(first_line),
             pending,
             done: false,
         };
         if source.pending.is_none()
             && let Err(e) = source.peek_first()
         {
-            source.unusable = Some(e.to_string());
+            source.unusable = Some(first_line(&e));
             source.pending = Some(e);
         }
         source
@@ -280,14 +315,47 @@ impl BagSource {
             match self.kind {
                 Kind::Cloud { .. } => break,
                 Kind::Depth { image, .. } if self.msg.topic == image => break,
-                Kind::Depth { .. } => self.update_camera()?,
+                Kind::Depth { .. } => self.update_stream_info()?,
                 Kind::Unusable => return Ok(()),
             }
         }
         let (stamp_ns, fields) = self.first_message_facts()?;
         self.fields = Some(fields);
         self.first_stamp_zero = stamp_ns == 0;
-        self.peeked = true;
+        self.ahead.push_back(std::mem::take(&mut self.msg));
+        if let Err(e) = self.read_extrinsics_ahead() {
+            self.deferred = Some(e);
+        }
+        Ok(())
+    }
+
+    /// librealsense writes a stream's extrinsics just after its first frame: read on to them, holding
+    /// at most one more image, so `describe()` shows them at open. Only once the first image can be
+    /// decoded (camera and depth unit known), so reading ahead never changes which frames are read.
+    fn read_extrinsics_ahead(&mut self) -> Result<(), ReadError> {
+        let Kind::Depth {
+            image,
+            units,
+            tf: Some(_),
+            ..
+        } = self.kind
+        else {
+            return Ok(());
+        };
+        if self.camera.is_none() || (units.is_some() && self.depth_unit_m.is_none()) {
+            return Ok(());
+        }
+        while self.extrinsics.is_none() {
+            if !self.store.next_message(&self.wanted, &mut self.msg)? {
+                self.done = true;
+                break;
+            }
+            if self.msg.topic == image {
+                self.ahead.push_back(std::mem::take(&mut self.msg));
+                break;
+            }
+            self.update_stream_info()?;
+        }
         Ok(())
     }
 
@@ -328,11 +396,32 @@ impl BagSource {
         }
     }
 
-    fn update_camera(&mut self) -> Result<(), ReadError> {
+    /// Takes in a message of a depth stream's other topics: its CameraInfo, librealsense's
+    /// `Depth Units` option or the stream's extrinsics.
+    fn update_stream_info(&mut self) -> Result<(), ReadError> {
         let enc = self.encoding();
-        let cam =
-            CameraModel::parse_camera_info(&self.msg.data, enc).map_err(|e| self.malformed(e))?;
-        self.camera = Some(cam);
+        let Kind::Depth { units, tf, .. } = self.kind else {
+            return Ok(());
+        };
+        if Some(self.msg.topic) == units {
+            let unit =
+                realsense::parse_depth_units(&self.msg.data, enc).map_err(|e| self.malformed(e))?;
+            self.depth_unit_m = Some(unit);
+            if let Some(cam) = self.camera.as_mut() {
+                cam.depth_unit_m = unit;
+            }
+        } else if Some(self.msg.topic) == tf {
+            let x =
+                realsense::parse_extrinsics(&self.msg.data, enc).map_err(|e| self.malformed(e))?;
+            self.extrinsics = Some(x);
+        } else {
+            let mut cam = CameraModel::parse_camera_info(&self.msg.data, enc)
+                .map_err(|e| self.malformed(e))?;
+            if let Some(unit) = self.depth_unit_m {
+                cam.depth_unit_m = unit;
+            }
+            self.camera = Some(cam);
+        }
         Ok(())
     }
 
@@ -363,13 +452,18 @@ impl BagSource {
                 let stamp_s = self.stamp_s(stamp_ns);
                 Ok(Some(Frame { stamp_s, cloud }))
             }
-            Kind::Depth { image, .. } => {
+            Kind::Depth { image, units, .. } => {
                 if self.msg.topic != image {
-                    self.update_camera()?;
+                    self.update_stream_info()?;
                     return Ok(None);
                 }
                 if self.camera.is_none() {
                     self.images_before_camera_info += 1;
+                    return Ok(None);
+                }
+                // The bag says which unit its depth is in: an image before that is not guessed at.
+                if units.is_some() && self.depth_unit_m.is_none() {
+                    self.images_before_depth_units += 1;
                     return Ok(None);
                 }
                 let m = DepthImage::parse(&self.msg.data, enc).map_err(|e| self.malformed(e))?;
@@ -395,8 +489,11 @@ impl Iterator for BagSource {
             return Some(Err(e));
         }
         loop {
-            if self.peeked {
-                self.peeked = false;
+            if let Some(m) = self.ahead.pop_front() {
+                self.msg = m;
+            } else if let Some(e) = self.deferred.take() {
+                self.done = true;
+                return Some(Err(e));
             } else {
                 if self.done {
                     return None;
@@ -425,6 +522,64 @@ impl Iterator for BagSource {
                 }
             }
         }
+    }
+}
+
+impl BagSource {
+    /// The intrinsics, depth unit and extrinsics lines of a depth topic, as far as they are known
+    /// from the messages read so far (at open: those before the first image).
+    fn describe_depth(
+        &self,
+        units: Option<usize>,
+        tf: Option<usize>,
+        out: &mut Vec<(String, String)>,
+    ) {
+        let topics = self.store.topics();
+        if let Some(c) = &self.camera {
+            out.push((
+                "intrinsics".into(),
+                format!(
+                    "{}x{} fx {} fy {} cx {} cy {}",
+                    c.width,
+                    c.height,
+                    short(c.fx),
+                    short(c.fy),
+                    short(c.cx),
+                    short(c.cy)
+                ),
+            ));
+        }
+        let unit = match (self.depth_unit_m, units) {
+            // The option is a float32: show it as one (0.001, not 0.0010000000474974513).
+            (Some(u), Some(t)) => format!("{} m per step (from {})", u as f32, topics[t].name),
+            (None, Some(t)) => format!("not yet read (from {})", topics[t].name),
+            (_, None) => "0.001 m per step for 16-bit images (the ROS convention)".into(),
+        };
+        out.push(("depth unit".into(), unit));
+        if let Some(t) = tf {
+            let value = self.extrinsics.map_or_else(
+                || "not yet read".to_string(),
+                |x| format!("{x} (reported; clouds stay in the depth optical frame)"),
+            );
+            out.push(("extrinsics".into(), format!("{}: {value}", topics[t].name)));
+        }
+    }
+}
+
+/// A pixel quantity to 1e-4 px, without trailing zeros (librealsense stores float32 intrinsics).
+fn short(v: f64) -> String {
+    let s = format!("{v:.4}");
+    s.trim_end_matches('0').trim_end_matches('.').to_string()
+}
+
+/// The first line of an error's text: `describe()` lists every topic, so a list of candidates under
+/// the summary would only repeat it.
+fn first_line(e: &ReadError) -> String {
+    let text = e.to_string();
+    let first = text.lines().next().unwrap_or("");
+    match first.strip_suffix(':') {
+        Some(summary) if text.contains('\n') => format!("{summary} (listed above)"),
+        _ => first.to_string(),
     }
 }
 
@@ -458,8 +613,20 @@ impl FrameSource for BagSource {
         }
         let (chosen, frames) = match self.kind {
             Kind::Cloud { topic } => (topic, topics[topic].message_count),
-            Kind::Depth { image, info } => {
+            Kind::Depth {
+                image,
+                info,
+                units,
+                tf,
+            } => {
+                if realsense::stream_of(topics, image).is_some() {
+                    out.push((
+                        "layout".into(),
+                        "librealsense (doc/record-and-playback.md), ROS topic names".into(),
+                    ));
+                }
                 out.push(("camera info topic".into(), topics[info].name.clone()));
+                self.describe_depth(units, tf, &mut out);
                 (image, topics[image].message_count)
             }
             Kind::Unusable => {
@@ -491,6 +658,15 @@ impl FrameSource for BagSource {
             )
         };
         out.push(("stamps".into(), stamps));
+        if self.images_before_depth_units > 0 {
+            out.push((
+                "skipped".into(),
+                format!(
+                    "{} depth images before the first Depth Units value",
+                    self.images_before_depth_units
+                ),
+            ));
+        }
         if self.images_before_camera_info > 0 {
             out.push((
                 "skipped".into(),

@@ -1,12 +1,12 @@
 //! Depth images (the D435i's native data) deprojected to point clouds with the pinhole model.
 //!
-//! Takes `sensor_msgs/Image` (16UC1 / mono16 in millimetres, or 32FC1 in metres) with the intrinsics
-//! of a `sensor_msgs/CameraInfo`, or a directory of 16-bit grayscale PNG files (millimetres) with a ROS
-//! `camera_info` YAML in the camera_calibration format; gives organized clouds in the optical frame
-//! (x right, y down, z forward): `x = (u - cx) z / fx`, `y = (v - cy) z / fy` (librealsense
-//! `doc/projection.md`, no distortion: the D435i depth stream is rectified). Depth 0 is invalid and
-//! dropped. Stamps for a PNG directory come from its `timestamps.csv` (`file,stamp_s`), else from the
-//! frame index and the rate.
+//! Takes `sensor_msgs/Image` (16UC1 / mono16 in millimetres, or in the recording's depth unit when it
+//! gives one; 32FC1 in metres) with the intrinsics of a `sensor_msgs/CameraInfo`, or a directory of
+//! 16-bit grayscale PNG files (millimetres) with a ROS `camera_info` YAML in the camera_calibration
+//! format; gives organized clouds in the optical frame (x right, y down, z forward):
+//! `x = (u - cx) z / fx`, `y = (v - cy) z / fy` (librealsense `doc/projection.md`, no distortion: the
+//! D435i depth stream is rectified). Depth 0 is invalid and dropped. Stamps for a PNG directory come
+//! from its `timestamps.csv` (`file,stamp_s`), else from the frame index and the rate.
 
 use std::collections::HashMap;
 use std::io::BufReader;
@@ -60,6 +60,9 @@ pub struct CameraModel {
     pub fy: f64,
     pub cx: f64,
     pub cy: f64,
+    /// Metres per step of a 16-bit depth image: 1 mm unless the recording says otherwise (a
+    /// librealsense `Depth Units` option). 32-bit float images are in metres whatever this says.
+    pub depth_unit_m: f64,
     /// (u - cx) / fx for every column.
     ray_x: Vec<f64>,
     /// (v - cy) / fy for every row.
@@ -95,6 +98,7 @@ impl CameraModel {
             fy,
             cx,
             cy,
+            depth_unit_m: 1e-3,
             ray_x: Vec::new(),
             ray_y: Vec::new(),
         })
@@ -146,7 +150,7 @@ impl CameraModel {
     ) -> Result<u64, DecodeError> {
         let err = |what: String| DecodeError { at: 0, what };
         let (bytes, metres_per_unit, float) = match img.encoding {
-            "16UC1" | "mono16" => (2usize, 1e-3, false),
+            "16UC1" | "mono16" => (2usize, self.depth_unit_m, false),
             "32FC1" => (4usize, 1.0, true),
             other => {
                 return Err(err(format!(

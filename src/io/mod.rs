@@ -19,9 +19,11 @@ pub mod pcd;
 pub mod ply;
 pub mod pointcloud2;
 mod protobuf;
+pub mod realsense;
 pub mod recordings;
 pub mod ros1bag;
 pub mod sqlite3;
+pub mod topic_list;
 pub mod tracks;
 pub mod truth;
 
