@@ -8,6 +8,7 @@
 pub mod bag;
 pub mod bfpc;
 pub mod cdr;
+pub mod compressed;
 pub mod db3_write;
 pub mod depth;
 pub mod detections;

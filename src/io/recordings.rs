@@ -4,12 +4,15 @@
 //! (`metadata.yaml`, storage files `.mcap` or `.db3`, split bags read in order), single `.mcap` /
 //! `.db3` files, ROS 1 `.bag` files, Blickfeld `.bfpc` files and directories of 16-bit depth PNGs
 //! with a camera_info YAML; `Ok(None)` for anything else (PCD/PLY frames are read elsewhere). Files
-//! are recognised by extension, else by their first bytes.
+//! are recognised by extension, else by their first bytes. zstd-compressed rosbag2 bags (file and
+//! message mode, from `metadata.yaml`) and single `NAME.mcap.zstd` / `NAME.db3.zstd` files are read
+//! through [`super::compressed`].
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use super::bag::{self, ChainStore, MessageStore};
+use super::compressed::{self, FileCompressed, MessageCompressed};
 use super::{FrameSource, OpenOptions, ReadError};
 use super::{bfpc, depth, mcap_read, ros1bag, sqlite3};
 
@@ -71,8 +74,9 @@ fn open_store(path: &Path, kind: FileKind) -> Result<Box<dyn MessageStore>, Read
     })
 }
 
-/// The storage files a rosbag2 `metadata.yaml` lists (`relative_file_paths`), in order.
-fn metadata_files(yaml: &Path) -> Result<Vec<String>, ReadError> {
+/// The storage files a rosbag2 `metadata.yaml` lists (`relative_file_paths`), in order, and the
+/// bag's compression.
+fn metadata_files(yaml: &Path) -> Result<(Vec<String>, Option<compressed::Mode>), ReadError> {
     let text = std::fs::read_to_string(yaml).map_err(|e| ReadError::io(yaml, e))?;
     if !text.contains("rosbag2_bagfile_information") {
         return Err(ReadError::malformed(
@@ -101,28 +105,65 @@ fn metadata_files(yaml: &Path) -> Result<Vec<String>, ReadError> {
             in_list = false;
         }
     }
-    if let Some(c) = text
-        .lines()
-        .find_map(|l| l.trim().strip_prefix("compression_mode:"))
-        .map(|v| v.trim().trim_matches(|c| c == '"' || c == '\''))
-        && !c.is_empty()
-    {
-        return Err(ReadError::Unsupported {
-            path: yaml.to_path_buf(),
-            what: format!("rosbag2 compression mode `{c}` (decompress with `ros2 bag convert`)"),
-        });
+    let mode = compressed::mode_of(yaml, &text)?;
+    Ok((files, mode))
+}
+
+/// The storage kind of a file-mode compressed file, `NAME.mcap.zstd` or `NAME.db3.zstd`.
+fn kind_of_zstd(path: &Path) -> Option<FileKind> {
+    let ext = path.extension()?.to_str()?;
+    if !ext.eq_ignore_ascii_case("zstd") {
+        return None;
     }
-    Ok(files)
+    kind_by_extension(Path::new(path.file_stem()?))
+        .filter(|k| matches!(k, FileKind::Mcap | FileKind::Sqlite))
+}
+
+fn open_mcap(path: &Path) -> Result<Box<dyn MessageStore>, ReadError> {
+    Ok(Box::new(mcap_read::McapStore::open(path)?))
+}
+
+fn open_sqlite(path: &Path) -> Result<Box<dyn MessageStore>, ReadError> {
+    Ok(Box::new(sqlite3::SqliteStore::open(path)?))
+}
+
+/// A storage file of a bag compressed in `mode`.
+fn open_compressed(
+    path: &Path,
+    kind: FileKind,
+    mode: Option<compressed::Mode>,
+) -> Result<Box<dyn MessageStore>, ReadError> {
+    let opener: compressed::Opener = match kind {
+        FileKind::Sqlite => open_sqlite,
+        _ => open_mcap,
+    };
+    Ok(match mode {
+        None => open_store(path, kind)?,
+        Some(compressed::Mode::Message) => {
+            Box::new(MessageCompressed::new(open_store(path, kind)?))
+        }
+        Some(compressed::Mode::File) => Box::new(FileCompressed::open(path, opener)?),
+    })
 }
 
 /// The storage files of a rosbag2 directory: from `metadata.yaml`, else every `.mcap` / `.db3` in it.
-fn bag_dir_files(dir: &Path) -> Result<Vec<(PathBuf, FileKind)>, ReadError> {
+type BagFiles = (Vec<(PathBuf, FileKind)>, Option<compressed::Mode>);
+
+fn bag_dir_files(dir: &Path) -> Result<BagFiles, ReadError> {
     let yaml = dir.join("metadata.yaml");
     let mut out = Vec::new();
+    let mut mode = None;
     if yaml.is_file() {
-        for name in metadata_files(&yaml)? {
+        let (names, m) = metadata_files(&yaml)?;
+        mode = m;
+        for name in names {
             let p = dir.join(&name);
-            let kind = kind_by_extension(&p)
+            let by_name = if mode == Some(compressed::Mode::File) {
+                kind_of_zstd(&p)
+            } else {
+                kind_by_extension(&p)
+            };
+            let kind = by_name
                 .or(kind_by_magic(&p).ok().flatten())
                 .filter(|k| matches!(k, FileKind::Mcap | FileKind::Sqlite))
                 .ok_or_else(|| {
@@ -147,27 +188,34 @@ fn bag_dir_files(dir: &Path) -> Result<Vec<(PathBuf, FileKind)>, ReadError> {
             .collect();
         found.sort();
         out = found;
+        // Storage files found without the metadata's list are not compressed as a whole.
+        if mode == Some(compressed::Mode::File) {
+            mode = None;
+        }
     }
-    Ok(out)
+    Ok((out, mode))
 }
 
 /// Opens the bag storage at `path` (a rosbag2 directory, `.mcap`, `.db3` or `.bag` file) to list its
 /// topics and stream raw messages; `Ok(None)` when `path` is not a bag.
 pub fn open_bag(path: &Path) -> Result<Option<Box<dyn MessageStore>>, ReadError> {
     if path.is_dir() {
-        let files = bag_dir_files(path)?;
+        let (files, mode) = bag_dir_files(path)?;
         if files.is_empty() {
             return Ok(None);
         }
         let mut stores = Vec::with_capacity(files.len());
         for (p, kind) in &files {
-            stores.push(open_store(p, *kind)?);
+            stores.push(open_compressed(p, *kind, mode)?);
         }
         return Ok(Some(if stores.len() == 1 {
             stores.pop().expect("one store")
         } else {
             Box::new(ChainStore::new(stores))
         }));
+    }
+    if let Some(kind) = kind_of_zstd(path) {
+        return open_compressed(path, kind, Some(compressed::Mode::File)).map(Some);
     }
     let kind = match kind_by_extension(path) {
         Some(k) => Some(k),
@@ -203,6 +251,12 @@ pub fn open(path: &Path, options: &OpenOptions) -> Result<Option<Box<dyn FrameSo
     }
     if !path.is_file() {
         return Ok(None);
+    }
+    if kind_of_zstd(path).is_some() {
+        return match open_bag(path)? {
+            Some(store) => bag::open_store(store, options).map(Some),
+            None => Ok(None),
+        };
     }
     let kind = match kind_by_extension(path) {
         Some(k) => Some(k),
