@@ -2,6 +2,7 @@
 //! simulator's truth ([`metrics`]: detection rate, RMSEs, contour IoU, NEES) and format the numbers as a
 //! table ([`report`]). [`evaluate`] is the entry point.
 
+pub mod align;
 pub mod load;
 pub mod metrics;
 pub mod report;
