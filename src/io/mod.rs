@@ -8,6 +8,7 @@
 pub mod bag;
 pub mod bfpc;
 pub mod cdr;
+pub mod compressed;
 pub mod db3_write;
 pub mod depth;
 pub mod detections;
@@ -19,9 +20,11 @@ pub mod pcd;
 pub mod ply;
 pub mod pointcloud2;
 mod protobuf;
+pub mod realsense;
 pub mod recordings;
 pub mod ros1bag;
 pub mod sqlite3;
+pub mod topic_list;
 pub mod tracks;
 pub mod truth;
 
