@@ -105,15 +105,7 @@ where
 {
     let out = options.out;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let mut detections = DetectionsWriter::create(&out.join("detections.csv"))?;
-    let mut candidates = CandidatesWriter::create(&out.join("candidates.csv"))?;
-    let tracks_path = out.join("tracks.csv");
-    let mut tracks = TracksWriter::create(&tracks_path, config.tracker.test_angles)
-        .with_context(|| format!("creating {}", tracks_path.display()))?;
-    let mut mcap = match &options.mcap {
-        Some(p) => Some(McapRecorder::create(p)?),
-        None => None,
-    };
+    let mut files = RunFiles::create(out, options.mcap.as_deref(), config)?;
     let mut pipeline = Pipeline::new(config, robot).context("setting up the tracker")?;
     let mut state = RunState::default();
     let mut kept: Option<KeptFrame> = None;
@@ -128,22 +120,7 @@ where
             {
                 warn_about_meshes(d);
             }
-            let track = out
-                .track
-                .as_ref()
-                .expect("a tracking pipeline gives a track output per frame");
-            if let Some(failure) = &track.failure {
-                eprintln!("startrack: warning: frame {index}: track restarted: {failure}");
-            }
-            detections.write_row(index, frame.stamp_s, out.robot_candidate())?;
-            let fates = out.fates(config.target.max_cost);
-            candidates.write_frame(index, frame.stamp_s, &out.detection.candidates, &fates)?;
-            tracks
-                .write(track)
-                .with_context(|| format!("writing {}", tracks_path.display()))?;
-            if let Some(m) = &mut mcap {
-                write_mcap_frame(m, &frame, &out.floor, track, config)?;
-            }
+            files.write(&frame, &out, config)?;
             state.record(&out, &clock);
             if let (Some(from), Some(robot), Some(detector)) =
                 (options.keep_cloud_from, out.robot, pipeline.detector())
@@ -162,38 +139,13 @@ where
         Ok(())
     })();
     // Keep what was written, whatever happened.
-    let flushed = detections
-        .flush()
-        .and_then(|()| candidates.flush())
-        .map_err(anyhow::Error::from)
-        .and_then(|()| {
-            tracks
-                .flush()
-                .with_context(|| format!("writing {}", tracks_path.display()))
-        });
-    let finished = match mcap {
-        Some(m) => m.finish().map_err(anyhow::Error::from),
-        None => Ok(()),
-    };
+    let finished = files.finish();
     result?;
-    flushed?;
     finished?;
     if state.frames == 0 {
         anyhow::bail!("the input holds no frame");
     }
-
-    let summary = Summary {
-        frames: state.frames,
-        detected_frames: state.detected,
-        detected_fraction: state.detected as f64 / state.frames as f64,
-        latency_ms: Latencies {
-            detect: Latency::of(&mut state.detect_ms),
-            track: Latency::of(&mut state.track_ms),
-            total: Latency::of(&mut state.total_ms),
-        },
-        ground_plane: pipeline.detector().map(|d| d.plane().coefficients()),
-        config: config.clone(),
-    };
+    let summary = state.summary(pipeline.detector(), config);
     let summary_path = out.join("summary.json");
     let text = serde_json::to_string_pretty(&summary).expect("a Summary always serialises");
     std::fs::write(&summary_path, text + "\n")
@@ -203,6 +155,73 @@ where
         contours: state.contours,
         kept,
     })
+}
+
+/// The run's files as they are written, frame by frame.
+struct RunFiles {
+    detections: DetectionsWriter,
+    candidates: CandidatesWriter,
+    tracks: TracksWriter<std::fs::File>,
+    tracks_path: PathBuf,
+    mcap: Option<McapRecorder>,
+}
+
+impl RunFiles {
+    /// Creates detections.csv, candidates.csv and tracks.csv in `out`, and the MCAP when asked.
+    fn create(out: &Path, mcap: Option<&Path>, config: &Config) -> anyhow::Result<Self> {
+        let tracks_path = out.join("tracks.csv");
+        Ok(Self {
+            detections: DetectionsWriter::create(&out.join("detections.csv"))?,
+            candidates: CandidatesWriter::create(&out.join("candidates.csv"))?,
+            tracks: TracksWriter::create(&tracks_path, config.tracker.test_angles)
+                .with_context(|| format!("creating {}", tracks_path.display()))?,
+            tracks_path,
+            mcap: mcap.map(McapRecorder::create).transpose()?,
+        })
+    }
+
+    /// Writes one frame's rows (and its MCAP messages).
+    fn write(&mut self, frame: &Frame, out: &FrameOutput, config: &Config) -> anyhow::Result<()> {
+        let (index, stamp_s) = (out.index, frame.stamp_s);
+        let track = out
+            .track
+            .as_ref()
+            .expect("a tracking pipeline gives a track output per frame");
+        if let Some(failure) = &track.failure {
+            eprintln!("startrack: warning: frame {index}: track restarted: {failure}");
+        }
+        self.detections
+            .write_row(index, stamp_s, out.robot_candidate())?;
+        let fates = out.fates(config.target.max_cost);
+        self.candidates
+            .write_frame(index, stamp_s, &out.detection.candidates, &fates)?;
+        self.tracks
+            .write(track)
+            .with_context(|| format!("writing {}", self.tracks_path.display()))?;
+        if let Some(m) = &mut self.mcap {
+            write_mcap_frame(m, frame, &out.floor, track, config)?;
+        }
+        Ok(())
+    }
+
+    /// Flushes every file, whatever happened to the others.
+    fn finish(mut self) -> anyhow::Result<()> {
+        let flushed = self
+            .detections
+            .flush()
+            .and_then(|()| self.candidates.flush())
+            .map_err(anyhow::Error::from)
+            .and_then(|()| {
+                self.tracks
+                    .flush()
+                    .with_context(|| format!("writing {}", self.tracks_path.display()))
+            });
+        let finished = match self.mcap {
+            Some(m) => m.finish().map_err(anyhow::Error::from),
+            None => Ok(()),
+        };
+        flushed.and(finished)
+    }
 }
 
 /// The stage times of one frame, from the pipeline's [`StageClock`] calls.
@@ -243,6 +262,22 @@ struct RunState {
 }
 
 impl RunState {
+    /// The summary of the run so far (`frames` > 0).
+    fn summary(&mut self, detector: Option<&Detector>, config: &Config) -> Summary {
+        Summary {
+            frames: self.frames,
+            detected_frames: self.detected,
+            detected_fraction: self.detected as f64 / self.frames as f64,
+            latency_ms: Latencies {
+                detect: Latency::of(&mut self.detect_ms),
+                track: Latency::of(&mut self.track_ms),
+                total: Latency::of(&mut self.total_ms),
+            },
+            ground_plane: detector.map(|d| d.plane().coefficients()),
+            config: config.clone(),
+        }
+    }
+
     fn record(&mut self, out: &FrameOutput, laps: &Laps) {
         self.frames += 1;
         self.detected += usize::from(out.robot.is_some());
