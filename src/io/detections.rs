@@ -41,11 +41,7 @@ pub struct CandidatesWriter<W: Write = BufWriter<File>> {
 impl CandidatesWriter<BufWriter<File>> {
     /// Creates (or truncates) the file and writes the header.
     pub fn create(path: &Path) -> Result<Self, WriteError> {
-        let file = File::create(path).map_err(|source| WriteError {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        Self::new(BufWriter::new(file), path)
+        Self::new(create_buffered(path)?, path)
     }
 }
 
@@ -115,12 +111,17 @@ pub struct DetectionsWriter<W: Write = BufWriter<File>> {
 impl DetectionsWriter<BufWriter<File>> {
     /// Creates (or truncates) the file and writes the header.
     pub fn create(path: &Path) -> Result<Self, WriteError> {
-        let file = File::create(path).map_err(|source| WriteError {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        Self::new(BufWriter::new(file), path)
+        Self::new(create_buffered(path)?, path)
     }
+}
+
+/// Creates (or truncates) `path` for buffered writing.
+fn create_buffered(path: &Path) -> Result<BufWriter<File>, WriteError> {
+    let file = File::create(path).map_err(|source| WriteError {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    Ok(BufWriter::new(file))
 }
 
 impl<W: Write> DetectionsWriter<W> {

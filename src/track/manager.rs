@@ -35,7 +35,7 @@ use super::assign::Assigner;
 use super::contour::{Contour, extract_contour};
 use super::iekf::{IekfOptions, update};
 use super::model::{Estimate, Model, predict};
-use super::tracker::{TrackOutput, TrackStatus, reported_heading};
+use super::tracker::{TrackOutput, TrackStatus, advance_clock, reported_heading};
 use crate::config::TrackerConfig;
 use crate::geometry::FloorFrame;
 use crate::robot::RobotModel;
@@ -172,19 +172,7 @@ impl TrackManager {
         offers: &[Offer],
         floor: &FloorFrame,
     ) -> Result<ManagerOutput, TrackError> {
-        if !stamp_s.is_finite() {
-            return Err(TrackError::InvalidStamp { frame, stamp_s });
-        }
-        if let Some(previous_s) = self.last_stamp_s
-            && stamp_s < previous_s
-        {
-            return Err(TrackError::TimeWentBackwards {
-                frame,
-                stamp_s,
-                previous_s,
-            });
-        }
-        self.last_stamp_s = Some(stamp_s);
+        advance_clock(&mut self.last_stamp_s, frame, stamp_s)?;
         let mut failure = self.predict_all(stamp_s);
         self.associate(stamp_s, offers);
 

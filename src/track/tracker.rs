@@ -159,19 +159,7 @@ impl Tracker {
     /// stamp, or a stamp before the previous frame's (both name the frame); repeated stamps are fine
     /// (T = 0). A failed prediction is not an error: it ends the track, reported by the update.
     pub fn predict(&mut self, frame: usize, stamp_s: f64) -> Result<Prediction, TrackError> {
-        if !stamp_s.is_finite() {
-            return Err(TrackError::InvalidStamp { frame, stamp_s });
-        }
-        if let Some(previous_s) = self.last_stamp_s
-            && stamp_s < previous_s
-        {
-            return Err(TrackError::TimeWentBackwards {
-                frame,
-                stamp_s,
-                previous_s,
-            });
-        }
-        self.last_stamp_s = Some(stamp_s);
+        advance_clock(&mut self.last_stamp_s, frame, stamp_s)?;
         // A track that has gone unseen too long ends, even if this frame has points.
         if let Some(track) = &self.track
             && stamp_s - track.last_detection_s > self.config.max_coast_s
@@ -353,6 +341,29 @@ impl Tracker {
     fn heading(&self, estimate: &Estimate) -> f64 {
         reported_heading(estimate, &self.config)
     }
+}
+
+/// Moves `last_stamp_s` to `stamp_s`: an error, leaving it as it was, when the stamp is not finite or
+/// before the last one (repeated stamps are fine).
+pub(crate) fn advance_clock(
+    last_stamp_s: &mut Option<f64>,
+    frame: usize,
+    stamp_s: f64,
+) -> Result<(), TrackError> {
+    if !stamp_s.is_finite() {
+        return Err(TrackError::InvalidStamp { frame, stamp_s });
+    }
+    if let Some(previous_s) = *last_stamp_s
+        && stamp_s < previous_s
+    {
+        return Err(TrackError::TimeWentBackwards {
+            frame,
+            stamp_s,
+            previous_s,
+        });
+    }
+    *last_stamp_s = Some(stamp_s);
+    Ok(())
 }
 
 /// The reported heading: the velocity's direction when the speed reaches
