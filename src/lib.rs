@@ -15,6 +15,7 @@ pub mod geometry;
 pub mod io;
 pub mod pipeline;
 pub mod plot;
+pub mod raycast;
 pub mod robot;
 pub mod sim;
 pub mod track;

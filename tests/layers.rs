@@ -9,9 +9,10 @@ use std::path::Path;
 /// Layer per top-level module of `src/` (the binary's `main.rs` and `cli/` are outside the library).
 /// `io` sits above `detect` and `track` because its run-file writers (`detections.csv`,
 /// `tracks.csv`) know their types.
-const LAYERS: [(&str, u32); 12] = [
+const LAYERS: [(&str, u32); 13] = [
     ("cloud", 0),
     ("geometry", 0),
+    ("raycast", 0),
     ("config", 1),
     ("robot", 1),
     ("detect", 2),

@@ -311,6 +311,11 @@ pub struct TargetConfig {
     /// noise, each formula in `detect::limits`; a number in `ground.max_height_m`, or a
     /// `min_length_m` above 0, overrides the derived value).
     pub limits: LimitSource,
+    /// Score candidates also against the robot as the sensor sees it (`detect::views`: the box of
+    /// the robot's visible part from a few ranges and headings, at the fitted sensor height); the
+    /// cost is the least over those and the whole-robot prior. Default false (the paper: the whole
+    /// robot's box); needs the prior from the robot description (`features = "urdf"`).
+    pub views: bool,
     /// Clusters with fewer points are not candidates (default 1: the paper keeps every cluster).
     pub min_points: usize,
     /// Clusters whose longest box edge l1 is shorter than this are not candidates, in metres
@@ -339,6 +344,7 @@ impl Default for TargetConfig {
             max_cost: 1.0,
             urdf: None,
             limits: LimitSource::Config,
+            views: false,
             min_points: 1,
             min_length_m: 0.0,
         }
@@ -356,6 +362,8 @@ impl Config {
         c.target.features = None;
         // Height cap, minimum length and cut test from the robot and the sensor (`detect::limits`).
         c.target.limits = LimitSource::Robot;
+        // The robot as the sensor sees it, beside the whole robot (`detect::views`).
+        c.target.views = true;
         match sensor {
             Sensor::Cube1 => {
                 // DBSCAN 0.06 m / 8: 0.03 m / 30 finds no core point in the Cube's sparse returns.
@@ -690,7 +698,9 @@ mod tests {
             assert_eq!(preset.ground.max_height_m, None);
             assert_eq!(preset.target.min_length_m, 0.0);
             assert_eq!(preset.target.max_cost, 1.0);
+            assert!(preset.target.views);
             // Undoing the documented changes gives the paper's configuration back.
+            preset.target.views = false;
             preset.target.features = paper.target.features;
             preset.target.limits = LimitSource::Config;
             preset.cluster = ClusterConfig::default();

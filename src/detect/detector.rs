@@ -146,6 +146,8 @@ pub struct Detector {
     plane: Plane,
     floor: FloorFrame,
     prior: Prior,
+    /// The features of the robot's visible part (`target.views`), empty without.
+    views: Vec<[f64; 7]>,
     area: Area,
     remove_m: f64,
     /// The resolved height cap, cut test and minimum length.
@@ -187,6 +189,16 @@ impl Detector {
         let robot = robot_of(config)?;
         let prior = Prior::of(config, &robot);
         let limits = Limits::from_config(config, &robot);
+        let views = if config.target.views && prior.source != PriorSource::Config {
+            super::views::view_features(
+                &robot,
+                floor.sensor_height_m,
+                config.ground.remove_m,
+                limits.max_height_m.unwrap_or(f64::INFINITY),
+            )
+        } else {
+            Vec::new()
+        };
         let dbscan = Dbscan::new(config.cluster.eps_m, config.cluster.min_points)?;
         // Cropped points lie in the area, so DBSCAN accepts every frame when it accepts the area.
         let area = Area::from_config(&config.area);
@@ -204,6 +216,7 @@ impl Detector {
             plane: plane.facing_origin(),
             floor,
             prior,
+            views,
             area,
             remove_m: config.ground.remove_m,
             limits,
@@ -312,7 +325,7 @@ impl Detector {
                 obb,
                 points: points.len(),
                 features,
-                cost: cost(&features, &self.prior.features, &self.weights),
+                cost: self.cost_of(&features),
                 center_floor,
                 cut: self.is_cut(&center_floor) || self.continues_above_cap(points),
             };
@@ -365,6 +378,18 @@ impl Detector {
             continuing += usize::from(near);
         }
         2 * continuing > top
+    }
+
+    /// J of a cluster's features: against the whole-robot prior, or the least over it and the
+    /// views of the robot (`target.views`).
+    fn cost_of(&self, features: &[f64; 7]) -> f64 {
+        self.views
+            .iter()
+            .map(|v| cost(features, v, &self.weights))
+            .fold(
+                cost(features, &self.prior.features, &self.weights),
+                f64::min,
+            )
     }
 
     /// The points (sensor frame) of candidate `i` of the last frame's [`FrameDetection::candidates`];

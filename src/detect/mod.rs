@@ -13,6 +13,7 @@ pub mod features;
 pub mod ground;
 pub mod limits;
 pub mod obb;
+pub mod views;
 pub mod voxel;
 
 use nalgebra::{Matrix3, Vector3};

@@ -20,10 +20,10 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::noise::{Channel, NoiseKey};
-use super::raycast::{Primitive, Ray, nearest_hit};
 use super::robot::{FloorPose, RobotShape, ray_meets_box};
 use super::trajectory::Trajectory;
 use crate::cloud::PointCloud;
+use crate::raycast::{Primitive, Ray, nearest_hit};
 
 /// The scanner model; every field has a documented default ([`LidarModel::default`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -21,7 +21,7 @@
 pub mod lidar;
 pub mod noise;
 pub mod pose;
-pub mod raycast;
+
 pub mod robot;
 pub mod scenario;
 pub mod scene;

@@ -6,7 +6,7 @@
 
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
-use super::raycast::{Primitive, Ray, intersect_aabb, slab_interval};
+use crate::raycast::{Primitive, Ray, intersect_aabb, slab_interval};
 use crate::robot::{RobotModel, Shape};
 
 /// A floor pose: position of the body centre and yaw (heading) about world z.
@@ -113,7 +113,7 @@ impl PosedRobot {
     #[inline]
     pub fn intersect(&self, ray: &Ray) -> Option<f64> {
         intersect_aabb(&ray.origin, &ray.dir, &self.bounds.0, &self.bounds.1)?;
-        super::raycast::nearest_hit(ray, &self.primitives).map(|(t, _)| t)
+        crate::raycast::nearest_hit(ray, &self.primitives).map(|(t, _)| t)
     }
 }
 

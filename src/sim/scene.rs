@@ -24,7 +24,7 @@ use std::path::{Path, PathBuf};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
-use super::raycast::Primitive;
+use crate::raycast::Primitive;
 
 /// Wall thickness, outside the room's interior bounds.
 const WALL_THICKNESS_M: f64 = 0.1;
@@ -353,7 +353,7 @@ fn floor_box(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::raycast::{Ray, nearest_hit};
+    use crate::raycast::{Ray, nearest_hit};
 
     #[test]
     fn default_scene_round_trips_through_toml() {

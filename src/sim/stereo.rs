@@ -24,9 +24,9 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::noise::{Channel, FrameNoise, NoiseKey};
-use super::raycast::{Primitive, Ray, nearest_hit};
 use super::robot::{PosedRobot, corners, transform_point};
 use crate::cloud::PointCloud;
+use crate::raycast::{Primitive, Ray, nearest_hit};
 
 /// The camera model; every field has a documented default (848×480, [`StereoModel::default`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
