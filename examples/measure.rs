@@ -4,7 +4,7 @@
 //! trajectory), PAPER (start from the paper's settings), EPS, MINPTS, N,
 //! REFIT, SIGMA_M, CMIN (target.min_points), HMIN, HMAX, CGATE,
 //! MAXPTS, LMIN (target.min_length_m), HCAP (ground.max_height_m), MAXCOST, PPRIOR (paper f_p),
-//! LIMITS (config|robot: `target.limits`), CUTBAND, CUTR (`ground.cut_band_m`, `ground.cut_radius_m`),
+//! VIEWS (true|false: `target.views`), LIMITS (config|robot: `target.limits`), CUTBAND, CUTR (`ground.cut_band_m`, `ground.cut_radius_m`),
 //! URDF, ROBOT (a URDF driven as the robot: the scenario's robot, `target.urdf` and the tracker's and
 //! evaluator's model), VERBOSE (the frames where the robot was missed). The preset comments in src/config.rs cite its figures; run it with
 //! `cargo run --release --example measure` (add e.g. `PAPER=true` or `SEED=1` in front).
@@ -27,6 +27,9 @@ fn config_for(sensor: Sensor) -> Config {
     } else {
         Config::preset(sensor)
     };
+    if let Some(e) = env::<bool>("VIEWS") {
+        c.target.views = e;
+    }
     if let Some(e) = env::<String>("LIMITS") {
         c.target.limits = if e == "config" {
             LimitSource::Config

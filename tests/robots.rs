@@ -78,13 +78,13 @@ fn run(sensor: Sensor, trajectory: &Trajectory, seed: u64, urdf: Option<&PathBuf
 /// 0.38 / 0.40 m cap it was thrown away as a cut object).
 ///
 /// Not asserted, because not met: "found as often as the TurtleBot". Measured (seeds 0–3, the D435i
-/// at 6 Hz; the rates are printed), tall vs TurtleBot 4: Cube straight 93.8 vs 97.9 %, turn 100 vs
-/// 99.6 %; D435i straight 93.3 vs 99.3 %, turn 91.7 vs 95.1 % with 7 false detections (none for
-/// the TurtleBot). Without the views of `detect::views` the D435i found it in about 40 % (the
-/// camera sees a 0.60 × 0.34 × 0.24 m box of the 0.60 × 0.34 × 0.34 m robot). What remains: at the
-/// start of `turn` the tall robot merges with the chair-like object beside it, whose seat is below
-/// the tall robot's cap, and a part of that object scores like a view of the robot (J ≈ 0.9) and is
-/// the only candidate offered, so it is reported until the robot has moved.
+/// at 6 Hz; the rates are printed), tall vs TurtleBot 4 with the presets: Cube straight 91.7 vs
+/// 97.9 %, turn 100 vs 99.2 %; D435i straight 41.8 vs 97.4 %, turn 43.8 vs 95.1 %. The camera sees
+/// a 0.60 × 0.34 × 0.24 m box of the 0.60 × 0.34 × 0.34 m robot, and the variance term of the cost
+/// (weight 100) alone puts J at about 1.0–1.3 > γ3. With `target.views = true` (an option, off in
+/// the presets: it admits a robot in PCL's table scene, `docs/presets.md`) the D435i finds it in
+/// 93.3 % / 91.7 % (7 false detections on `turn`, where it merges with the chair-like object whose
+/// seat is below the tall robot's cap, and a part of that object scores like a view of the robot).
 #[test]
 fn a_tall_robot_is_not_cut_by_the_height_cap() {
     let tall = tall_urdf();

@@ -314,7 +314,9 @@ pub struct TargetConfig {
     /// Score candidates also against the robot as the sensor sees it (`detect::views`: the box of
     /// the robot's visible part from a few ranges and headings, at the fitted sensor height); the
     /// cost is the least over those and the whole-robot prior. Default false (the paper: the whole
-    /// robot's box); needs the prior from the robot description (`features = "urdf"`).
+    /// robot's box), also in the presets: it finds robots much taller than wide far more often, but
+    /// admits a robot-like cluster in a scene without one (`docs/presets.md`). Needs the prior from
+    /// the robot description (`features = "urdf"`).
     pub views: bool,
     /// Clusters with fewer points are not candidates (default 1: the paper keeps every cluster).
     pub min_points: usize,
@@ -362,8 +364,6 @@ impl Config {
         c.target.features = None;
         // Height cap, minimum length and cut test from the robot and the sensor (`detect::limits`).
         c.target.limits = LimitSource::Robot;
-        // The robot as the sensor sees it, beside the whole robot (`detect::views`).
-        c.target.views = true;
         match sensor {
             Sensor::Cube1 => {
                 // DBSCAN 0.06 m / 8: 0.03 m / 30 finds no core point in the Cube's sparse returns.
@@ -698,9 +698,9 @@ mod tests {
             assert_eq!(preset.ground.max_height_m, None);
             assert_eq!(preset.target.min_length_m, 0.0);
             assert_eq!(preset.target.max_cost, 1.0);
-            assert!(preset.target.views);
+            // The views of the robot are an option, off in the presets (`docs/presets.md`).
+            assert!(!preset.target.views);
             // Undoing the documented changes gives the paper's configuration back.
-            preset.target.views = false;
             preset.target.features = paper.target.features;
             preset.target.limits = LimitSource::Config;
             preset.cluster = ClusterConfig::default();
