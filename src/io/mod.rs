@@ -19,6 +19,7 @@ pub mod mcap_write;
 pub mod pcd;
 pub mod ply;
 pub mod pointcloud2;
+pub mod poses;
 mod protobuf;
 pub mod realsense;
 pub mod recordings;
