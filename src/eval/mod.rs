@@ -5,6 +5,7 @@
 pub mod align;
 pub mod load;
 pub mod metrics;
+pub mod odometry;
 pub mod report;
 pub mod shape;
 
