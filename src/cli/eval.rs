@@ -1,6 +1,11 @@
 //! `startrack eval`: reads truth.csv, tracks.csv and optionally detections.csv and summary.json, prints
 //! the metrics of `startrack::eval` and writes them as JSON when asked.
 //!
+//! With `--truth-topic` (or `--align`), the truth is a pose series instead: a recording's Odometry /
+//! PoseStamped / PoseWithCovarianceStamped / TFMessage topic, or a `stamp_s,x_m,y_m[,heading_rad]`
+//! CSV, aligned to the tracks (`startrack::eval::odometry`; docs/recordings.md, "Odometry as ground
+//! truth"); the alignment is printed before the metrics and written as `alignment` in the JSON.
+//!
 //! The robot: `--robot URDF`, else the one `scenario.toml` beside truth.csv names (a top-level
 //! `robot_urdf`, `urdf` or `robot` string, or `urdf` in a `[robot]` table; a relative path is taken
 //! from the scenario's folder; `turtlebot4`, or a `…turtlebot4.urdf` not found there, names the shipped
@@ -10,13 +15,18 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use startrack::RobotModel;
-use startrack::eval::{self, EvalOptions};
+use startrack::eval::odometry::{self, AlignMode, AlignOptions, AlignmentReport};
+use startrack::eval::{self, EvalOptions, TrackRow};
+use startrack::io::poses::{self, PoseQuery};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Ground truth (the simulator's truth.csv).
-    #[arg(long, value_name = "CSV")]
+    /// Ground truth: the simulator's truth.csv, or with --truth-topic a recording (or with --align a
+    /// CSV of poses).
+    #[arg(long, value_name = "CSV|REC")]
     pub truth: PathBuf,
+    #[command(flatten)]
+    pub poses: TruthArgs,
     /// The tracker's tracks.csv.
     #[arg(long, value_name = "CSV")]
     pub tracks: PathBuf,
@@ -40,6 +50,139 @@ pub struct Args {
     pub gate_m: f64,
 }
 
+/// How `--truth` is read when it is a pose series rather than the simulator's truth.csv.
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct TruthArgs {
+    /// Read the truth from this topic of the --truth recording (nav_msgs/Odometry,
+    /// geometry_msgs/PoseStamped or PoseWithCovarianceStamped, tf2_msgs/TFMessage), aligned to the
+    /// tracks.
+    #[arg(long, value_name = "TOPIC")]
+    pub truth_topic: Option<String>,
+    /// For a /tf topic: the transform's parent frame (e.g. odom).
+    #[arg(long, value_name = "FRAME")]
+    pub truth_frame: Option<String>,
+    /// For a /tf topic: the transform's child frame (e.g. base_link).
+    #[arg(long, value_name = "FRAME")]
+    pub truth_child_frame: Option<String>,
+    /// How the truth poses meet the floor frame: se2 (one transform and clock offset, estimated;
+    /// the default), none (already in the floor frame and clock), window (a transform per window
+    /// of --window-s, and the drift rate). Given with a CSV, reads it as stamp_s,x_m,y_m[,heading_rad].
+    #[arg(long, value_enum, value_name = "MODE")]
+    pub align: Option<AlignArg>,
+    /// The clock offset between truth and tracks is searched within ± this (s).
+    #[arg(long, value_name = "S", default_value_t = 1.0)]
+    pub max_time_offset: f64,
+    /// --align window: the window length (s).
+    #[arg(long, value_name = "S", default_value_t = 10.0)]
+    pub window_s: f64,
+}
+
+/// `--align` values.
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AlignArg {
+    None,
+    Se2,
+    Window,
+}
+
+impl TruthArgs {
+    /// Whether the truth is a pose series (not the simulator's truth.csv).
+    pub fn is_poses(&self) -> bool {
+        self.truth_topic.is_some()
+            || self.align.is_some()
+            || self.truth_frame.is_some()
+            || self.truth_child_frame.is_some()
+    }
+
+    fn options(&self) -> anyhow::Result<AlignOptions> {
+        if !(self.max_time_offset.is_finite() && self.max_time_offset >= 0.0) {
+            bail!(
+                "--max-time-offset must be a number >= 0 (s), got {}",
+                self.max_time_offset
+            );
+        }
+        if !(self.window_s.is_finite() && self.window_s > 0.0) {
+            bail!(
+                "--window-s must be a positive number (s), got {}",
+                self.window_s
+            );
+        }
+        Ok(AlignOptions {
+            mode: match self.align.unwrap_or(AlignArg::Se2) {
+                AlignArg::None => AlignMode::None,
+                AlignArg::Se2 => AlignMode::Se2,
+                AlignArg::Window => AlignMode::Window,
+            },
+            max_time_offset_s: self.max_time_offset,
+            window_s: self.window_s,
+            ..AlignOptions::default()
+        })
+    }
+}
+
+/// The alignment as lines for people.
+pub fn format_alignment(r: &AlignmentReport) -> String {
+    use std::fmt::Write as _;
+    let mut out = String::new();
+    let _ = writeln!(out, "truth:                {}", r.source);
+    let mode = match r.mode {
+        AlignMode::None => "none (poses taken as floor frame and track clock)",
+        AlignMode::Se2 => "se2 (one transform and clock offset for the run)",
+        AlignMode::Window => "window (clock offset for the run, a transform per window)",
+    };
+    let _ = writeln!(out, "alignment:            {mode}");
+    let _ = writeln!(
+        out,
+        "time offset:          {:+.4} s (truth time = track time + offset)",
+        r.time_offset_s
+    );
+    let _ = writeln!(
+        out,
+        "floor_from_truth:     yaw {:+.3} deg, t ({:+.4}, {:+.4}) m",
+        r.yaw_rad.to_degrees(),
+        r.t_m[0],
+        r.t_m[1]
+    );
+    let _ = writeln!(
+        out,
+        "residual:             {:.2} cm RMS over {} tracked positions",
+        100.0 * r.residual_rms_m,
+        r.pairs
+    );
+    let _ = writeln!(
+        out,
+        "truth frames:         {} ({} track rows outside the poses' span, left out); {:.2} m travelled",
+        r.truth_frames, r.frames_outside, r.distance_m
+    );
+    if r.mode == AlignMode::Window {
+        let drift = r.drift_rate.map_or_else(
+            || "- (fewer than 2 full windows)".into(),
+            |d| format!("{:.2} % of distance travelled", 100.0 * d),
+        );
+        let _ = writeln!(
+            out,
+            "drift rate:           {drift} ({} windows)",
+            r.windows.len()
+        );
+    }
+    out
+}
+
+/// The metrics as JSON, with the alignment when there is one.
+pub fn metrics_json(
+    metrics: &eval::Metrics,
+    alignment: Option<&AlignmentReport>,
+) -> anyhow::Result<String> {
+    let mut value = serde_json::to_value(metrics).context("serialising the metrics")?;
+    if let (Some(a), Some(map)) = (alignment, value.as_object_mut()) {
+        map.insert(
+            "alignment".into(),
+            serde_json::to_value(a).context("serialising the alignment")?,
+        );
+    }
+    Ok(serde_json::to_string_pretty(&value).context("serialising the metrics")? + "\n")
+}
+
 pub fn run(args: Args) -> anyhow::Result<()> {
     if !(args.gate_m.is_finite() && args.gate_m > 0.0) {
         bail!("--gate-m must be a positive number, got {}", args.gate_m);
@@ -54,13 +197,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         tracks: &args.tracks,
         detections: args.detections.as_deref(),
         summary: args.summary.as_deref(),
+        poses: args.poses.is_poses().then_some(&args.poses),
     };
-    let (metrics, robot, robot_source) = evaluate_files(&files, args.robot.as_deref(), &options)?;
-    println!("robot: {} ({robot_source})", robot.name);
-    print!("{}", eval::format_metrics(&metrics));
+    let e = evaluate_files(&files, args.robot.as_deref(), &options)?;
+    println!("robot: {} ({})", e.robot.name, e.robot_source);
+    if let Some(a) = &e.alignment {
+        print!("{}", format_alignment(a));
+    }
+    print!("{}", eval::format_metrics(&e.metrics));
     if let Some(out) = &args.json {
-        let text = serde_json::to_string_pretty(&metrics).context("serialising the metrics")?;
-        std::fs::write(out, text + "\n").with_context(|| format!("writing {}", out.display()))?;
+        let text = metrics_json(&e.metrics, e.alignment.as_ref())?;
+        std::fs::write(out, text).with_context(|| format!("writing {}", out.display()))?;
         println!("wrote {}", out.display());
     }
     Ok(())
@@ -72,18 +219,74 @@ pub struct RunFiles<'a> {
     pub tracks: &'a Path,
     pub detections: Option<&'a Path>,
     pub summary: Option<&'a Path>,
+    /// `Some`: the truth is a pose series, read and aligned so.
+    pub poses: Option<&'a TruthArgs>,
 }
 
-/// Reads a run's files and evaluates them; also returns the robot used and where it came from.
+/// A run evaluated.
+pub struct Evaluation {
+    pub metrics: eval::Metrics,
+    pub robot: RobotModel,
+    /// Where the robot came from.
+    pub robot_source: String,
+    /// The truth the metrics are against (aligned, for a pose series).
+    pub truth: Vec<eval::TruthRow>,
+    pub alignment: Option<AlignmentReport>,
+}
+
+/// The truth of a run: truth.csv, or a pose series aligned to the tracks read by `tracks` (the truth
+/// is read first, so an error in it is reported before any in the tracks).
+pub fn load_truth(
+    path: &Path,
+    poses: Option<&TruthArgs>,
+    tracks: impl FnOnce() -> anyhow::Result<Vec<TrackRow>>,
+    options: &EvalOptions,
+) -> anyhow::Result<(Vec<eval::TruthRow>, Vec<TrackRow>, Option<AlignmentReport>)> {
+    let Some(args) = poses else {
+        let truth = eval::read_truth(path)?;
+        return Ok((truth, tracks()?, None));
+    };
+    let align = args.options()?;
+    let query = PoseQuery {
+        topic: args.truth_topic.clone(),
+        frame: args.truth_frame.clone(),
+        child_frame: args.truth_child_frame.clone(),
+    };
+    let series = poses::read_poses(path, &query)?;
+    let tracks = tracks()?;
+    let aligned = odometry::align_truth(
+        &series.poses,
+        &tracks,
+        &align,
+        &series.source,
+        options.min_visible_points,
+    )
+    .map_err(anyhow::Error::msg)?;
+    Ok((aligned.truth, tracks, Some(aligned.report)))
+}
+
+/// Reads a run's files and evaluates them, with the robot used and where it came from.
 pub fn evaluate_files(
     files: &RunFiles,
     robot: Option<&Path>,
     options: &EvalOptions,
-) -> anyhow::Result<(eval::Metrics, RobotModel, String)> {
+) -> anyhow::Result<Evaluation> {
     let (robot, robot_source) = load_robot(robot, files.truth)?;
-    let truth = eval::read_truth(files.truth)?;
-    let tracks = eval::read_tracks(files.tracks)?;
-    let detections = files.detections.map(eval::read_detections).transpose()?;
+    let (truth, mut tracks, alignment) = load_truth(
+        files.truth,
+        files.poses,
+        || Ok(eval::read_tracks(files.tracks)?),
+        options,
+    )?;
+    let mut detections = files.detections.map(eval::read_detections).transpose()?;
+    if alignment.is_some() {
+        // Frames the poses do not cover have no truth: they are left out, not scored as misses.
+        let covered: std::collections::HashSet<usize> = truth.iter().map(|t| t.frame).collect();
+        tracks.retain(|r| covered.contains(&r.frame));
+        if let Some(d) = detections.as_mut() {
+            d.retain(|r| covered.contains(&r.frame));
+        }
+    }
     let mut metrics = eval::evaluate(&truth, &tracks, detections.as_deref(), &robot, options)
         .with_context(|| {
             format!(
@@ -95,7 +298,13 @@ pub fn evaluate_files(
     if let Some(path) = files.summary {
         metrics.attach_summary(&eval::read_summary(path)?);
     }
-    Ok((metrics, robot, robot_source))
+    Ok(Evaluation {
+        metrics,
+        robot,
+        robot_source,
+        truth,
+        alignment,
+    })
 }
 
 /// The robot model and where it came from.

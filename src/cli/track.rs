@@ -11,7 +11,7 @@ use startrack::eval::{self, EvalOptions};
 use startrack::plot;
 
 use super::common::InputArgs;
-use super::eval::{RunFiles, evaluate_files};
+use super::eval::{RunFiles, TruthArgs, evaluate_files, format_alignment, metrics_json};
 use super::run::{self, RunOptions};
 
 #[derive(clap::Args, Debug)]
@@ -19,9 +19,12 @@ pub struct Args {
     #[command(flatten)]
     pub input: InputArgs,
     /// Evaluate against the truth: `--truth=CSV`, or `--truth` alone for the truth.csv in INPUT (or
-    /// beside its frames folder). The value needs the `=`, so `--truth INPUT` reads INPUT.
-    #[arg(long, value_name = "CSV", num_args = 0..=1, require_equals = true)]
+    /// beside its frames folder); `--truth=REC --truth-topic /odom` for a recording's poses, aligned
+    /// to the tracks. The value needs the `=`, so `--truth INPUT` reads INPUT.
+    #[arg(long, value_name = "CSV|REC", num_args = 0..=1, require_equals = true)]
     pub truth: Option<Option<PathBuf>>,
+    #[command(flatten)]
+    pub poses: TruthArgs,
     /// Also write the input points (in the floor frame), each track (`nav_msgs/msg/Odometry` on
     /// /startrack/track) and its contour (`geometry_msgs/msg/PolygonStamped` on /startrack/contour).
     #[arg(long, value_name = "OUT.mcap")]
@@ -31,7 +34,13 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let (config, source) = args.input.open()?;
     let truth = match &args.truth {
+        None if args.poses.is_poses() => {
+            anyhow::bail!("--truth-topic/--align need --truth=REC (the recording or CSV of poses)")
+        }
         None => None,
+        Some(None) if args.poses.is_poses() => {
+            anyhow::bail!("--truth-topic/--align need the recording: --truth=REC")
+        }
         Some(None) => Some(find_truth(&args.input.input)?),
         Some(Some(p)) => Some(p.clone()),
     };
@@ -68,29 +77,29 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         s.latency_ms.total.median,
         args.input.out.display()
     );
-    let truth_rows = match &truth {
-        Some(path) => eval::read_truth(path)?,
-        None => Vec::new(),
+    let Some(truth) = truth else {
+        return write_figure(&args, &result.contours, &[], &robot);
     };
-    write_figure(&args, &result.contours, &truth_rows, &robot)?;
-    if let Some(truth) = truth {
-        let files = RunFiles {
-            truth: &truth,
-            tracks: &args.input.out.join("tracks.csv"),
-            detections: Some(&args.input.out.join("detections.csv")),
-            summary: Some(&args.input.out.join("summary.json")),
-        };
-        let (metrics, _, _) = evaluate_files(
-            &files,
-            config.target.urdf.as_deref(),
-            &EvalOptions::default(),
-        )?;
-        print!("{}", eval::format_metrics(&metrics));
-        let path = args.input.out.join("eval.json");
-        let text = serde_json::to_string_pretty(&metrics).context("serialising the metrics")?;
-        std::fs::write(&path, text + "\n")
-            .with_context(|| format!("writing {}", path.display()))?;
+    let files = RunFiles {
+        truth: &truth,
+        tracks: &args.input.out.join("tracks.csv"),
+        detections: Some(&args.input.out.join("detections.csv")),
+        summary: Some(&args.input.out.join("summary.json")),
+        poses: args.poses.is_poses().then_some(&args.poses),
+    };
+    let e = evaluate_files(
+        &files,
+        config.target.urdf.as_deref(),
+        &EvalOptions::default(),
+    )?;
+    write_figure(&args, &result.contours, &e.truth, &robot)?;
+    if let Some(a) = &e.alignment {
+        print!("{}", format_alignment(a));
     }
+    print!("{}", eval::format_metrics(&e.metrics));
+    let path = args.input.out.join("eval.json");
+    std::fs::write(&path, metrics_json(&e.metrics, e.alignment.as_ref())?)
+        .with_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }
 

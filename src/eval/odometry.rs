@@ -431,9 +431,9 @@ fn window_report(
         let x = fit_window(w, global);
         let n = w.len() as f64;
         let mean_t = w.iter().map(|p| p.stamp_s).sum::<f64>() / n;
-        let c = w
-            .iter()
-            .fold([0.0, 0.0], |s, p| [s[0] + p.odom[0] / n, s[1] + p.odom[1] / n]);
+        let c = w.iter().fold([0.0, 0.0], |s, p| {
+            [s[0] + p.odom[0] / n, s[1] + p.odom[1] / n]
+        });
         report.windows.push(WindowFit {
             start_s: w[0].stamp_s,
             end_s: w[w.len() - 1].stamp_s,
@@ -496,7 +496,12 @@ mod tests {
             let q = [p[0] - 1.0, p[1] + 2.0];
             [c * q[0] - s * q[1], s * q[0] + c * q[1]]
         };
-        let floor = |t: f64| [(0.2 * t).cos(), 0.6 * (0.2 * t).sin() + 0.3 * (0.1 * t).sin()];
+        let floor = |t: f64| {
+            [
+                (0.2 * t).cos(),
+                0.6 * (0.2 * t).sin() + 0.3 * (0.1 * t).sin(),
+            ]
+        };
         let poses = (30..=3000)
             .map(|k| {
                 let t = k as f64 * 0.02;
@@ -532,11 +537,20 @@ mod tests {
         assert!((3..=4).contains(&r.frames_outside), "{r:?}");
         let t = a.truth.iter().find(|t| t.frame == 100).unwrap();
         let y = 0.6 * 2f64.sin() + 0.3 * 1f64.sin();
-        assert!((t.x_m - 2f64.cos()).abs() < 1e-3 && (t.y_m - y).abs() < 1e-3, "{t:?}");
+        assert!(
+            (t.x_m - 2f64.cos()).abs() < 1e-3 && (t.y_m - y).abs() < 1e-3,
+            "{t:?}"
+        );
         // The heading comes from the motion: along the velocity.
         let (vx, vy) = (-0.2 * 2f64.sin(), 0.12 * 2f64.cos() + 0.03 * 1f64.cos());
-        assert!(wrap_angle(t.heading_rad - vy.atan2(vx)).abs() < 1e-2, "{t:?}");
-        assert!((t.vx_mps - vx).abs() < 1e-3 && (t.vy_mps - vy).abs() < 1e-3, "{t:?}");
+        assert!(
+            wrap_angle(t.heading_rad - vy.atan2(vx)).abs() < 1e-2,
+            "{t:?}"
+        );
+        assert!(
+            (t.vx_mps - vx).abs() < 1e-3 && (t.vy_mps - vy).abs() < 1e-3,
+            "{t:?}"
+        );
     }
 
     #[test]

@@ -1,0 +1,538 @@
+//! Odometry as ground truth end to end (docs/recordings.md, "Odometry as ground truth"): a simulated
+//! Cube run is tracked by the binary, its truth is written as `nav_msgs/msg/Odometry` on `/odom` into
+//! an MCAP with our writer, in a frame rotated by 30° and shifted by (1.5, −0.7) m and a clock 0.23 s
+//! ahead; `startrack eval --truth BAG --truth-topic /odom` must find the offset, the transform and
+//! the metrics against truth.csv; with a drift of 1 % of the distance travelled, `--align window`
+//! must report it. Also the reader's errors: damaged files, missing topics, wrong types, CSVs.
+//!
+//! Release mode (`cargo test --release --test truth_odometry`): two short simulated runs.
+
+use std::panic::AssertUnwindSafe;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use startrack::io::mcap_write::{McapRecorder, OdometryData};
+use startrack::io::poses::{self, PoseQuery};
+use startrack::sim::{Scenario, Simulator};
+
+const YAW_DEG: f64 = 30.0;
+const SHIFT_M: [f64; 2] = [1.5, -0.7];
+const OFFSET_S: f64 = 0.23;
+/// Odometry rate (the TurtleBot 4 publishes /odom at about this).
+const ODOM_HZ: f64 = 50.0;
+
+fn startrack(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_startrack"))
+        .args(args)
+        .output()
+        .expect("the startrack binary runs")
+}
+
+fn ok(args: &[&str]) -> String {
+    let out = startrack(args);
+    assert!(
+        out.status.success(),
+        "startrack {args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).expect("UTF-8 output")
+}
+
+/// Simulates `trajectory` (a preset name or a TOML file) with the Cube and tracks it; gives the
+/// simulation folder and the run folder.
+fn simulate_and_track(dir: &Path, trajectory: &str) -> (PathBuf, PathBuf) {
+    let sim = dir.join("sim");
+    let run = dir.join("run");
+    let (s, r) = (sim.to_str().unwrap(), run.to_str().unwrap());
+    ok(&[
+        "simulate",
+        "--sensor",
+        "cube1",
+        "--trajectory",
+        trajectory,
+        "--out",
+        s,
+    ]);
+    ok(&["track", s, "--sensor", "cube1", "--out", r]);
+    (sim, run)
+}
+
+/// Writes the simulated truth as Odometry on `/odom`: odometry frame = floor frame moved by the
+/// inverse of (30°, (1.5, −0.7) m), clock = track clock + 0.23 s, plus a position error of `drift`
+/// times the distance travelled along the odometry frame's (cos 20°, sin 20°).
+fn write_odometry(sim: &Path, bag: &Path, drift: f64) {
+    let scenario = Scenario::load(&sim.join("scenario.toml")).unwrap();
+    let simulator = Simulator::new(&scenario).unwrap();
+    let (s, c) = (-YAW_DEG.to_radians()).sin_cos();
+    let rotate = |q: [f64; 2]| [c * q[0] - s * q[1], s * q[0] + c * q[1]];
+    let odom_from_floor = |p: [f64; 2]| rotate([p[0] - SHIFT_M[0], p[1] - SHIFT_M[1]]);
+    let u = [20f64.to_radians().cos(), 20f64.to_radians().sin()];
+    let mut rec = McapRecorder::create(bag).unwrap();
+    let mut travelled = 0.0;
+    let mut last: Option<[f64; 2]> = None;
+    let n = ((scenario.duration_s + 1.0) * ODOM_HZ) as usize;
+    for k in 0..=n {
+        let stamp_s = k as f64 / ODOM_HZ;
+        let t = simulator.truth(0, stamp_s - OFFSET_S, 0);
+        let p = [t.x_m, t.y_m];
+        if let Some(q) = last {
+            travelled += (p[0] - q[0]).hypot(p[1] - q[1]);
+        }
+        last = Some(p);
+        let o = odom_from_floor(p);
+        let v = rotate([t.vx_mps, t.vy_mps]);
+        let odom = OdometryData {
+            x_m: o[0] + drift * travelled * u[0],
+            y_m: o[1] + drift * travelled * u[1],
+            heading_rad: t.heading_rad - YAW_DEG.to_radians(),
+            vx_mps: v[0],
+            vy_mps: v[1],
+            ..OdometryData::default()
+        };
+        rec.write_odometry("/odom", "odom", stamp_s, &odom).unwrap();
+    }
+    rec.finish().unwrap();
+}
+
+/// `name: value` of a line of eval's output whose label starts with `name`.
+fn field<'a>(out: &'a str, name: &str) -> &'a str {
+    out.lines()
+        .find(|l| l.starts_with(name))
+        .unwrap_or_else(|| panic!("no `{name}` line in\n{out}"))
+        .split_once(':')
+        .unwrap()
+        .1
+        .trim()
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+fn number(v: &serde_json::Value, key: &str) -> f64 {
+    v[key]
+        .as_f64()
+        .unwrap_or_else(|| panic!("no number `{key}` in {v}"))
+}
+
+#[test]
+fn odometry_in_another_frame_and_clock_is_aligned_and_scored_like_truth_csv() {
+    let dir = tempfile::tempdir().unwrap();
+    let (sim, run) = simulate_and_track(dir.path(), "turn");
+    let bag = dir.path().join("odom.mcap");
+    write_odometry(&sim, &bag, 0.0);
+    let tracks = run.join("tracks.csv");
+    let t = tracks.to_str().unwrap();
+    let detections = run.join("detections.csv");
+    let d = detections.to_str().unwrap();
+    let (odom_json, csv_json, aligned_csv_json) = (
+        dir.path().join("odom.json"),
+        dir.path().join("csv.json"),
+        dir.path().join("aligned_csv.json"),
+    );
+    let out = ok(&[
+        "eval",
+        "--truth",
+        bag.to_str().unwrap(),
+        "--truth-topic",
+        "/odom",
+        "--tracks",
+        t,
+        "--detections",
+        d,
+        "--json",
+        odom_json.to_str().unwrap(),
+    ]);
+    println!("{out}");
+    let truth_csv = sim.join("truth.csv");
+    let truth = truth_csv.to_str().unwrap();
+    ok(&[
+        "eval",
+        "--truth",
+        truth,
+        "--tracks",
+        t,
+        "--json",
+        csv_json.to_str().unwrap(),
+    ]);
+    // The same alignment on the simulator's truth, read as poses.
+    let aligned = ok(&[
+        "eval",
+        "--truth",
+        truth,
+        "--align",
+        "se2",
+        "--tracks",
+        t,
+        "--json",
+        aligned_csv_json.to_str().unwrap(),
+    ]);
+    println!("{aligned}");
+    let (odom, csv, aligned) = (json(&odom_json), json(&csv_json), json(&aligned_csv_json));
+    // The tracks are the reference the odometry is aligned to, and they carry the tracker's own lag
+    // and bias (tens of ms, a few mm: docs/recordings.md, "Odometry as ground truth"). The same
+    // alignment of the exact floor-frame truth measures them; the odometry's alignment must be that
+    // one composed with the frame and clock the odometry was written in.
+    let (a, r) = (&odom["alignment"], &aligned["alignment"]);
+    let t_of = |v: &serde_json::Value| {
+        let t = v["t_m"].as_array().unwrap();
+        [t[0].as_f64().unwrap(), t[1].as_f64().unwrap()]
+    };
+    let (offset, yaw_deg, t_m) = (
+        number(a, "time_offset_s"),
+        number(a, "yaw_rad").to_degrees(),
+        t_of(a),
+    );
+    let (r_offset, r_yaw) = (number(r, "time_offset_s"), number(r, "yaw_rad"));
+    let r_t = t_of(r);
+    let (rs, rc) = r_yaw.sin_cos();
+    let want_t = [
+        rc * SHIFT_M[0] - rs * SHIFT_M[1] + r_t[0],
+        rs * SHIFT_M[0] + rc * SHIFT_M[1] + r_t[1],
+    ];
+    let want_yaw_deg = r_yaw.to_degrees() + YAW_DEG;
+    let want_offset = r_offset + OFFSET_S;
+    let (rmse_odom, rmse_csv, rmse_aligned) = (
+        number(&odom, "position_rmse_m"),
+        number(&csv, "position_rmse_m"),
+        number(&aligned, "position_rmse_m"),
+    );
+    println!(
+        "odometry: offset {offset:.4} s, yaw {yaw_deg:.3} deg, t ({:.4}, {:.4}) m; \
+         expected from the tracks' own alignment ({r_offset:+.4} s, {:+.3} deg, ({:+.4}, {:+.4}) m): \
+         {want_offset:.4} s, {want_yaw_deg:.3} deg, ({:.4}, {:.4}) m; \
+         written: {OFFSET_S} s, {YAW_DEG} deg, {SHIFT_M:?} m; \
+         position RMSE: odometry {rmse_odom:.5} m, truth.csv aligned {rmse_aligned:.5} m, \
+         truth.csv as is {rmse_csv:.5} m",
+        t_m[0],
+        t_m[1],
+        r_yaw.to_degrees(),
+        r_t[0],
+        r_t[1],
+        want_t[0],
+        want_t[1],
+    );
+    assert!(
+        (offset - want_offset).abs() < 0.005,
+        "offset {offset} s, want {want_offset}"
+    );
+    assert!(
+        (yaw_deg - want_yaw_deg).abs() < 0.2,
+        "yaw {yaw_deg}, want {want_yaw_deg}"
+    );
+    assert!(
+        (t_m[0] - want_t[0]).hypot(t_m[1] - want_t[1]) < 0.01,
+        "translation {t_m:?}, want {want_t:?}"
+    );
+    assert!(
+        (rmse_odom - rmse_aligned).abs() < 0.002,
+        "{rmse_odom} vs {rmse_aligned}"
+    );
+    // Against the written values the tracker's lag and bias remain: small, but not zero.
+    assert!((offset - OFFSET_S).abs() < 0.05, "offset {offset}");
+    assert!((yaw_deg - YAW_DEG).abs() < 1.0, "yaw {yaw_deg}");
+    assert!(
+        (t_m[0] - SHIFT_M[0]).hypot(t_m[1] - SHIFT_M[1]) < 0.03,
+        "{t_m:?}"
+    );
+    assert!(
+        (rmse_odom - rmse_csv).abs() < 0.01,
+        "{rmse_odom} vs {rmse_csv}"
+    );
+    assert!(field(&out, "time offset").starts_with("+0.2"), "{out}");
+    // --align none on the odometry: the wrong frame shows as a metre-sized error.
+    let none = ok(&[
+        "eval",
+        "--truth",
+        bag.to_str().unwrap(),
+        "--truth-topic",
+        "/odom",
+        "--align",
+        "none",
+        "--tracks",
+        t,
+    ]);
+    assert!(field(&none, "position RMSE").ends_with(" cm"), "{none}");
+    // track --truth=BAG --truth-topic scores in the same run.
+    let again = dir.path().join("again");
+    let truth_arg = format!("--truth={}", bag.display());
+    let out = ok(&[
+        "track",
+        sim.to_str().unwrap(),
+        "--sensor",
+        "cube1",
+        "--out",
+        again.to_str().unwrap(),
+        &truth_arg,
+        "--truth-topic",
+        "/odom",
+    ]);
+    assert!(out.contains("time offset:"), "{out}");
+    let e = json(&again.join("eval.json"));
+    assert!(
+        (number(&e, "position_rmse_m") - rmse_odom).abs() < 1e-9,
+        "{e}"
+    );
+}
+
+#[test]
+fn windowed_alignment_reports_a_drift_of_one_percent() {
+    let dir = tempfile::tempdir().unwrap();
+    // Two laps of an oval in front of the Cube at 0.3 m/s: 10.8 m in 36 s.
+    let oval = dir.path().join("oval.toml");
+    std::fs::write(
+        &oval,
+        "speed_mps = 0.3\nstart_m = [1.65, -0.8]\nheading_deg = 90.0\nsegments = [\n\
+         { kind = \"straight\", length_m = 1.6 },\n{ kind = \"arc\", radius_m = 0.35, angle_deg = -180.0 },\n\
+         { kind = \"straight\", length_m = 1.6 },\n{ kind = \"arc\", radius_m = 0.35, angle_deg = -180.0 },\n\
+         { kind = \"straight\", length_m = 1.6 },\n{ kind = \"arc\", radius_m = 0.35, angle_deg = -180.0 },\n\
+         { kind = \"straight\", length_m = 1.6 },\n{ kind = \"arc\", radius_m = 0.35, angle_deg = -180.0 },\n]\n",
+    )
+    .unwrap();
+    let (sim, run) = simulate_and_track(dir.path(), oval.to_str().unwrap());
+    let bag = dir.path().join("odom.mcap");
+    write_odometry(&sim, &bag, 0.01);
+    let out_json = dir.path().join("window.json");
+    let out = ok(&[
+        "eval",
+        "--truth",
+        bag.to_str().unwrap(),
+        "--truth-topic",
+        "/odom",
+        "--align",
+        "window",
+        "--window-s",
+        "8",
+        "--tracks",
+        run.join("tracks.csv").to_str().unwrap(),
+        "--json",
+        out_json.to_str().unwrap(),
+    ]);
+    println!("{out}");
+    let windowed = json(&out_json);
+    let a = &windowed["alignment"];
+    let drift = number(a, "drift_rate");
+    // The windows follow the drift: the metrics stay near those against the exact truth, which one
+    // transform for the whole run cannot do.
+    let tracks = run.join("tracks.csv");
+    let mut rmse = Vec::new();
+    for (truth, extra) in [
+        (sim.join("truth.csv"), vec![]),
+        (bag.clone(), vec!["--truth-topic", "/odom"]),
+    ] {
+        let j = dir.path().join("other.json");
+        let mut args = vec![
+            "eval",
+            "--truth",
+            truth.to_str().unwrap(),
+            "--tracks",
+            tracks.to_str().unwrap(),
+            "--json",
+            j.to_str().unwrap(),
+        ];
+        args.extend(extra);
+        ok(&args);
+        rmse.push(number(&json(&j), "position_rmse_m"));
+    }
+    let rmse_window = number(&windowed, "position_rmse_m");
+    println!(
+        "drift rate {drift:.5} (true 0.01); position RMSE: windows {rmse_window:.4} m, one \
+         transform {:.4} m, truth.csv {:.4} m",
+        rmse[1], rmse[0]
+    );
+    assert!((drift - 0.01).abs() < 0.002, "drift rate {drift}");
+    assert!(
+        (rmse_window - rmse[0]).abs() < 0.01,
+        "windows {rmse_window} vs truth.csv {}",
+        rmse[0]
+    );
+    assert!(
+        field(&out, "drift rate").contains("% of distance travelled"),
+        "{out}"
+    );
+}
+
+// ---------------------------------------------------------------------------------------------
+// The reader's errors
+
+/// A short odometry bag in the floor frame.
+fn small_bag(path: &Path) {
+    let mut rec = McapRecorder::create(path).unwrap();
+    for k in 0..200 {
+        let t = k as f64 * 0.02;
+        let odom = OdometryData {
+            x_m: 0.2 * t,
+            y_m: 0.1 * t * t,
+            heading_rad: 0.1 * t,
+            ..OdometryData::default()
+        };
+        rec.write_odometry("/odom", "odom", t, &odom).unwrap();
+    }
+    let cloud = startrack::PointCloud::from_points(vec![[1.0, 2.0, 3.0]]);
+    rec.write_cloud("/points", "lidar", 0.0, &cloud).unwrap();
+    rec.finish().unwrap();
+}
+
+fn query(topic: &str) -> PoseQuery {
+    PoseQuery {
+        topic: Some(topic.into()),
+        ..PoseQuery::default()
+    }
+}
+
+#[test]
+fn pose_topics_read_and_wrong_ones_say_what_was_expected() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = dir.path().join("odom.mcap");
+    small_bag(&bag);
+    let s = poses::read_poses(&bag, &query("/odom")).unwrap();
+    assert_eq!(s.poses.len(), 200);
+    assert_eq!(s.frame_id.as_deref(), Some("odom"));
+    let p = s.poses[150];
+    assert!(
+        (p.x_m - 0.6).abs() < 1e-9 && (p.y_m - 0.9).abs() < 1e-9,
+        "{p:?}"
+    );
+    assert!((p.heading_rad.unwrap() - 0.3).abs() < 1e-9, "{p:?}");
+    // The same poses from a .db3 bag.
+    let db3 = dir.path().join("odom.db3");
+    let mut rec = startrack::io::db3_write::Db3Recorder::create(&db3).unwrap();
+    for q in &s.poses {
+        let odom = OdometryData {
+            x_m: q.x_m,
+            y_m: q.y_m,
+            heading_rad: q.heading_rad.unwrap(),
+            ..OdometryData::default()
+        };
+        rec.write_odometry("/odom", "odom", q.stamp_s, &odom)
+            .unwrap();
+    }
+    rec.finish().unwrap();
+    let again = poses::read_poses(&db3, &query("/odom")).unwrap().poses;
+    assert_eq!(again.len(), s.poses.len());
+    for (a, b) in again.iter().zip(&s.poses) {
+        assert_eq!((a.stamp_s, a.x_m, a.y_m), (b.stamp_s, b.x_m, b.y_m));
+        assert!((a.heading_rad.unwrap() - b.heading_rad.unwrap()).abs() < 1e-12);
+    }
+    let errors = [
+        (
+            query("/nope"),
+            "no topic `/nope` (pose topics: /odom (nav_msgs/Odometry)",
+        ),
+        (
+            query("/points"),
+            "topic `/points` is sensor_msgs/msg/PointCloud2; expected nav_msgs/Odometry",
+        ),
+        (
+            PoseQuery::default(),
+            "needs --truth-topic (pose topics: /odom",
+        ),
+        (
+            PoseQuery {
+                frame: Some("odom".into()),
+                ..query("/odom")
+            },
+            "apply to tf2_msgs/TFMessage topics",
+        ),
+    ];
+    for (q, want) in errors {
+        let e = poses::read_poses(&bag, &q).unwrap_err().to_string();
+        assert!(e.contains(want) && e.contains("odom.mcap"), "{e}");
+        assert_eq!(e.lines().count(), 1, "{e}");
+    }
+    // Through the binary: one line naming the file and topic.
+    let out = startrack(&[
+        "eval",
+        "--truth",
+        bag.to_str().unwrap(),
+        "--truth-topic",
+        "/nope",
+        "--tracks",
+        "x.csv",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.lines().count() == 1, "{err}");
+    assert!(err.contains("odom.mcap") && err.contains("/nope"), "{err}");
+    // CSV poses: by header; missing columns and bad numbers name the line.
+    let csv = dir.path().join("poses.csv");
+    std::fs::write(&csv, "stamp_s,x_m,y_m\n0,0,0\n1,1,0\n").unwrap();
+    let s = poses::read_poses(&csv, &PoseQuery::default()).unwrap();
+    assert_eq!(s.poses.len(), 2);
+    std::fs::write(&csv, "time,x,y\n0,0,0\n").unwrap();
+    let e = poses::read_poses(&csv, &PoseQuery::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("poses.csv: line 1") && e.contains("stamp_s,x_m,y_m"),
+        "{e}"
+    );
+    let e = poses::read_poses(&csv, &query("/odom"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("has no topics"), "{e}");
+}
+
+/// Truncations and seeded byte flips of an odometry bag: errors name the file on one line, never a
+/// panic (as `tests/io_bags.rs` does for the frame readers).
+#[test]
+fn damaged_odometry_bags_give_one_line_errors_never_panics() {
+    let dir = tempfile::tempdir().unwrap();
+    let original = dir.path().join("odom.mcap");
+    small_bag(&original);
+    let db3 = dir.path().join("odom.db3");
+    {
+        let mut rec = startrack::io::db3_write::Db3Recorder::create(&db3).unwrap();
+        for k in 0..50 {
+            rec.write_odometry("/odom", "odom", k as f64 * 0.1, &OdometryData::default())
+                .unwrap();
+        }
+        rec.finish().unwrap();
+    }
+    for (seed, file) in [(21u64, &original), (22, &db3)] {
+        let bytes = std::fs::read(file).unwrap();
+        let copy = dir.path().join(format!(
+            "copy.{}",
+            file.extension().unwrap().to_str().unwrap()
+        ));
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut cases: Vec<(String, Vec<u8>)> = (0..24)
+            .map(|k| bytes.len() * k / 24)
+            .chain([1, 8, 13, 100, bytes.len() - 1])
+            .chain((0..12).map(|_| rng.random_range(0..bytes.len())))
+            .map(|n| (format!("truncated to {n}"), bytes[..n].to_vec()))
+            .collect();
+        for m in 0..32 {
+            let mut b = bytes.clone();
+            let mut at = Vec::new();
+            for _ in 0..1 + m % 6 {
+                let i = if m % 2 == 0 {
+                    rng.random_range(0..bytes.len().min(4096))
+                } else {
+                    rng.random_range(0..bytes.len())
+                };
+                b[i] ^= 1 << rng.random_range(0..8);
+                at.push(i);
+            }
+            cases.push((format!("bytes flipped at {at:?}"), b));
+        }
+        let mut failures = 0;
+        for (what, b) in cases {
+            std::fs::write(&copy, &b).unwrap();
+            let result = std::panic::catch_unwind(AssertUnwindSafe(|| {
+                poses::read_poses(&copy, &query("/odom")).map(|s| s.poses.len())
+            }));
+            match result.unwrap_or_else(|_| panic!("{}: {what}: panicked", file.display())) {
+                Ok(_) => {}
+                Err(e) => {
+                    failures += 1;
+                    let e = e.to_string();
+                    assert!(e.contains(copy.to_str().unwrap()), "{what}: {e}");
+                    assert_eq!(e.lines().count(), 1, "{what}: {e}");
+                }
+            }
+        }
+        assert!(failures > 10, "{}: {failures} errors", file.display());
+    }
+}
