@@ -536,3 +536,80 @@ fn damaged_odometry_bags_give_one_line_errors_never_panics() {
         assert!(failures > 10, "{}: {failures} errors", file.display());
     }
 }
+
+#[test]
+fn tf_transforms_between_two_named_frames_are_read() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = dir.path().join("tf.mcap");
+    let mut rec = McapRecorder::create(&bag).unwrap();
+    let mut e = startrack::io::cdr::Encoder::new();
+    for k in 0..20 {
+        let t = 1.0 + 0.1 * k as f64;
+        e.reset();
+        // Two transforms per message: the wanted odom -> base_link after an unrelated one.
+        e.sequence_len(2);
+        for (parent, child, x) in [
+            ("base_link", "laser", 0.1),
+            ("odom", "base_link", 0.05 * k as f64),
+        ] {
+            e.header(t, parent);
+            e.string(child);
+            let yaw: f64 = 0.02 * k as f64;
+            let (s, c) = (yaw / 2.0).sin_cos();
+            for v in [x, -x, 0.0, 0.0, 0.0, s, c] {
+                e.f64(v);
+            }
+        }
+        rec.write_serialized(
+            "/tf",
+            "tf2_msgs/msg/TFMessage",
+            "",
+            (t * 1e9) as u64,
+            e.as_bytes(),
+        )
+        .unwrap();
+    }
+    rec.finish().unwrap();
+    let q = PoseQuery {
+        topic: Some("/tf".into()),
+        frame: Some("odom".into()),
+        child_frame: Some("/base_link".into()),
+    };
+    let s = poses::read_poses(&bag, &q).unwrap();
+    assert_eq!(s.poses.len(), 20);
+    let p = s.poses[10];
+    assert!(
+        (p.stamp_s - 2.0).abs() < 1e-9 && (p.x_m - 0.5).abs() < 1e-12,
+        "{p:?}"
+    );
+    assert!((p.heading_rad.unwrap() - 0.2).abs() < 1e-12, "{p:?}");
+    let e = poses::read_poses(&bag, &query("/tf"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("needs --truth-frame and --truth-child-frame"),
+        "{e}"
+    );
+    let q = PoseQuery {
+        child_frame: Some("wheel".into()),
+        ..q
+    };
+    let e = poses::read_poses(&bag, &q).unwrap_err().to_string();
+    assert!(
+        e.contains("no transform from `odom` to `wheel` in 20 messages"),
+        "{e}"
+    );
+    // A recording given to eval without --truth-topic: the error lists its pose topics.
+    let out = startrack(&[
+        "eval",
+        "--truth",
+        bag.to_str().unwrap(),
+        "--tracks",
+        "x.csv",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("needs --truth-topic (pose topics: /tf (tf2_msgs/TFMessage))"),
+        "{err}"
+    );
+}

@@ -51,7 +51,7 @@ pub struct Args {
 }
 
 /// How `--truth` is read when it is a pose series rather than the simulator's truth.csv.
-#[derive(clap::Args, Debug, Clone, Default)]
+#[derive(clap::Args, Debug, Clone)]
 pub struct TruthArgs {
     /// Read the truth from this topic of the --truth recording (nav_msgs/Odometry,
     /// geometry_msgs/PoseStamped or PoseWithCovarianceStamped, tf2_msgs/TFMessage), aligned to the
@@ -83,6 +83,20 @@ pub enum AlignArg {
     None,
     Se2,
     Window,
+}
+
+impl Default for TruthArgs {
+    /// As the command line has it with none of these options given.
+    fn default() -> Self {
+        Self {
+            truth_topic: None,
+            truth_frame: None,
+            truth_child_frame: None,
+            align: None,
+            max_time_offset: 1.0,
+            window_s: 10.0,
+        }
+    }
 }
 
 impl TruthArgs {
@@ -242,6 +256,18 @@ pub fn load_truth(
     tracks: impl FnOnce() -> anyhow::Result<Vec<TrackRow>>,
     options: &EvalOptions,
 ) -> anyhow::Result<(Vec<eval::TruthRow>, Vec<TrackRow>, Option<AlignmentReport>)> {
+    let default = TruthArgs::default();
+    let is_csv = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("csv"));
+    // A recording given without --truth-topic: the reader's error lists its pose topics.
+    let recording = poses.is_none()
+        && !is_csv
+        && startrack::io::recordings::open_bag(path)
+            .ok()
+            .flatten()
+            .is_some();
+    let poses = if recording { Some(&default) } else { poses };
     let Some(args) = poses else {
         let truth = eval::read_truth(path)?;
         return Ok((truth, tracks()?, None));
