@@ -613,3 +613,124 @@ fn tf_transforms_between_two_named_frames_are_read() {
         "{err}"
     );
 }
+
+fn ros1_record(fields: &[(&str, &[u8])], data: &[u8]) -> Vec<u8> {
+    let mut h = Vec::new();
+    for (k, v) in fields {
+        h.extend_from_slice(&((k.len() + 1 + v.len()) as u32).to_le_bytes());
+        h.extend_from_slice(k.as_bytes());
+        h.push(b'=');
+        h.extend_from_slice(v);
+    }
+    let mut r = Vec::new();
+    r.extend_from_slice(&(h.len() as u32).to_le_bytes());
+    r.extend_from_slice(&h);
+    r.extend_from_slice(&(data.len() as u32).to_le_bytes());
+    r.extend_from_slice(data);
+    r
+}
+
+/// A `nav_msgs/Odometry` in ROS 1 serialisation (header with seq, no alignment).
+fn ros1_odometry(seq: u32, secs: u32, x: f64, yaw: f64) -> Vec<u8> {
+    let mut b = Vec::new();
+    for v in [seq, secs, 0] {
+        b.extend_from_slice(&v.to_le_bytes());
+    }
+    for s in ["odom", "base_link"] {
+        b.extend_from_slice(&(s.len() as u32).to_le_bytes());
+        b.extend_from_slice(s.as_bytes());
+    }
+    let (s, c) = (yaw / 2.0).sin_cos();
+    for v in [x, 2.0 * x, 0.0, 0.0, 0.0, s, c] {
+        b.extend_from_slice(&v.to_le_bytes());
+    }
+    b.extend(std::iter::repeat_n(0u8, (36 + 6 + 36) * 8));
+    b
+}
+
+/// Odometry from a ROS 1 bag (one uncompressed chunk, no index: read by scanning), and the same
+/// bag damaged.
+#[test]
+fn ros1_odometry_reads_and_damaged_copies_fail_on_one_line() {
+    let fields = ros1_record(
+        &[
+            ("topic", b"/odom"),
+            ("type", b"nav_msgs/Odometry"),
+            ("md5sum", b"cd5e73d190d741a2f92e81eda573aca7"),
+            ("message_definition", b"..."),
+        ],
+        &[],
+    );
+    let conn = ros1_record(
+        &[
+            ("op", &[7]),
+            ("conn", &0u32.to_le_bytes()),
+            ("topic", b"/odom"),
+        ],
+        &fields[4..fields.len() - 4],
+    );
+    let mut records = conn;
+    for i in 0..30u32 {
+        let mut time = (100 + i).to_le_bytes().to_vec();
+        time.extend_from_slice(&0u32.to_le_bytes());
+        records.extend(ros1_record(
+            &[("op", &[2]), ("conn", &0u32.to_le_bytes()), ("time", &time)],
+            &ros1_odometry(i, 100 + i, 0.1 * f64::from(i), 0.01 * f64::from(i)),
+        ));
+    }
+    let mut bag = b"#ROSBAG V2.0\n".to_vec();
+    bag.extend(ros1_record(
+        &[
+            ("op", &[3]),
+            ("index_pos", &0u64.to_le_bytes()),
+            ("conn_count", &1u32.to_le_bytes()),
+            ("chunk_count", &1u32.to_le_bytes()),
+        ],
+        &[b' '; 4000],
+    ));
+    bag.extend(ros1_record(
+        &[
+            ("op", &[5]),
+            ("compression", b"none"),
+            ("size", &(records.len() as u32).to_le_bytes()),
+        ],
+        &records,
+    ));
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("odom.bag");
+    std::fs::write(&path, &bag).unwrap();
+    let s = poses::read_poses(&path, &query("/odom")).unwrap();
+    assert_eq!(s.poses.len(), 30);
+    let p = s.poses[20];
+    assert_eq!(p.stamp_s, 120.0);
+    assert!(
+        (p.x_m - 2.0).abs() < 1e-12 && (p.y_m - 4.0).abs() < 1e-12,
+        "{p:?}"
+    );
+    assert!((p.heading_rad.unwrap() - 0.2).abs() < 1e-12, "{p:?}");
+    let copy = dir.path().join("copy.bag");
+    let mut rng = ChaCha8Rng::seed_from_u64(23);
+    for m in 0..60 {
+        let mut b = bag.clone();
+        if m % 2 == 0 {
+            b.truncate(rng.random_range(0..bag.len()));
+        } else {
+            let i = rng.random_range(0..bag.len());
+            b[i] ^= 1 << rng.random_range(0..8);
+        }
+        std::fs::write(&copy, &b).unwrap();
+        let r = std::panic::catch_unwind(AssertUnwindSafe(|| {
+            poses::read_poses(&copy, &query("/odom")).map(|s| s.poses.len())
+        }))
+        .unwrap_or_else(|_| panic!("case {m}: panicked"));
+        if let Err(e) = r {
+            let e = e.to_string();
+            assert!(
+                e.contains("copy.bag") && e.lines().count() == 1,
+                "case {m}: {e}"
+            );
+        } else if m % 2 == 0 {
+            panic!("case {m}: a truncated bag read without an error");
+        }
+    }
+}
