@@ -2,13 +2,15 @@
 //!
 //! [`open_input`] turns the INPUT argument of `detect`, `track` and `info` into a [`FrameSource`], a
 //! stream of [`Frame`]s read one at a time: a recording (`recordings`), a directory of `.pcd`/`.ply`
-//! frames or one such file ([`frames_dir`], with [`pcd`] and [`ply`] reading the files). Every error
-//! names the file and where in it.
+//! frames or one such file ([`frames_dir`], with [`pcd`] and [`ply`] reading the files), or a Cube CSV
+//! export ([`cube_csv`]). [`poses`] reads robot poses (odometry) for evaluation. Every error names the
+//! file and where in it.
 
 pub mod bag;
 pub mod bfpc;
 pub mod cdr;
 pub mod compressed;
+pub mod cube_csv;
 pub mod db3_write;
 pub mod depth;
 pub mod detections;
@@ -102,8 +104,9 @@ pub trait FrameSource: Iterator<Item = Result<Frame, ReadError>> {
     fn describe(&self) -> Vec<(String, String)>;
 }
 
-/// Opens INPUT: a recording, a directory of `.pcd`/`.ply` frames (sorted by name), a directory holding
-/// such a `frames/` folder, or a single `.pcd`/`.ply` file.
+/// Opens INPUT: a recording, a Blickfeld CSV export (a directory of per-frame CSVs, or one), a
+/// directory of `.pcd`/`.ply` frames (sorted by name), a directory holding such a `frames/` folder, or
+/// a single `.pcd`/`.ply` file.
 ///
 /// Directories are streamed: each `next()` reads one file. Stamps come from `timestamps.csv`
 /// (`file,stamp_s`) in the frames folder or the directory holding it, else from the frame index /
@@ -130,6 +133,9 @@ pub fn open_input(path: &Path, options: &OpenOptions) -> Result<Box<dyn FrameSou
                 "topic `{topic}` given, but this is not a bag (topics apply to bags only)"
             ),
         });
+    }
+    if let Some(source) = cube_csv::CubeCsv::open(path, options)? {
+        return Ok(Box::new(source));
     }
     if metadata.is_dir() {
         return Ok(Box::new(frames_dir::FramesDir::open(path, options)?));
