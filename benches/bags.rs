@@ -5,10 +5,10 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use startrack::PointCloud;
-use startrack::io::cdr::{Encoder, Encoding};
-use startrack::io::mcap_write::McapRecorder;
-use startrack::io::pointcloud2::PointCloud2;
-use startrack::io::{OpenOptions, recordings};
+use startrack::internals::io::cdr::{Encoder, Encoding};
+use startrack::internals::io::pointcloud2::PointCloud2;
+use startrack::io::OpenOptions;
+use startrack::io::{McapRecorder, Recorder};
 
 /// An organized 848×480 cloud, x y z float32 (point_step 16), a third of the pixels invalid (0,0,0).
 fn d435i_cloud(float64: bool) -> Vec<u8> {
@@ -95,9 +95,7 @@ fn stream(c: &mut Criterion) {
     rec.finish().expect("finish");
     c.bench_function("mcap_zstd_50_frames_of_12k_points", |b| {
         b.iter(|| {
-            let source = recordings::open(&path, &OpenOptions::default())
-                .expect("open")
-                .expect("a recording");
+            let source = startrack::io::open(&path, &OpenOptions::default()).expect("open");
             source.map(|f| f.expect("frame").cloud.len()).sum::<usize>()
         })
     });

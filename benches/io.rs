@@ -9,7 +9,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use startrack::PointCloud;
-use startrack::io::pcd::{read_pcd_bytes, read_pcd_file, write_binary};
+use startrack::internals::io::pcd::{read_pcd_bytes, read_pcd_file, write_binary};
 
 /// A seeded depth-camera-like cloud: 640×480 points up to 4 m away.
 fn camera_cloud() -> PointCloud {

@@ -30,3 +30,25 @@ pub use robot::RobotModel;
 #[cfg(doctest)]
 #[doc = include_str!("../README.md")]
 pub struct ReadmeDoctests;
+
+/// Building blocks the integration tests, benches and examples reach into; not part of the API, and
+/// free to change.
+#[doc(hidden)]
+pub mod internals {
+    /// The readers' and writers' parts, by family (see `io`).
+    pub mod io {
+        pub use crate::io::files::{frames, pcd, ply};
+        pub use crate::io::ros::{
+            bag, cdr, compressed, db3_write, mcap_read, mcap_write, msgs, open_bag, pointcloud2,
+            realsense, ros1bag, sqlite3, topic_list,
+        };
+        /// Blickfeld `.bfpc` recordings.
+        pub mod bfpc {
+            pub use crate::io::blickfeld::*;
+        }
+        /// Depth images and folders of depth PNGs.
+        pub mod depth {
+            pub use crate::io::depth::*;
+        }
+    }
+}

@@ -164,11 +164,11 @@ fn simulated_mcap_reads_back_the_same_points_as_the_pcd_frames() {
         ]);
     }
     let options = startrack::io::OpenOptions::default();
-    let a: Vec<_> = startrack::io::open_input(&pcd, &options)
+    let a: Vec<_> = startrack::io::open(&pcd, &options)
         .unwrap()
         .map(Result::unwrap)
         .collect();
-    let b: Vec<_> = startrack::io::open_input(&mcap.join("run.mcap"), &options)
+    let b: Vec<_> = startrack::io::open(&mcap.join("run.mcap"), &options)
         .unwrap()
         .map(Result::unwrap)
         .collect();

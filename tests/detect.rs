@@ -407,7 +407,9 @@ fn the_pcl_table_scene_holds_no_robot() {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("tests/data/realdata/pcl/table_scene_mug_stereo_textured.pcd");
     let config = Config::preset(Sensor::D435i);
-    let cloud = startrack::io::pcd::read_pcd_file(&path).unwrap().cloud;
+    let cloud = startrack::internals::io::pcd::read_pcd_file(&path)
+        .unwrap()
+        .cloud;
     let mut detector = Detector::new(&config, &cloud).unwrap();
     let result = detector.detect(&cloud);
     assert!(result.detection.is_none(), "{:?}", result.detection);

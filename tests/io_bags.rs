@@ -12,10 +12,11 @@ use std::path::{Path, PathBuf};
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use startrack::io::bag::{MessageStore, RawMessage};
-use startrack::io::cdr::{Decoder, Encoder};
-use startrack::io::mcap_write::{McapRecorder, OdometryData};
-use startrack::io::{OpenOptions, ReadError, recordings};
+use startrack::internals::io::bag::{MessageStore, RawMessage};
+use startrack::internals::io::cdr::{Decoder, Encoder};
+use startrack::internals::io::open_bag;
+use startrack::io::{McapRecorder, OdometryData, Recorder};
+use startrack::io::{OpenOptions, ReadError};
 use startrack::{Frame, PointCloud};
 
 /// A vendored third-party recording (origins and licences: `tests/data/README.md`).
@@ -86,7 +87,7 @@ fn all_messages(store: &mut dyn MessageStore) -> Result<BTreeMap<String, u64>, R
 }
 
 fn read_all(path: &Path, options: &OpenOptions) -> Result<Vec<Frame>, ReadError> {
-    let source = recordings::open(path, options)?.expect("a recording");
+    let source = startrack::io::open(path, options)?;
     source.collect()
 }
 
@@ -100,7 +101,7 @@ fn talker_bags_list_their_topics_and_counts() {
         let expected = metadata_counts(&dir.join("metadata.yaml"));
         assert_eq!(expected["/topic"], ("std_msgs/msg/String".into(), 10));
         assert_eq!(expected["/rosout"], ("rcl_interfaces/msg/Log".into(), 10));
-        let mut store = recordings::open_bag(&dir).unwrap().unwrap();
+        let mut store = open_bag(&dir).unwrap().unwrap();
         let table = topic_table(store.as_ref());
         for (name, (ty, n)) in &expected {
             assert_eq!(
@@ -122,9 +123,7 @@ fn talker_bags_list_their_topics_and_counts() {
 #[test]
 fn a_bag_without_clouds_says_which_topics_it_has() {
     let dir = realdata("rosbag2/talker_mcap");
-    let mut source = recordings::open(&dir, &OpenOptions::default())
-        .unwrap()
-        .unwrap();
+    let mut source = startrack::io::open(&dir, &OpenOptions::default()).unwrap();
     let describe = source.describe();
     let topics: Vec<&String> = describe
         .iter()
@@ -166,7 +165,7 @@ fn rosbags_rs_bags_have_94_topics_of_2_and_a_3_point_cloud() {
         let expected = metadata_counts(&dir.join("metadata.yaml"));
         assert_eq!(expected.len(), 94);
         for input in [dir.clone(), dir.join(file)] {
-            let mut store = recordings::open_bag(&input).unwrap().unwrap();
+            let mut store = open_bag(&input).unwrap().unwrap();
             let table = topic_table(store.as_ref());
             assert_eq!(table.len(), 94, "{}", input.display());
             for (name, (ty, n)) in &expected {
@@ -186,9 +185,7 @@ fn rosbags_rs_bags_have_94_topics_of_2_and_a_3_point_cloud() {
                 assert!(f.stamp_s > 1.749e9 && f.stamp_s < 1.75e9, "{}", f.stamp_s);
             }
             assert!(frames[1].stamp_s > frames[0].stamp_s);
-            let source = recordings::open(&input, &OpenOptions::default())
-                .unwrap()
-                .unwrap();
+            let source = startrack::io::open(&input, &OpenOptions::default()).unwrap();
             let d: BTreeMap<String, String> = source
                 .describe()
                 .into_iter()
@@ -222,7 +219,7 @@ const ROS1_COUNTS: [(&str, &str, u64); 9] = [
 fn ros1_bags_index_and_scan_agree_with_an_independent_reader() {
     for file in ["example.bag", "example-lz4.bag", "example-bz2.bag"] {
         let path = realdata(&format!("ros1/{file}"));
-        let mut store = recordings::open_bag(&path).unwrap().unwrap();
+        let mut store = open_bag(&path).unwrap().unwrap();
         let table = topic_table(store.as_ref());
         assert_eq!(table.len(), ROS1_COUNTS.len(), "{file}");
         for (name, ty, n) in ROS1_COUNTS {
@@ -232,7 +229,7 @@ fn ros1_bags_index_and_scan_agree_with_an_independent_reader() {
         let span = store.time_span_ns().unwrap();
         assert_eq!(span, (1_396_293_887_844_783_943, 1_396_293_909_544_870_199));
         let streamed = all_messages(store.as_mut()).unwrap();
-        let scanned = startrack::io::ros1bag::count_by_scan(&path).unwrap();
+        let scanned = startrack::internals::io::ros1bag::count_by_scan(&path).unwrap();
         for (name, _, n) in ROS1_COUNTS {
             assert_eq!(streamed[name], n, "{file} {name}");
         }
@@ -247,7 +244,7 @@ fn ros1_bags_index_and_scan_agree_with_an_independent_reader() {
 #[test]
 fn ros1_compressions_give_identical_messages() {
     let read = |file: &str| {
-        let mut store = recordings::open_bag(&realdata(&format!("ros1/{file}")))
+        let mut store = open_bag(&realdata(&format!("ros1/{file}")))
             .unwrap()
             .unwrap();
         let wanted = vec![true; store.topics().len()];
@@ -282,7 +279,7 @@ fn ros1_compressions_give_identical_messages() {
 #[test]
 fn bfpc_frames_are_consistent_and_the_gap_is_reported() {
     let path = realdata("blickfeld/dump.bfpc");
-    let mut source = startrack::io::bfpc::BfpcSource::open(&path).unwrap();
+    let mut source = startrack::internals::io::bfpc::BfpcSource::open(&path).unwrap();
     let mut ids = Vec::new();
     let mut stamps = Vec::new();
     let mut checked = 0usize;
@@ -343,9 +340,7 @@ fn bfpc_frames_are_consistent_and_the_gap_is_reported() {
         assert!((p - 122.17).abs() < 2.0, "period {p} ms");
     }
     // The FrameSource gives the same frames with their stamps; describe reports the gap.
-    let source = recordings::open(&path, &OpenOptions::default())
-        .unwrap()
-        .unwrap();
+    let source = startrack::io::open(&path, &OpenOptions::default()).unwrap();
     let d: BTreeMap<String, String> = source.describe().into_iter().collect();
     assert_eq!(d["frames"], "10");
     assert_eq!(d["missing frames"], "1 (ids 558029)");
@@ -470,7 +465,7 @@ fn mcap_writer_round_trips_through_mcap_crate_and_reader() {
             assert_eq!(f.cloud, test_cloud(i, 50 + i));
             assert!((f.stamp_s - (100.0 + i as f64 * 0.25)).abs() < 1e-9);
         }
-        let store = recordings::open_bag(&path).unwrap().unwrap();
+        let store = open_bag(&path).unwrap().unwrap();
         let t = topic_table(store.as_ref());
         assert_eq!(
             t["/points"],
@@ -521,9 +516,7 @@ fn frames_stream_one_at_a_time_from_a_long_bag() {
     // Cut the file in the middle: the frames before the cut arrive, then an error naming the file.
     let cut = dir.path().join("cut.mcap");
     std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
-    let mut source = recordings::open(&cut, &OpenOptions::default())
-        .unwrap()
-        .unwrap();
+    let mut source = startrack::io::open(&cut, &OpenOptions::default()).unwrap();
     let mut good = 0;
     let err = loop {
         match source.next() {
@@ -543,9 +536,7 @@ fn frames_stream_one_at_a_time_from_a_long_bag() {
     assert!(msg.contains("cut.mcap"), "{msg}");
     assert!(source.next().is_none());
     // The whole file: all frames, the first one available before the rest are read.
-    let mut source = recordings::open(&path, &OpenOptions::default())
-        .unwrap()
-        .unwrap();
+    let mut source = startrack::io::open(&path, &OpenOptions::default()).unwrap();
     let first = source.next().unwrap().unwrap();
     assert_eq!(first.cloud, test_cloud(0, 2000));
     assert_eq!(source.count(), frames - 1);
@@ -628,9 +619,7 @@ fn sqlite_bag_with_organized_cloud_and_receive_time_fallback() {
         )
         .unwrap();
     }
-    let source = recordings::open(&path, &OpenOptions::default())
-        .unwrap()
-        .unwrap();
+    let source = startrack::io::open(&path, &OpenOptions::default()).unwrap();
     let d: BTreeMap<String, String> = source
         .describe()
         .into_iter()
@@ -834,9 +823,7 @@ fn ros1_pointcloud2_in_every_chunk_compression() {
         for indexed in [true, false] {
             let path = dir.path().join(format!("{compression}_{indexed}.bag"));
             std::fs::write(&path, ros1_bag(compression, 3, 4, indexed)).unwrap();
-            let source = recordings::open(&path, &OpenOptions::default())
-                .unwrap()
-                .unwrap();
+            let source = startrack::io::open(&path, &OpenOptions::default()).unwrap();
             let d: BTreeMap<String, String> = source.describe().into_iter().collect();
             assert_eq!(d["frames"], "12", "{compression} {indexed}");
             assert_eq!(
@@ -940,9 +927,7 @@ fn depth_images_with_camera_info_from_a_bag() {
     msg(img, 4, &image(3.0, &depth), &mut w);
     w.finish().unwrap();
     drop(w);
-    let source = recordings::open(&path, &OpenOptions::default())
-        .unwrap()
-        .unwrap();
+    let source = startrack::io::open(&path, &OpenOptions::default()).unwrap();
     let mut source = source;
     let frames: Vec<Frame> = source.by_ref().map(|f| f.unwrap()).collect();
     assert_eq!(frames.len(), 1);
@@ -1002,9 +987,7 @@ fn depth_png_directory_deprojects_exactly() {
         "file,stamp_s\ndepth_0000.png,10.5\ndepth_0001.png,10.6\n",
     )
     .unwrap();
-    let source = recordings::open(dir.path(), &OpenOptions::default())
-        .unwrap()
-        .unwrap();
+    let source = startrack::io::open(dir.path(), &OpenOptions::default()).unwrap();
     let d: BTreeMap<String, String> = source.describe().into_iter().collect();
     assert_eq!(d["frames"], "2");
     assert_eq!(d["intrinsics"], "4x3 fx 2 fy 4 cx 1.5 cy 1");
@@ -1033,7 +1016,7 @@ fn depth_png_directory_deprojects_exactly() {
 /// Reads everything a damaged copy offers; returns the errors (Display) met. Panics propagate.
 fn exercise(path: &Path) -> Vec<String> {
     let mut errors = Vec::new();
-    match recordings::open_bag(path) {
+    match open_bag(path) {
         Ok(Some(mut store)) => {
             if let Err(e) = all_messages(store.as_mut()) {
                 errors.push(e.to_string());
@@ -1042,8 +1025,8 @@ fn exercise(path: &Path) -> Vec<String> {
         Ok(None) => {}
         Err(e) => errors.push(e.to_string()),
     }
-    match recordings::open(path, &OpenOptions::default()) {
-        Ok(Some(mut source)) => {
+    match startrack::io::open(path, &OpenOptions::default()) {
+        Ok(mut source) => {
             let _ = source.describe();
             for f in source.by_ref().take(100_000) {
                 if let Err(e) = f {
@@ -1052,7 +1035,6 @@ fn exercise(path: &Path) -> Vec<String> {
             }
             let _ = source.describe();
         }
-        Ok(None) => {}
         Err(e) => errors.push(e.to_string()),
     }
     errors
@@ -1152,9 +1134,7 @@ fn truncated_recordings_end_with_an_error_naming_the_place() {
     let bytes = std::fs::read(realdata("blickfeld/dump.bfpc")).unwrap();
     let copy = dir.path().join("half.bfpc");
     std::fs::write(&copy, &bytes[..bytes.len() / 2]).unwrap();
-    let mut source = recordings::open(&copy, &OpenOptions::default())
-        .unwrap()
-        .unwrap();
+    let mut source = startrack::io::open(&copy, &OpenOptions::default()).unwrap();
     let mut good = 0;
     let err = loop {
         match source.next() {
@@ -1231,9 +1211,9 @@ fn hostile_length_fields_are_refused_without_allocating() {
     e.sequence_len(12);
     e.raw(&[0; 12]);
     e.bool(true);
-    let msg = startrack::io::pointcloud2::PointCloud2::parse(
+    let msg = startrack::internals::io::pointcloud2::PointCloud2::parse(
         e.as_bytes(),
-        startrack::io::cdr::Encoding::Cdr,
+        startrack::internals::io::cdr::Encoding::Cdr,
     )
     .unwrap();
     let err = msg.decode_into(&mut PointCloud::default()).unwrap_err();
@@ -1244,7 +1224,7 @@ fn hostile_length_fields_are_refused_without_allocating() {
 fn db3_writer_round_trips_through_sqlite_and_reader() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("run.db3");
-    let mut rec = startrack::io::db3_write::Db3Recorder::create(&path).unwrap();
+    let mut rec = startrack::io::Db3Recorder::create(&path).unwrap();
     for i in 0..4 {
         let stamp = 7.0 + i as f64 * 0.5;
         rec.write_cloud("/points", "lidar", stamp, &test_cloud(i, 20 + i))
@@ -1274,7 +1254,7 @@ fn db3_writer_round_trips_through_sqlite_and_reader() {
         assert_eq!(f.cloud, test_cloud(i, 20 + i));
         assert_eq!(f.stamp_s, 7.0 + i as f64 * 0.5);
     }
-    let store = recordings::open_bag(&path).unwrap().unwrap();
+    let store = open_bag(&path).unwrap().unwrap();
     let t = topic_table(store.as_ref());
     assert_eq!(
         t["/contour"],
@@ -1301,9 +1281,7 @@ fn split_rosbag2_directories_read_their_files_in_order() {
          compression_mode: \"\"\n",
     )
     .unwrap();
-    let source = recordings::open(dir.path(), &OpenOptions::default())
-        .unwrap()
-        .unwrap();
+    let source = startrack::io::open(dir.path(), &OpenOptions::default()).unwrap();
     let d: BTreeMap<String, String> = source
         .describe()
         .into_iter()
@@ -1340,9 +1318,7 @@ fn describe_map(source: &dyn startrack::io::FrameSource) -> BTreeMap<String, Str
 #[test]
 fn realsense_bag_reads_its_depth_stream_with_intrinsics_and_depth_unit() {
     let path = realdata(RS_BAG);
-    let mut source = recordings::open(&path, &OpenOptions::default())
-        .unwrap()
-        .unwrap();
+    let mut source = startrack::io::open(&path, &OpenOptions::default()).unwrap();
     let d = describe_map(source.as_ref());
     assert_eq!(d["topic read"], RS_DEPTH);
     assert_eq!(d["frames"], "2");
@@ -1480,10 +1456,10 @@ fn ros1_to_cdr(type_name: &str, data: &[u8]) -> Option<Vec<u8>> {
 /// Writes the real librealsense bag's messages as a rosbag2 file (`.mcap` or `.db3` by extension),
 /// topic names kept, types spelt the ROS 2 way; `depth_units` overrides the Depth Units value.
 fn realsense_as_rosbag2(out: &Path, depth_units: Option<f32>) {
-    let mut store = recordings::open_bag(&realdata(RS_BAG)).unwrap().unwrap();
+    let mut store = open_bag(&realdata(RS_BAG)).unwrap().unwrap();
     let mut mcap = (out.extension().unwrap() == "mcap").then(|| McapRecorder::create(out).unwrap());
     let mut db3 = (out.extension().unwrap() == "db3")
-        .then(|| startrack::io::db3_write::Db3Recorder::create(out).unwrap());
+        .then(|| startrack::io::Db3Recorder::create(out).unwrap());
     let wanted = vec![true; store.topics().len()];
     let mut msg = RawMessage::default();
     while store.next_message(&wanted, &mut msg).unwrap() {
@@ -1519,9 +1495,7 @@ fn librealsense_layout_as_rosbag2_reads_like_the_ros1_bag() {
     for name in ["rs.mcap", "rs.db3"] {
         let path = dir.path().join(name);
         realsense_as_rosbag2(&path, None);
-        let source = recordings::open(&path, &OpenOptions::default())
-            .unwrap()
-            .unwrap();
+        let source = startrack::io::open(&path, &OpenOptions::default()).unwrap();
         let d = describe_map(source.as_ref());
         assert_eq!(d["topic read"], RS_DEPTH, "{name}");
         assert_eq!(d["frames"], "2", "{name}");

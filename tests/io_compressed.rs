@@ -9,11 +9,12 @@ use std::path::{Path, PathBuf};
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use startrack::io::bag::RawMessage;
-use startrack::io::compressed::{compress_file, compress_message, temp_prefix};
-use startrack::io::db3_write::Db3Recorder;
-use startrack::io::mcap_write::{McapRecorder, OdometryData};
-use startrack::io::{OpenOptions, recordings};
+use startrack::internals::io::bag::RawMessage;
+use startrack::internals::io::compressed::{compress_file, compress_message, temp_prefix};
+use startrack::internals::io::open_bag;
+use startrack::io::Db3Recorder;
+use startrack::io::OpenOptions;
+use startrack::io::{McapRecorder, OdometryData, Recorder};
 use startrack::{Frame, PointCloud};
 
 fn cloud(i: usize) -> PointCloud {
@@ -49,7 +50,7 @@ fn write_plain(path: &Path, frames: std::ops::Range<usize>) {
 
 /// `src`'s messages rewritten into `dst` with each message's bytes zstd-compressed (message mode).
 fn write_message_compressed(src: &Path, dst: &Path) {
-    let mut store = recordings::open_bag(src).unwrap().unwrap();
+    let mut store = open_bag(src).unwrap().unwrap();
     let wanted = vec![true; store.topics().len()];
     let mut msg = RawMessage::default();
     let mut mcap = (dst.extension().unwrap() == "mcap").then(|| McapRecorder::create(dst).unwrap());
@@ -87,9 +88,7 @@ fn metadata(dir: &Path, storage: &str, mode: &str, files: &[&str]) {
 }
 
 fn read_all(path: &Path) -> Result<Vec<Frame>, startrack::io::ReadError> {
-    recordings::open(path, &OpenOptions::default())?
-        .expect("a recording")
-        .collect()
+    startrack::io::open(path, &OpenOptions::default())?.collect()
 }
 
 fn our_temp_files() -> Vec<PathBuf> {
@@ -121,9 +120,7 @@ fn message_mode_bags_read_like_their_uncompressed_twins() {
             "MESSAGE",
             &[&name],
         );
-        let source = recordings::open(&bag, &OpenOptions::default())
-            .unwrap()
-            .unwrap();
+        let source = startrack::io::open(&bag, &OpenOptions::default()).unwrap();
         let d: Vec<(String, String)> = source.describe();
         assert!(
             d.iter()
@@ -164,9 +161,7 @@ fn file_mode_bags_read_one_file_at_a_time_and_leave_no_copies() {
             "FILE",
             &refs,
         );
-        let mut source = recordings::open(&bag, &OpenOptions::default())
-            .unwrap()
-            .unwrap();
+        let mut source = startrack::io::open(&bag, &OpenOptions::default()).unwrap();
         let mut frames = Vec::new();
         for f in source.by_ref() {
             frames.push(f.unwrap());
@@ -227,9 +222,8 @@ fn mutate(file: &Path, seed: u64) {
         std::fs::write(file, &case).unwrap();
         let result = std::panic::catch_unwind(AssertUnwindSafe(|| {
             let mut errors = Vec::new();
-            match recordings::open(bag, &OpenOptions::default()) {
-                Ok(Some(source)) => errors.extend(source.filter_map(|f| f.err())),
-                Ok(None) => {}
+            match startrack::io::open(bag, &OpenOptions::default()) {
+                Ok(source) => errors.extend(source.filter_map(|f| f.err())),
                 Err(e) => errors.push(e),
             }
             errors

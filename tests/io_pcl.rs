@@ -9,9 +9,9 @@ use std::path::{Path, PathBuf};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use startrack::PointCloud;
-use startrack::io::pcd::{read_pcd_bytes, read_pcd_file, write_binary, write_file};
-use startrack::io::ply::read_ply_bytes;
-use startrack::io::{OpenOptions, open_input};
+use startrack::internals::io::pcd::{read_pcd_bytes, read_pcd_file, write_binary, write_file};
+use startrack::internals::io::ply::read_ply_bytes;
+use startrack::io::OpenOptions;
 
 /// PCL's test files, vendored (origins and licence: `tests/data/README.md`).
 const PCL_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/realdata/pcl");
@@ -540,7 +540,7 @@ fn reading_a_file_equals_reading_its_bytes() {
 
 #[test]
 fn open_input_reads_the_pcl_folder_as_frames() {
-    let source = open_input(&pcl(""), &OpenOptions::default()).unwrap();
+    let source = startrack::io::open(&pcl(""), &OpenOptions::default()).unwrap();
     let describe = source.describe();
     assert!(
         describe.contains(&("frames".into(), "6".into())),
@@ -556,7 +556,7 @@ fn open_input_reads_the_pcl_folder_as_frames() {
 #[test]
 fn open_input_on_one_file_and_on_other_things() {
     let table = pcl("table_scene_mug_stereo_textured.pcd");
-    let source = open_input(&table, &OpenOptions::default()).unwrap();
+    let source = startrack::io::open(&table, &OpenOptions::default()).unwrap();
     let describe = source.describe();
     assert!(
         describe.contains(&("points".into(), "209280".into())),
@@ -564,7 +564,7 @@ fn open_input_on_one_file_and_on_other_things() {
     );
     assert!(describe.contains(&("organized".into(), "640 x 480 (width x height)".into())));
     let readme = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data")).join("README.md");
-    let e = open_input(&readme, &OpenOptions::default())
+    let e = startrack::io::open(&readme, &OpenOptions::default())
         .err()
         .expect("an error");
     assert!(
@@ -575,14 +575,16 @@ fn open_input_on_one_file_and_on_other_things() {
         topic: Some("/points".into()),
         ..Default::default()
     };
-    let e = open_input(&table, &with_topic).err().expect("an error");
+    let e = startrack::io::open(&table, &with_topic)
+        .err()
+        .expect("an error");
     assert!(
         e.to_string()
             .contains("topic `/points` given, but this is not a bag"),
         "{e}"
     );
     let missing = pcl("missing.pcd");
-    let e = open_input(&missing, &OpenOptions::default())
+    let e = startrack::io::open(&missing, &OpenOptions::default())
         .err()
         .expect("an error");
     assert!(e.to_string().contains("missing.pcd"), "{e}");

@@ -6,7 +6,7 @@ use std::path::Path;
 use nalgebra::Vector3;
 use rayon::prelude::*;
 use startrack::Sensor;
-use startrack::io::pcd::write_binary;
+use startrack::internals::io::pcd::write_binary;
 use startrack::sim::scene::{Object, Room};
 use startrack::sim::{Scenario, Scene, SensorPose, Simulator, Trajectory, TruthRow};
 

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
-use startrack::io::{FrameSource, OpenOptions, open_input};
+use startrack::io::{FrameSource, OpenOptions};
 use startrack::{Config, Sensor};
 
 /// `INPUT --sensor S [--config FILE] --out DIR [--topic NAME]`: what `detect` and `track` read and
@@ -31,7 +31,7 @@ impl InputArgs {
             rate_hz: config.sensor.rate_hz,
             topic: self.topic.clone(),
         };
-        let source = open_input(&self.input, &options)
+        let source = startrack::io::open(&self.input, &options)
             .with_context(|| format!("opening {}", self.input.display()))?;
         Ok((config, source))
     }

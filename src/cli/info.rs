@@ -6,7 +6,7 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
-use startrack::io::{OpenOptions, open_input};
+use startrack::io::OpenOptions;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -25,7 +25,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ..OpenOptions::default()
     };
     // The error already names the path.
-    let source = open_input(&args.input, &options).context("startrack info")?;
+    let source = startrack::io::open(&args.input, &options).context("startrack info")?;
     for (key, value) in source.describe() {
         println!("{key}: {value}");
     }

@@ -11,8 +11,8 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use rayon::prelude::*;
 use startrack::Sensor;
-use startrack::io::mcap_write::{McapRecorder, OdometryData, topics};
-use startrack::io::pcd;
+use startrack::io::{McapRecorder, OdometryData, Recorder, topics};
+
 use startrack::io::truth::{StampRow, TruthRow, write_timestamps, write_truth};
 use startrack::sim::{Resolution, Scenario, Scene, Simulator, StereoModel, Trajectory};
 
@@ -158,7 +158,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 let file = format!("{i:06}.pcd");
                 let cloud = match args.format {
                     Format::Pcd => {
-                        pcd::write_file(&frames_dir.join(&file), &frame.cloud)?;
+                        startrack::io::write_pcd(&frames_dir.join(&file), &frame.cloud)?;
                         None
                     }
                     Format::Mcap => Some(frame.cloud),

@@ -12,9 +12,9 @@ use std::collections::HashMap;
 use std::io::BufReader;
 use std::path::{Path, PathBuf};
 
-use super::cdr::{DecodeError, Decoder, Encoding};
-use super::{FrameSource, OpenOptions, ReadError};
 use crate::cloud::{Frame, PointCloud};
+use crate::io::ros::cdr::{DecodeError, Decoder, Encoding};
+use crate::io::{FrameSource, OpenOptions, ReadError};
 
 /// A parsed depth `sensor_msgs/Image`; `data` borrows the serialized bytes.
 #[derive(Debug, Clone)]

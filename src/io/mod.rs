@@ -1,32 +1,30 @@
-//! Readers and writers: point-cloud files, recordings, and the CSV outputs.
+//! Sensor data in: point-cloud files, recordings and depth images, as a stream of [`Frame`]s.
 //!
-//! [`open_input`] turns the INPUT argument of `detect`, `track` and `info` into a [`FrameSource`], a
-//! stream of [`Frame`]s read one at a time: a recording (`recordings`), a directory of `.pcd`/`.ply`
-//! frames or one such file ([`frames_dir`], with [`pcd`] and [`ply`] reading the files). Every error
-//! names the file and where in it.
+//! [`open`] is the one entry point: it turns the INPUT argument of `detect`, `track` and `info` into a
+//! [`FrameSource`], a stream of frames read one at a time. The readers are grouped by family:
+//!
+//! - `files`: PCD (ascii, binary, binary_compressed with LZF), PLY, folders of frames;
+//! - `ros`: rosbag2 (MCAP and SQLite, zstd-compressed or not), ROS 1 bags, the librealsense layout,
+//!   CDR and PointCloud2, and the [`Recorder`]s that write MCAP and `.db3`;
+//! - `blickfeld`: the Blickfeld `.bfpc` protobuf stream;
+//! - `depth`: 16-bit depth images with their camera model, and folders of depth PNGs.
+//!
+//! Every error is a [`ReadError`] naming the file and where in it. The run's own files (detections,
+//! tracks, truth, summary) are in [`crate::runfiles`].
 
-pub mod bag;
-pub mod bfpc;
-pub mod cdr;
-pub mod compressed;
-pub mod db3_write;
-pub mod depth;
+pub(crate) mod blickfeld;
+pub(crate) mod depth;
 pub mod detections;
-pub mod frames_dir;
-mod lzf;
-pub mod mcap_read;
-pub mod mcap_write;
-pub mod pcd;
-pub mod ply;
-pub mod pointcloud2;
-mod protobuf;
-pub mod realsense;
-pub mod recordings;
-pub mod ros1bag;
-pub mod sqlite3;
-pub mod topic_list;
+pub(crate) mod files;
+pub(crate) mod ros;
 pub mod tracks;
 pub mod truth;
+
+pub use files::pcd::write_file as write_pcd;
+pub use ros::db3_write::{Db3Recorder, Db3WriteError};
+pub use ros::mcap_write::{McapRecorder, McapWriteError};
+pub use ros::msgs::{OdometryData, topics};
+pub use ros::recorder::Recorder;
 
 use std::path::{Path, PathBuf};
 
@@ -67,6 +65,19 @@ impl ReadError {
         }
     }
 
+    /// A CSV reading error of `path` (an input's `timestamps.csv`, `filter`'s measurements): the
+    /// underlying I/O error, or malformed content at its line.
+    pub fn csv(path: &Path, e: csv::Error) -> Self {
+        let at = e
+            .position()
+            .map_or_else(|| "csv".to_string(), |p| format!("line {}", p.line()));
+        let what = e.to_string();
+        match e.into_kind() {
+            csv::ErrorKind::Io(source) => Self::io(path, source),
+            _ => Self::malformed(path, at, what),
+        }
+    }
+
     /// A [`ReadError::Io`] for `path`.
     pub fn io(path: &Path, source: std::io::Error) -> Self {
         Self::Io {
@@ -101,25 +112,51 @@ pub trait FrameSource: Iterator<Item = Result<Frame, ReadError>> {
     fn describe(&self) -> Vec<(String, String)>;
 }
 
-/// Opens INPUT: a recording, a directory of `.pcd`/`.ply` frames (sorted by name), a directory holding
-/// such a `frames/` folder, or a single `.pcd`/`.ply` file.
+/// Opens INPUT: a recording (a rosbag2 directory or its `metadata.yaml`, an `.mcap` or `.db3` file,
+/// plain or zstd-compressed, a ROS 1 `.bag`, a Blickfeld `.bfpc`), a directory of 16-bit depth PNGs
+/// with a camera_info YAML, a directory of `.pcd`/`.ply` frames (sorted by name), a directory holding
+/// such a `frames/` folder, or a single `.pcd`/`.ply` file. Recordings are recognised by extension,
+/// else by their first bytes.
 ///
-/// Directories are streamed: each `next()` reads one file. Stamps come from `timestamps.csv`
-/// (`file,stamp_s`) in the frames folder or the directory holding it, else from the frame index /
-/// `options.rate_hz`; a single cloud file is one frame at stamp 0.
+/// Everything is streamed: each `next()` reads one message or file. Frames of cloud files take their
+/// stamps from `timestamps.csv` (`file,stamp_s`) in the frames folder or the directory holding it, else
+/// from the frame index / `options.rate_hz`; a single cloud file is one frame at stamp 0.
 ///
 /// ```
 /// # let dir = tempfile::tempdir().unwrap();
 /// let cloud = startrack::PointCloud::from_points(vec![[1.0, 2.0, 3.0]]);
-/// startrack::io::pcd::write_file(&dir.path().join("000.pcd"), &cloud).unwrap();
+/// startrack::io::write_pcd(&dir.path().join("000.pcd"), &cloud).unwrap();
 /// let options = startrack::io::OpenOptions { rate_hz: 2.0, ..Default::default() };
-/// let frames: Vec<_> = startrack::io::open_input(dir.path(), &options).unwrap().collect();
+/// let frames: Vec<_> = startrack::io::open(dir.path(), &options).unwrap().collect();
 /// assert_eq!(frames.len(), 1);
 /// assert_eq!(frames[0].as_ref().unwrap().cloud, cloud);
 /// ```
-pub fn open_input(path: &Path, options: &OpenOptions) -> Result<Box<dyn FrameSource>, ReadError> {
-    if let Some(source) = recordings::open(path, options)? {
-        return Ok(source);
+pub fn open(path: &Path, options: &OpenOptions) -> Result<Box<dyn FrameSource>, ReadError> {
+    if path.file_name().is_some_and(|n| n == "metadata.yaml")
+        && let Some(dir) = path.parent()
+    {
+        return open(dir, options);
+    }
+    if path.is_dir() {
+        if let Some(store) = ros::open_bag(path)? {
+            return ros::bag::open_store(store, options);
+        }
+        if path.join("metadata.yaml").is_file() {
+            return Err(ReadError::Input {
+                path: path.join("metadata.yaml"),
+                what: "rosbag2 directory without .mcap or .db3 storage files".into(),
+            });
+        }
+        if let Some(source) = depth::DepthDirSource::open(path, options)? {
+            return Ok(Box::new(source));
+        }
+    } else if path.is_file() {
+        if blickfeld::is_bfpc(path) {
+            return Ok(Box::new(blickfeld::BfpcSource::open(path)?));
+        }
+        if let Some(store) = ros::open_bag(path)? {
+            return ros::bag::open_store(store, options);
+        }
     }
     let metadata = std::fs::metadata(path).map_err(|e| ReadError::io(path, e))?;
     if let Some(topic) = &options.topic {
@@ -131,10 +168,10 @@ pub fn open_input(path: &Path, options: &OpenOptions) -> Result<Box<dyn FrameSou
         });
     }
     if metadata.is_dir() {
-        return Ok(Box::new(frames_dir::FramesDir::open(path, options)?));
+        return Ok(Box::new(files::FramesDir::open(path, options)?));
     }
-    if frames_dir::is_cloud_file(path) {
-        return Ok(Box::new(frames_dir::SingleFile::open(path)?));
+    if files::is_cloud_file(path) {
+        return Ok(Box::new(files::SingleFile::open(path)?));
     }
     Err(ReadError::Unsupported {
         path: path.to_path_buf(),

@@ -1,20 +1,16 @@
-//! Recordings: which reader opens an INPUT path.
-//!
-//! Takes a path and the open options; gives a [`FrameSource`] for rosbag2 directories
-//! (`metadata.yaml`, storage files `.mcap` or `.db3`, split bags read in order), single `.mcap` /
-//! `.db3` files, ROS 1 `.bag` files, Blickfeld `.bfpc` files and directories of 16-bit depth PNGs
-//! with a camera_info YAML; `Ok(None)` for anything else (PCD/PLY frames are read elsewhere). Files
-//! are recognised by extension, else by their first bytes. zstd-compressed rosbag2 bags (file and
-//! message mode, from `metadata.yaml`) and single `NAME.mcap.zstd` / `NAME.db3.zstd` files are read
-//! through [`super::compressed`].
+//! Which storage reader opens a bag: rosbag2 directories (`metadata.yaml`, storage files `.mcap` or
+//! `.db3`, split bags read in order), single `.mcap` / `.db3` files and ROS 1 `.bag` files, recognised
+//! by extension, else by their first bytes. zstd-compressed rosbag2 bags (file and message mode, from
+//! `metadata.yaml`) and single `NAME.mcap.zstd` / `NAME.db3.zstd` files are read through
+//! [`super::compressed`]. [`crate::io::open`] calls [`open_bag`] first.
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
 
-use super::bag::{self, ChainStore, MessageStore};
+use super::bag::{ChainStore, MessageStore};
 use super::compressed::{self, FileCompressed, MessageCompressed};
-use super::{FrameSource, OpenOptions, ReadError};
-use super::{bfpc, depth, mcap_read, ros1bag, sqlite3};
+use super::{mcap_read, ros1bag, sqlite3};
+use crate::io::ReadError;
 
 /// A recording file kind.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
@@ -22,7 +18,6 @@ enum FileKind {
     Mcap,
     Sqlite,
     Ros1,
-    Bfpc,
 }
 
 fn kind_by_extension(path: &Path) -> Option<FileKind> {
@@ -31,7 +26,6 @@ fn kind_by_extension(path: &Path) -> Option<FileKind> {
         "mcap" => Some(FileKind::Mcap),
         "db3" => Some(FileKind::Sqlite),
         "bag" => Some(FileKind::Ros1),
-        "bfpc" => Some(FileKind::Bfpc),
         _ => None,
     }
 }
@@ -65,12 +59,6 @@ fn open_store(path: &Path, kind: FileKind) -> Result<Box<dyn MessageStore>, Read
         FileKind::Mcap => Box::new(mcap_read::McapStore::open(path)?),
         FileKind::Sqlite => Box::new(sqlite3::SqliteStore::open(path)?),
         FileKind::Ros1 => Box::new(ros1bag::Ros1Store::open(path)?),
-        FileKind::Bfpc => {
-            return Err(ReadError::Unsupported {
-                path: path.to_path_buf(),
-                what: "a .bfpc file inside a rosbag2 directory".into(),
-            });
-        }
     })
 }
 
@@ -223,48 +211,7 @@ pub fn open_bag(path: &Path) -> Result<Option<Box<dyn MessageStore>>, ReadError>
         None => None,
     };
     match kind {
-        Some(FileKind::Bfpc) | None => Ok(None),
-        Some(k) => open_store(path, k).map(Some),
-    }
-}
-
-/// Opens `path` when it is a recording this module reads; `Ok(None)` when it is not one.
-pub fn open(path: &Path, options: &OpenOptions) -> Result<Option<Box<dyn FrameSource>>, ReadError> {
-    if path.is_dir() {
-        if let Some(store) = open_bag(path)? {
-            return bag::open_store(store, options).map(Some);
-        }
-        if path.join("metadata.yaml").is_file() {
-            return Err(ReadError::Input {
-                path: path.join("metadata.yaml"),
-                what: "rosbag2 directory without .mcap or .db3 storage files".into(),
-            });
-        }
-        return Ok(depth::DepthDirSource::open(path, options)?
-            .map(|s| Box::new(s) as Box<dyn FrameSource>));
-    }
-    if path.file_name().is_some_and(|n| n == "metadata.yaml") {
-        return match path.parent() {
-            Some(dir) => open(dir, options),
-            None => Ok(None),
-        };
-    }
-    if !path.is_file() {
-        return Ok(None);
-    }
-    if kind_of_zstd(path).is_some() {
-        return match open_bag(path)? {
-            Some(store) => bag::open_store(store, options).map(Some),
-            None => Ok(None),
-        };
-    }
-    let kind = match kind_by_extension(path) {
-        Some(k) => Some(k),
-        None => kind_by_magic(path)?,
-    };
-    match kind {
         None => Ok(None),
-        Some(FileKind::Bfpc) => Ok(Some(Box::new(bfpc::BfpcSource::open(path)?))),
-        Some(k) => bag::open_store(open_store(path, k)?, options).map(Some),
+        Some(k) => open_store(path, k).map(Some),
     }
 }

@@ -13,9 +13,9 @@ use std::fs::File;
 use std::io::{BufReader, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 
-use super::ReadError;
 use super::bag::{MessageStore, RawMessage, TopicInfo, decompressed_limit};
 use super::cdr::Encoding;
+use crate::io::ReadError;
 
 const MAGIC: &[u8] = b"#ROSBAG V2.0\n";
 

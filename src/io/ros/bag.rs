@@ -4,7 +4,7 @@
 //! Takes a [`MessageStore`] (a storage that lists its topics and streams raw messages in file order)
 //! and the `--topic` option; gives a [`FrameSource`] of the chosen topic's frames, decoded one message
 //! at a time: `sensor_msgs/PointCloud2` ([`super::pointcloud2`]) or a depth `sensor_msgs/Image` with its
-//! `sensor_msgs/CameraInfo` ([`super::depth`]). Stamps come from the message header, or from the bag's
+//! `sensor_msgs/CameraInfo` ([`crate::io::depth`]). Stamps come from the message header, or from the bag's
 //! receive time when the header stamp is zero; `describe()` says which. Without `--topic`, the
 //! suitable topics are the PointCloud2 ones and the Image topics named `*depth*` that have a
 //! CameraInfo topic (in the same namespace, else the bag's only one); exactly one must exist. When
@@ -14,11 +14,12 @@ use std::collections::VecDeque;
 use std::path::Path;
 
 use super::cdr::{DecodeError, Encoding};
-use super::depth::{CameraModel, DepthImage};
+use super::msgs;
 use super::pointcloud2::PointCloud2;
 use super::realsense::{self, Extrinsics};
-use super::{FrameSource, OpenOptions, ReadError};
 use crate::cloud::{Frame, PointCloud};
+use crate::io::depth::{CameraModel, DepthImage};
+use crate::io::{FrameSource, OpenOptions, ReadError};
 
 /// One topic (ROS 1: one connection merged by topic name) of a bag.
 #[derive(Debug, Clone, PartialEq)]
@@ -115,15 +116,15 @@ pub struct BagSource {
 }
 
 fn is_pointcloud2(t: &TopicInfo) -> bool {
-    t.short_type() == "sensor_msgs/PointCloud2"
+    msgs::POINTCLOUD2.is_type_of(t)
 }
 
 fn is_image(t: &TopicInfo) -> bool {
-    t.short_type() == "sensor_msgs/Image"
+    msgs::IMAGE.is_type_of(t)
 }
 
 fn is_camera_info(t: &TopicInfo) -> bool {
-    t.short_type() == "sensor_msgs/CameraInfo"
+    msgs::CAMERA_INFO.is_type_of(t)
 }
 
 fn namespace(topic: &str) -> &str {

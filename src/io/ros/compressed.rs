@@ -20,8 +20,8 @@ use std::io::{BufReader, BufWriter, Read, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use super::ReadError;
 use super::bag::{MessageStore, RawMessage, TopicInfo, decompressed_limit};
+use crate::io::ReadError;
 
 /// rosbag2's `compression_mode`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

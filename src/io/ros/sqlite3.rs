@@ -12,9 +12,9 @@ use std::path::{Path, PathBuf};
 
 use rusqlite::{Connection, OpenFlags, OptionalExtension};
 
-use super::ReadError;
 use super::bag::{MessageStore, RawMessage, TopicInfo};
 use super::cdr::Encoding;
+use crate::io::ReadError;
 
 /// A rosbag2 `.db3` file.
 pub struct SqliteStore {

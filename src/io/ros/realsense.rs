@@ -167,7 +167,7 @@ impl std::fmt::Display for Extrinsics {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::io::cdr::Encoder;
+    use crate::io::ros::cdr::Encoder;
 
     fn topic(name: &str, ty: &str) -> TopicInfo {
         TopicInfo {

@@ -16,9 +16,9 @@ use std::rc::Rc;
 
 use mcap::sans_io::{LinearReaderOptions, SummaryReadEvent, SummaryReader, SummaryReaderOptions};
 
-use super::ReadError;
 use super::bag::{MessageStore, RawMessage, TopicInfo, decompressed_limit};
 use super::cdr::Encoding;
+use crate::io::ReadError;
 
 /// A reader that counts the bytes it has passed on, for error positions.
 struct Counting<R> {

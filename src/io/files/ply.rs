@@ -8,8 +8,8 @@
 use std::fmt;
 use std::path::Path;
 
-use super::ReadError;
 use crate::cloud::PointCloud;
+use crate::io::ReadError;
 
 /// How a PLY file stores its elements (the `format` line).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -1,8 +1,8 @@
-//! A rosbag2 SQLite (`.db3`) writer with the same messages as [`super::mcap_write::McapRecorder`].
+//! A rosbag2 SQLite (`.db3`) writer, a [`Recorder`] like [`super::mcap_write::McapRecorder`].
 //!
 //! Takes clouds, odometry and contours frame by frame; gives a `.db3` file in rosbag2's schema
 //! (`topics`, `messages` with `timestamp_idx`, `message_definitions`, `schema`), messages in CDR
-//! ([`super::mcap_write`]'s encoders). All rows are written in one transaction committed by
+//! ([`super::msgs`]' encoders). All rows are written in one transaction committed by
 //! [`Db3Recorder::finish`]; a recorder dropped without `finish` leaves an empty bag.
 
 use std::collections::HashMap;
@@ -11,12 +11,7 @@ use std::path::{Path, PathBuf};
 use rusqlite::Connection;
 
 use super::cdr::Encoder;
-use super::mcap_write::{
-    OdometryData, encode_odometry, encode_polygon, odometry_def, pointcloud2_def,
-    polygon_stamped_def, stamp_ns,
-};
-use super::pointcloud2;
-use crate::cloud::PointCloud;
+use super::recorder::Recorder;
 
 /// A `.db3` writing error, naming the file.
 #[derive(Debug, thiserror::Error)]
@@ -87,6 +82,11 @@ impl Db3Recorder {
             source,
         }
     }
+}
+
+impl Recorder for Db3Recorder {
+    type Error = Db3WriteError;
+    type TopicId = i64;
 
     fn topic(
         &mut self,
@@ -119,14 +119,7 @@ impl Db3Recorder {
         Ok(id)
     }
 
-    fn insert(&mut self, topic_id: i64, stamp_s: f64) -> Result<(), Db3WriteError> {
-        let data = std::mem::take(&mut self.encoder);
-        let result = self.insert_bytes(topic_id, stamp_ns(stamp_s), data.as_bytes());
-        self.encoder = data;
-        result
-    }
-
-    fn insert_bytes(
+    fn write_bytes(
         &mut self,
         topic_id: i64,
         time_ns: u64,
@@ -148,65 +141,12 @@ impl Db3Recorder {
         Ok(())
     }
 
-    /// Writes `cloud` as a `sensor_msgs/msg/PointCloud2` (see [`pointcloud2::encode_cdr`]).
-    pub fn write_cloud(
-        &mut self,
-        topic: &str,
-        frame_id: &str,
-        stamp_s: f64,
-        cloud: &PointCloud,
-    ) -> Result<(), Db3WriteError> {
-        let id = self.topic(topic, "sensor_msgs/msg/PointCloud2", &pointcloud2_def)?;
-        pointcloud2::encode_cdr(&mut self.encoder, stamp_s, frame_id, cloud);
-        self.insert(id, stamp_s)
-    }
-
-    /// Writes a `nav_msgs/msg/Odometry` (see [`encode_odometry`]).
-    pub fn write_odometry(
-        &mut self,
-        topic: &str,
-        frame_id: &str,
-        stamp_s: f64,
-        odom: &OdometryData,
-    ) -> Result<(), Db3WriteError> {
-        let id = self.topic(topic, "nav_msgs/msg/Odometry", &odometry_def)?;
-        encode_odometry(&mut self.encoder, stamp_s, frame_id, odom);
-        self.insert(id, stamp_s)
-    }
-
-    /// Writes a `geometry_msgs/msg/PolygonStamped` (see [`encode_polygon`]).
-    pub fn write_polygon(
-        &mut self,
-        topic: &str,
-        frame_id: &str,
-        stamp_s: f64,
-        polygon_m: &[[f64; 2]],
-    ) -> Result<(), Db3WriteError> {
-        let id = self.topic(
-            topic,
-            "geometry_msgs/msg/PolygonStamped",
-            &polygon_stamped_def,
-        )?;
-        encode_polygon(&mut self.encoder, stamp_s, frame_id, polygon_m);
-        self.insert(id, stamp_s)
-    }
-
-    /// Writes a message serialized elsewhere (CDR bytes) on `topic` at receive time `log_time_ns`
-    /// (see [`super::mcap_write::McapRecorder::write_serialized`]).
-    pub fn write_serialized(
-        &mut self,
-        topic: &str,
-        type_name: &str,
-        definition: &str,
-        log_time_ns: u64,
-        cdr: &[u8],
-    ) -> Result<(), Db3WriteError> {
-        let id = self.topic(topic, type_name, &|| definition.to_string())?;
-        self.insert_bytes(id, log_time_ns, cdr)
+    fn encoder(&mut self) -> &mut Encoder {
+        &mut self.encoder
     }
 
     /// Commits the rows and closes the file.
-    pub fn finish(self) -> Result<(), Db3WriteError> {
+    fn finish(self) -> Result<(), Db3WriteError> {
         self.conn
             .execute_batch("COMMIT;")
             .map_err(|e| self.err(e))?;

@@ -10,9 +10,9 @@
 use std::io::{Read, Write};
 use std::path::Path;
 
-use super::ReadError;
 use super::lzf;
 use crate::cloud::PointCloud;
+use crate::io::ReadError;
 
 mod header;
 
@@ -457,12 +457,12 @@ pub fn write_binary<W: Write>(w: &mut W, cloud: &PointCloud) -> std::io::Result<
 }
 
 /// Writes `cloud` to a binary PCD file at `path`.
-pub fn write_file(path: &Path, cloud: &PointCloud) -> Result<(), super::ReadError> {
-    let file = std::fs::File::create(path).map_err(|e| super::ReadError::io(path, e))?;
+pub fn write_file(path: &Path, cloud: &PointCloud) -> Result<(), ReadError> {
+    let file = std::fs::File::create(path).map_err(|e| ReadError::io(path, e))?;
     let mut w = std::io::BufWriter::new(file);
     write_binary(&mut w, cloud)
         .and_then(|()| w.flush())
-        .map_err(|e| super::ReadError::io(path, e))
+        .map_err(|e| ReadError::io(path, e))
 }
 
 #[cfg(test)]

@@ -8,7 +8,9 @@
 //! skipped, as protobuf requires. Gaps in the frame ids are counted and listed by `describe()`, not
 //! hidden: `describe()` scans the file once (on its first call, without keeping points) for the
 //! frame count, ids, gaps and time span. Frames are decoded one at a time; a message may be no
-//! longer than [`super::bag::decompressed_limit`] of the file size.
+//! longer than [`decompressed_limit`] of the file size.
+
+mod protobuf;
 
 use std::cell::OnceCell;
 use std::fs::File;
@@ -17,10 +19,10 @@ use std::path::{Path, PathBuf};
 
 use flate2::bufread::MultiGzDecoder;
 
-use super::bag::decompressed_limit;
-use super::protobuf::{Value, Wire, bytes, float, varint};
-use super::{FrameSource, ReadError};
 use crate::cloud::{Frame, PointCloud};
+use crate::io::ros::bag::decompressed_limit;
+use crate::io::{FrameSource, ReadError};
+use protobuf::{Value, Wire, bytes, float, varint};
 
 /// One return with its measurement, for checks against the cartesian point.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -417,6 +419,13 @@ pub fn scan(path: &Path) -> Result<BfpcSummary, ReadError> {
     }
     s.missing = gaps.missing;
     Ok(s)
+}
+
+/// Whether `path` names a `.bfpc` recording (by its extension; the format has no magic bytes).
+pub fn is_bfpc(path: &Path) -> bool {
+    path.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("bfpc"))
 }
 
 /// Frames of a `.bfpc` recording.

@@ -10,8 +10,9 @@ use std::collections::HashMap;
 use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
 
-use super::{FrameSource, OpenOptions, ReadError, pcd, ply};
+use super::{pcd, ply};
 use crate::cloud::{Frame, PointCloud};
+use crate::io::{FrameSource, OpenOptions, ReadError};
 
 /// The name of the stamp file looked for beside the frames.
 pub const TIMESTAMPS_FILE: &str = "timestamps.csv";
