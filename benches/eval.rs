@@ -5,7 +5,10 @@ use std::f64::consts::TAU;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use startrack::RobotModel;
-use startrack::eval::{self, DetectionRow, EvalOptions, TrackRow, TrackStatus, TruthRow, shape};
+use startrack::TrackStatus;
+use startrack::eval::{self, EvalOptions};
+use startrack::internals::eval::shape;
+use startrack::runfiles::{DetectionRow, TrackRow, TruthRow};
 
 fn run(frames: usize) -> (Vec<TruthRow>, Vec<TrackRow>, Vec<DetectionRow>) {
     let truth: Vec<TruthRow> = (0..frames)

@@ -12,8 +12,8 @@ use rayon::prelude::*;
 use startrack::config::{Config, LimitSource};
 use startrack::detect::Candidate;
 use startrack::experiment::run_simulated;
-use startrack::io::truth::TruthRow;
 use startrack::pipeline::FrameOutput;
+use startrack::runfiles::TruthRow;
 use startrack::sim::{Scenario, Trajectory};
 use startrack::{RobotModel, Sensor};
 

@@ -8,12 +8,12 @@
 use std::path::Path;
 
 use crate::config::Config;
-use crate::eval::{self, DetectionRow, EvalError, EvalOptions, Metrics, TrackRow};
-use crate::io::detections::{DetectionsWriter, WriteError};
-use crate::io::tracks::TracksWriter;
-use crate::io::truth::TruthRow;
+use crate::eval::{self, EvalError, EvalOptions, Metrics};
 use crate::pipeline::{FrameOutput, Pipeline, PipelineError};
 use crate::robot::RobotModel;
+use crate::runfiles::{
+    self, DetectionRow, DetectionsWriter, FileError, TrackRow, TracksWriter, TruthRow, WriteError,
+};
 use crate::sim::{self, Scenario, SimError};
 use crate::track::TrackError;
 
@@ -30,6 +30,8 @@ pub enum ExperimentError {
     Tracks(#[from] std::io::Error),
     #[error("writing detections.csv in memory: {0}")]
     Detections(#[from] WriteError),
+    #[error(transparent)]
+    Read(#[from] FileError),
     #[error(transparent)]
     Eval(#[from] EvalError),
 }
@@ -70,9 +72,9 @@ pub fn run_simulated(
         tracks.flush()?;
         detections.finish()?;
     }
-    let tracks = eval::load::read_tracks_from(&tracks_csv[..], Path::new("tracks.csv"))?;
+    let tracks = runfiles::read_tracks_from(&tracks_csv[..], Path::new("tracks.csv"))?;
     let detections =
-        eval::load::read_detections_from(&detections_csv[..], Path::new("detections.csv"))?;
+        runfiles::read_detections_from(&detections_csv[..], Path::new("detections.csv"))?;
     let metrics = eval::evaluate(
         &truth,
         &tracks,

@@ -16,6 +16,7 @@ pub mod io;
 pub mod pipeline;
 pub mod plot;
 pub mod robot;
+pub mod runfiles;
 pub mod sim;
 pub mod track;
 
@@ -25,6 +26,7 @@ pub use detect::Detection;
 pub use geometry::{FloorFrame, Plane};
 pub use pipeline::Pipeline;
 pub use robot::RobotModel;
+pub use track::TrackStatus;
 
 /// The README's code blocks, compiled and run as doctests.
 #[cfg(doctest)]
@@ -49,6 +51,12 @@ pub mod internals {
         /// Depth images and folders of depth PNGs.
         pub mod depth {
             pub use crate::io::depth::*;
+        }
+    }
+    /// Evaluation's geometry: contour and footprint polygons, IoU.
+    pub mod eval {
+        pub mod shape {
+            pub use crate::eval::shape::*;
         }
     }
 }

@@ -32,8 +32,8 @@ use crate::config::Config;
 use crate::detect::Candidate;
 use crate::detect::{DetectError, Detector, FrameDetection};
 use crate::geometry::FloorFrame;
-use crate::io::detections::CandidateFate;
 use crate::robot::RobotModel;
+use crate::runfiles::CandidateFate;
 use crate::track::{Contour, Offer, TrackError, TrackManager, TrackOutput};
 
 /// A stage of [`Pipeline::step`], reported to the caller's [`StageClock`] as it ends.

@@ -7,10 +7,11 @@ use std::path::Path;
 use std::process::Command;
 
 use startrack::RobotModel;
-use startrack::eval::{
-    self, DetectionRow, EvalError, EvalOptions, TrackRow, TrackStatus, TruthRow, shape,
-};
+use startrack::TrackStatus;
+use startrack::eval::{self, EvalError, EvalOptions};
+use startrack::internals::eval::shape;
 use startrack::plot::{self, DetectionFigure, FramePoints, TrackingFigure};
+use startrack::runfiles::{self, DetectionRow, TrackRow, TruthRow};
 
 const N_RADII: usize = 10;
 
@@ -398,14 +399,14 @@ fn files_round_trip_through_the_readers() {
     std::fs::write(dir.path().join("tracks.csv"), tracks_csv(&tracks)).unwrap();
     std::fs::write(dir.path().join("d.csv"), detections_csv(&truth, 4)).unwrap();
     assert_eq!(
-        eval::read_truth(&dir.path().join("truth.csv")).unwrap(),
+        runfiles::read_truth(&dir.path().join("truth.csv")).unwrap(),
         truth
     );
     assert_eq!(
-        eval::read_tracks(&dir.path().join("tracks.csv")).unwrap(),
+        runfiles::read_tracks(&dir.path().join("tracks.csv")).unwrap(),
         tracks
     );
-    let dets = eval::read_detections(&dir.path().join("d.csv")).unwrap();
+    let dets = runfiles::read_detections(&dir.path().join("d.csv")).unwrap();
     assert_eq!(dets.len(), 8);
     assert!(!dets[0].detected && dets[0].x_m.is_none() && dets[0].points == Some(0));
     assert!(dets[1].detected && dets[1].l1_m == Some(0.34));
@@ -418,21 +419,21 @@ fn loader_errors_name_the_file_line_and_column() {
     let mut text = truth_csv(&circle_truth(3));
     text = text.replacen("\n1,0.1,", "\n1,zero,", 1);
     std::fs::write(&path, &text).unwrap();
-    let e = eval::read_truth(&path).unwrap_err().to_string();
+    let e = runfiles::read_truth(&path).unwrap_err().to_string();
     assert!(
         e.contains("truth.csv:3:") && e.contains("stamp_s") && e.contains("zero"),
         "{e}"
     );
 
     std::fs::write(&path, "frame,stamp_s,x_m\n0,0,0\n").unwrap();
-    let e = eval::read_truth(&path).unwrap_err().to_string();
+    let e = runfiles::read_truth(&path).unwrap_err().to_string();
     assert!(e.contains("truth.csv") && e.contains("`y_m`"), "{e}");
 
     // A row with too few fields is a CSV error at its line.
     let mut short = truth_csv(&circle_truth(4));
     short.push_str("4,0.4,1\n");
     std::fs::write(&path, short).unwrap();
-    let e = eval::read_truth(&path).unwrap_err().to_string();
+    let e = runfiles::read_truth(&path).unwrap_err().to_string();
     assert!(e.contains("truth.csv:6:"), "{e}");
 
     let tracks_path = dir.path().join("tracks.csv");
@@ -447,7 +448,7 @@ fn loader_errors_name_the_file_line_and_column() {
         tracks_csv(&rows).replacen("tracking", "lost", 2),
     )
     .unwrap();
-    let e = eval::read_tracks(&tracks_path).unwrap_err().to_string();
+    let e = runfiles::read_tracks(&tracks_path).unwrap_err().to_string();
     assert!(
         e.contains("tracks.csv:2:") && e.contains("status") && e.contains("lost"),
         "{e}"
@@ -459,19 +460,19 @@ fn loader_errors_name_the_file_line_and_column() {
     fields[10] = "inf";
     lines[2] = fields.join(",");
     std::fs::write(&tracks_path, lines.join("\n") + "\n").unwrap();
-    let e = eval::read_tracks(&tracks_path).unwrap_err().to_string();
+    let e = runfiles::read_tracks(&tracks_path).unwrap_err().to_string();
     assert!(
         e.contains("tracks.csv:3:") && e.contains("pxx_m2") && e.contains("finite"),
         "{e}"
     );
 
-    let e = eval::read_truth(&dir.path().join("absent.csv"))
+    let e = runfiles::read_truth(&dir.path().join("absent.csv"))
         .unwrap_err()
         .to_string();
     assert!(e.contains("absent.csv"), "{e}");
     let summary = dir.path().join("summary.json");
     std::fs::write(&summary, "{ not json").unwrap();
-    let e = eval::read_summary(&summary).unwrap_err().to_string();
+    let e = runfiles::read_summary(&summary).unwrap_err().to_string();
     assert!(e.contains("summary.json") && e.contains("JSON"), "{e}");
 }
 

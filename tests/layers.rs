@@ -7,16 +7,17 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 /// Layer per top-level module of `src/` (the binary's `main.rs` and `cli/` are outside the library).
-/// `io` sits above `detect` and `track` because its run-file writers (`detections.csv`,
-/// `tracks.csv`) know their types.
-const LAYERS: [(&str, u32); 12] = [
+/// `io` (sensor data in) needs only `cloud`; `runfiles` sits above `detect` and `track` because the
+/// run's files (`detections.csv`, `tracks.csv`) are written from their types.
+const LAYERS: [(&str, u32); 13] = [
     ("cloud", 0),
     ("geometry", 0),
     ("config", 1),
+    ("io", 1),
     ("robot", 1),
     ("detect", 2),
     ("track", 3),
-    ("io", 4),
+    ("runfiles", 4),
     ("pipeline", 5),
     ("sim", 5),
     ("eval", 5),
@@ -122,6 +123,7 @@ fn every_import_goes_to_a_lower_layer() {
     let imports = |m: &str, n: &str| graph[m].iter().any(|(x, _)| x == n);
     assert!(imports("track", "detect") && imports("pipeline", "track"));
     assert!(imports("detect", "config") && imports("detect", "robot"));
+    assert!(imports("runfiles", "track") && imports("runfiles", "io"));
 }
 
 #[test]

@@ -7,8 +7,9 @@ use nalgebra::Vector3;
 use rayon::prelude::*;
 use startrack::Sensor;
 use startrack::internals::io::pcd::write_binary;
+use startrack::runfiles::TruthRow;
 use startrack::sim::scene::{Object, Room};
-use startrack::sim::{Scenario, Scene, SensorPose, Simulator, Trajectory, TruthRow};
+use startrack::sim::{Scenario, Scene, SensorPose, Simulator, Trajectory};
 
 fn preset(sensor: Sensor, trajectory: &str) -> Scenario {
     Scenario::preset(sensor, Trajectory::preset(trajectory).unwrap())

@@ -697,8 +697,8 @@ fn heading_comes_from_the_velocity_when_moving() {
 
 #[test]
 fn tracks_csv_round_trip() {
-    use startrack::eval::read_tracks;
-    use startrack::io::tracks::{TracksWriter, tracks_header};
+    use startrack::runfiles::read_tracks;
+    use startrack::runfiles::{TracksWriter, tracks_header};
     use startrack::track::{TrackStatus, Tracker};
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("tracks.csv");
@@ -782,7 +782,7 @@ fn filter_cli_end_to_end() {
             .status()
             .unwrap();
         assert!(status.success());
-        let rows = startrack::eval::read_tracks(&out_dir.join("tracks.csv")).unwrap();
+        let rows = startrack::runfiles::read_tracks(&out_dir.join("tracks.csv")).unwrap();
         assert_eq!(rows.len(), 40);
         assert!(rows.iter().enumerate().all(|(i, r)| r.frame == i));
         use startrack::track::TrackStatus;

@@ -14,6 +14,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 use startrack::eval::{self, EvalOptions, Metrics, RunReport, paper_detection_rate};
 use startrack::plot::{self, DetectionFigure, FramePoints, TrackingFigure};
+use startrack::runfiles;
 use startrack::sim::{self, Scenario, Trajectory};
 use startrack::{Config, Sensor};
 
@@ -171,13 +172,13 @@ fn run_one(
     };
     let result = run::run(stream, &config, &robot, &options, on_frame)?;
     let truth_path = dir.join("truth.csv");
-    startrack::io::truth::write_truth(&truth_path, &truth)?;
+    startrack::runfiles::write_truth(&truth_path, &truth)?;
 
     // Evaluate from the files, as `startrack eval` would.
-    let truth_rows = eval::read_truth(&truth_path)?;
-    let tracks = eval::read_tracks(&dir.join("tracks.csv"))?;
-    let detections = eval::read_detections(&dir.join("detections.csv"))?;
-    let summary = eval::read_summary(&dir.join("summary.json"))?;
+    let truth_rows = runfiles::read_truth(&truth_path)?;
+    let tracks = runfiles::read_tracks(&dir.join("tracks.csv"))?;
+    let detections = runfiles::read_detections(&dir.join("detections.csv"))?;
+    let summary = runfiles::read_summary(&dir.join("summary.json"))?;
     let eval_options = EvalOptions::default();
     let (mut metrics, series) = eval::evaluate_series(
         &truth_rows,

@@ -8,7 +8,7 @@ use std::io::IsTerminal;
 
 use anyhow::Context;
 use startrack::Pipeline;
-use startrack::io::detections::DetectionsWriter;
+use startrack::runfiles::DetectionsWriter;
 
 use super::common::InputArgs;
 use super::run::warn_about_meshes;

@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, bail};
 use startrack::RobotModel;
 use startrack::eval::{self, EvalOptions};
+use startrack::runfiles;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -81,9 +82,12 @@ pub fn evaluate_files(
     options: &EvalOptions,
 ) -> anyhow::Result<(eval::Metrics, RobotModel, String)> {
     let (robot, robot_source) = load_robot(robot, files.truth)?;
-    let truth = eval::read_truth(files.truth)?;
-    let tracks = eval::read_tracks(files.tracks)?;
-    let detections = files.detections.map(eval::read_detections).transpose()?;
+    let truth = runfiles::read_truth(files.truth)?;
+    let tracks = runfiles::read_tracks(files.tracks)?;
+    let detections = files
+        .detections
+        .map(runfiles::read_detections)
+        .transpose()?;
     let mut metrics = eval::evaluate(&truth, &tracks, detections.as_deref(), &robot, options)
         .with_context(|| {
             format!(
@@ -93,7 +97,7 @@ pub fn evaluate_files(
             )
         })?;
     if let Some(path) = files.summary {
-        metrics.attach_summary(&eval::read_summary(path)?);
+        metrics.attach_summary(&runfiles::read_summary(path)?);
     }
     Ok((metrics, robot, robot_source))
 }

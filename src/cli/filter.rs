@@ -12,7 +12,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 use startrack::config::Config;
 use startrack::config::{TrackerConfig, TrackerPreset};
-use startrack::io::tracks::{MeasurementReader, TracksWriter};
+use startrack::runfiles::{MeasurementReader, TracksWriter};
 use startrack::track::{TrackStatus, Tracker};
 use startrack::{RobotModel, Sensor};
 

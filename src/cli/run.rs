@@ -9,13 +9,12 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use serde::Serialize;
 use startrack::detect::{Detector, PriorSource};
 use startrack::io::ReadError;
-use startrack::io::detections::{CandidatesWriter, DetectionsWriter};
-use startrack::io::tracks::TracksWriter;
 use startrack::io::{McapRecorder, OdometryData, Recorder, topics};
 use startrack::pipeline::{FrameOutput, Stage, StageClock};
+use startrack::runfiles::TracksWriter;
+use startrack::runfiles::{CandidatesWriter, DetectionsWriter, LatencyStats, Summary};
 use startrack::track::{TrackOutput, TrackStatus};
 use startrack::{Config, FloorFrame, Frame, Pipeline, PointCloud, RobotModel};
 
@@ -27,51 +26,6 @@ pub struct RunOptions<'a> {
     /// Keep one frame's cloud and detection for a detection figure: the first frame with a detection
     /// at or after this index (one copy per run, not one per frame).
     pub keep_cloud_from: Option<usize>,
-}
-
-/// Median and 95th percentile of one stage's per-frame latency.
-#[derive(Debug, Clone, Copy, Serialize)]
-pub struct Latency {
-    pub median: f64,
-    pub p95: f64,
-}
-
-impl Latency {
-    fn of(samples_ms: &mut [f64]) -> Self {
-        if samples_ms.is_empty() {
-            return Self {
-                median: 0.0,
-                p95: 0.0,
-            };
-        }
-        samples_ms.sort_by(f64::total_cmp);
-        let at = |q: f64| samples_ms[((samples_ms.len() - 1) as f64 * q).round() as usize];
-        Self {
-            median: at(0.5),
-            p95: at(0.95),
-        }
-    }
-}
-
-/// Per-stage latency summary, in milliseconds.
-#[derive(Debug, Clone, Serialize)]
-pub struct Latencies {
-    pub detect: Latency,
-    pub track: Latency,
-    pub total: Latency,
-}
-
-/// What `summary.json` holds.
-#[derive(Debug, Clone, Serialize)]
-pub struct Summary {
-    pub frames: usize,
-    pub detected_frames: usize,
-    /// Detected frames / frames: how the paper counts its 98 % / 91 % (no truth needed).
-    pub detected_fraction: f64,
-    pub latency_ms: Latencies,
-    /// The fitted ground plane `[a, b, c, d]` in the sensor frame.
-    pub ground_plane: Option<[f64; 4]>,
-    pub config: Config,
 }
 
 /// One frame's points and the robot's, kept for a detection figure.
@@ -183,21 +137,21 @@ where
     }
 
     let summary = Summary {
-        frames: state.frames,
-        detected_frames: state.detected,
-        detected_fraction: state.detected as f64 / state.frames as f64,
-        latency_ms: Latencies {
-            detect: Latency::of(&mut state.detect_ms),
-            track: Latency::of(&mut state.track_ms),
-            total: Latency::of(&mut state.total_ms),
-        },
+        frames: Some(state.frames),
+        detected_frames: Some(state.detected),
+        detected_fraction: Some(state.detected as f64 / state.frames as f64),
+        latency_ms: [
+            ("detect", &mut state.detect_ms),
+            ("track", &mut state.track_ms),
+            ("total", &mut state.total_ms),
+        ]
+        .into_iter()
+        .map(|(stage, samples)| (stage.to_string(), LatencyStats::of_samples(samples)))
+        .collect(),
         ground_plane: pipeline.detector().map(|d| d.plane().coefficients()),
-        config: config.clone(),
+        config: Some(config.clone()),
     };
-    let summary_path = out.join("summary.json");
-    let text = serde_json::to_string_pretty(&summary).expect("a Summary always serialises");
-    std::fs::write(&summary_path, text + "\n")
-        .with_context(|| format!("writing {}", summary_path.display()))?;
+    summary.write(&out.join("summary.json"))?;
     Ok(RunResult {
         summary,
         contours: state.contours,

@@ -11,9 +11,8 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use rayon::prelude::*;
 use startrack::Sensor;
-use startrack::io::{McapRecorder, OdometryData, Recorder, topics};
-
-use startrack::io::truth::{StampRow, TruthRow, write_timestamps, write_truth};
+use startrack::io::{McapRecorder, OdometryData, Recorder, StampRow, topics, write_timestamps};
+use startrack::runfiles::{TruthRow, write_truth};
 use startrack::sim::{Resolution, Scenario, Scene, Simulator, StereoModel, Trajectory};
 
 use super::common::parse_sensor;

@@ -9,6 +9,7 @@ use anyhow::Context;
 use startrack::RobotModel;
 use startrack::eval::{self, EvalOptions};
 use startrack::plot;
+use startrack::runfiles;
 
 use super::common::InputArgs;
 use super::eval::{RunFiles, evaluate_files};
@@ -62,14 +63,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let s = &result.summary;
     println!(
         "{} frames, robot detected in {} ({:.1} %), {:.2} ms per frame (median); wrote {}",
-        s.frames,
-        s.detected_frames,
-        100.0 * s.detected_fraction,
-        s.latency_ms.total.median,
+        s.frames.unwrap_or(0),
+        s.detected_frames.unwrap_or(0),
+        100.0 * s.detected_fraction.unwrap_or(0.0),
+        s.ms_per_frame().unwrap_or(0.0),
         args.input.out.display()
     );
     let truth_rows = match &truth {
-        Some(path) => eval::read_truth(path)?,
+        Some(path) => runfiles::read_truth(path)?,
         None => Vec::new(),
     };
     write_figure(&args, &result.contours, &truth_rows, &robot)?;
@@ -98,10 +99,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 fn write_figure(
     args: &Args,
     contours: &[Vec<[f64; 2]>],
-    truth: &[eval::TruthRow],
+    truth: &[runfiles::TruthRow],
     robot: &RobotModel,
 ) -> anyhow::Result<()> {
-    let tracks = eval::read_tracks(&args.input.out.join("tracks.csv"))?;
+    let tracks = runfiles::read_tracks(&args.input.out.join("tracks.csv"))?;
     let measurements: Vec<plot::FramePoints> = contours
         .iter()
         .enumerate()

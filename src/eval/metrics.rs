@@ -27,10 +27,11 @@ use std::f64::consts::TAU;
 use serde::Serialize;
 
 use super::EvalError;
-use super::load::{DetectionRow, LatencyStats, Summary, TrackRow, TrackStatus, TruthRow};
 use super::shape::{self, ContourInterpolation, ContourInterpolator};
 use crate::geometry::wrap_angle;
 use crate::robot::RobotModel;
+use crate::runfiles::{DetectionRow, LatencyStats, Summary, TrackRow, TruthRow};
+use crate::track::TrackStatus;
 
 /// Evaluation settings; `Default` gives the values the demo and the quality bar use.
 #[derive(Debug, Clone, PartialEq, Serialize)]

@@ -14,13 +14,11 @@
 
 pub(crate) mod blickfeld;
 pub(crate) mod depth;
-pub mod detections;
 pub(crate) mod files;
 pub(crate) mod ros;
-pub mod tracks;
-pub mod truth;
 
 pub use files::pcd::write_file as write_pcd;
+pub use files::{StampRow, write_timestamps};
 pub use ros::db3_write::{Db3Recorder, Db3WriteError};
 pub use ros::mcap_write::{McapRecorder, McapWriteError};
 pub use ros::msgs::{OdometryData, topics};

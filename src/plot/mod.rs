@@ -5,7 +5,7 @@
 //! Drawn with plotters' SVG backend and no font library: without plotters' `ttf` feature the text is
 //! laid out with plotters' built-in size estimate and written as SVG `<text font-family="sans-serif">`
 //! elements, which the viewer renders with its own fonts (tested: labels appear as `<text>`). Inputs are
-//! plain slices, so callers can plot from memory or from the files [`crate::eval::load`] reads.
+//! plain slices, so callers can plot from memory or from the files [`crate::runfiles`] reads.
 
 pub mod detection;
 pub mod errors;

@@ -11,8 +11,8 @@ use plotters::prelude::*;
 
 use super::{Bounds, FONT, PlotError, draw_error};
 use crate::eval::shape::{self, ContourInterpolation};
-use crate::eval::{TrackRow, TruthRow};
 use crate::robot::RobotModel;
+use crate::runfiles::{TrackRow, TruthRow};
 
 const LIGHT_BLUE: RGBColor = RGBColor(110, 180, 240);
 const GREY: RGBColor = RGBColor(130, 130, 130);

@@ -31,7 +31,6 @@ pub mod trajectory;
 
 use std::path::PathBuf;
 
-pub use crate::io::truth::TruthRow;
 pub use lidar::LidarModel;
 pub use pose::SensorPose;
 pub use scenario::{RobotSpec, Scenario, SensorSetup};
@@ -41,6 +40,7 @@ pub use stereo::{Resolution, StereoModel};
 pub use trajectory::{Trajectory, TrajectoryError, WaypointPath};
 
 use crate::cloud::Frame;
+use crate::runfiles::TruthRow;
 
 /// A scenario that cannot be simulated, naming the file or key.
 #[derive(Debug, thiserror::Error)]

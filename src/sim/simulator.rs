@@ -19,7 +19,7 @@ use super::stereo::StereoSim;
 use crate::cloud::Frame;
 use crate::config::Sensor;
 use crate::geometry::FloorFrame;
-use crate::io::truth::TruthRow;
+use crate::runfiles::TruthRow;
 
 /// The sensor being simulated, with its static scene cast.
 #[derive(Debug, Clone)]

@@ -329,6 +329,24 @@ fn list_frames(dir: &Path) -> Result<Vec<PathBuf>, ReadError> {
     Ok(files)
 }
 
+/// One row of `timestamps.csv`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct StampRow {
+    /// The frame's file, relative to the frames folder.
+    pub file: String,
+    pub stamp_s: f64,
+}
+
+/// Writes `timestamps.csv` (`file,stamp_s`), which [`FramesDir`] reads back.
+pub fn write_timestamps(path: &Path, rows: &[StampRow]) -> Result<(), ReadError> {
+    let to_io = |e: csv::Error| ReadError::io(path, std::io::Error::other(e));
+    let mut w = csv::Writer::from_path(path).map_err(to_io)?;
+    for r in rows {
+        w.serialize(r).map_err(to_io)?;
+    }
+    w.flush().map_err(|e| ReadError::io(path, e))
+}
+
 /// Reads `timestamps.csv` (`file,stamp_s`): one finite stamp per frame file, never going backwards in
 /// name order. Every row must name an existing frame and every frame must have a row. `file` is
 /// relative to the frames folder (a path relative to the CSV's own folder, `frames/000.pcd`, is
@@ -339,10 +357,10 @@ fn read_timestamps(csv_path: &Path, dir: &Path, files: &[PathBuf]) -> Result<Vec
         .has_headers(true)
         .trim(csv::Trim::All)
         .from_path(csv_path)
-        .map_err(|e| csv_error(csv_path, e))?;
+        .map_err(|e| ReadError::csv(csv_path, e))?;
     let headers = reader
         .headers()
-        .map_err(|e| csv_error(csv_path, e))?
+        .map_err(|e| ReadError::csv(csv_path, e))?
         .clone();
     let column = |name: &str| {
         headers.iter().position(|h| h == name).ok_or_else(|| {
@@ -360,7 +378,7 @@ fn read_timestamps(csv_path: &Path, dir: &Path, files: &[PathBuf]) -> Result<Vec
         .collect();
     let mut stamps: Vec<Option<(f64, u64)>> = vec![None; files.len()];
     for record in reader.records() {
-        let record = record.map_err(|e| csv_error(csv_path, e))?;
+        let record = record.map_err(|e| ReadError::csv(csv_path, e))?;
         let line = record.position().map_or(0, |p| p.line());
         let at = || format!("line {line}");
         let (Some(file), Some(stamp)) = (record.get(file_col), record.get(stamp_col)) else {
@@ -411,17 +429,6 @@ fn read_timestamps(csv_path: &Path, dir: &Path, files: &[PathBuf]) -> Result<Vec
         out.push(stamp_s);
     }
     Ok(out)
-}
-
-fn csv_error(path: &Path, e: csv::Error) -> ReadError {
-    let at = e
-        .position()
-        .map_or_else(|| "csv".to_string(), |p| format!("line {}", p.line()));
-    let what = e.to_string();
-    match e.into_kind() {
-        csv::ErrorKind::Io(source) => ReadError::io(path, source),
-        _ => ReadError::malformed(path, at, what),
-    }
 }
 
 #[cfg(test)]
@@ -581,5 +588,23 @@ mod tests {
         assert!(source.next().is_none());
         let e = SingleFile::open(&tmp.path().join("notes.txt")).unwrap_err();
         assert!(e.to_string().contains("expected a .pcd or .ply file"));
+    }
+
+    #[test]
+    fn timestamps_are_written_with_their_header() {
+        let dir = tempfile::tempdir().unwrap();
+        let s = dir.path().join("timestamps.csv");
+        write_timestamps(
+            &s,
+            &[StampRow {
+                file: "000000.pcd".into(),
+                stamp_s: 0.5,
+            }],
+        )
+        .unwrap();
+        assert_eq!(
+            std::fs::read_to_string(&s).unwrap(),
+            "file,stamp_s\n000000.pcd,0.5\n"
+        );
     }
 }

@@ -1,8 +1,9 @@
-//! Cloud files: PCD (with its LZF decompressor), PLY, and folders of such frames.
+//! Cloud files: PCD (with its LZF decompressor), PLY, and folders of such frames with their
+//! `timestamps.csv`.
 
 pub mod frames;
 mod lzf;
 pub mod pcd;
 pub mod ply;
 
-pub use frames::{FramesDir, SingleFile, is_cloud_file};
+pub use frames::{FramesDir, SingleFile, StampRow, is_cloud_file, write_timestamps};

@@ -1,20 +1,24 @@
-//! The `detections.csv` and `candidates.csv` writers (docs/design.md, "Files the tool writes").
+//! `detections.csv` and `candidates.csv` (docs/design.md, "Files the tool writes").
 //!
 //! [`DetectionsWriter`] takes one row per input frame: the frame index, its stamp and the robot's
-//! candidate, if any; writes `frame,stamp_s,detected,cost,points,x_m,y_m,z_m,l1_m,l2_m,l3_m` with the
-//! box centre in the floor frame and empty fields when nothing was detected. [`CandidatesWriter`]
+//! candidate, if any; writes [`DETECTIONS_HEADER`] with the box centre in the floor frame and empty
+//! fields when nothing was detected; [`read_detections`] reads it back as [`DetectionRow`]s. [`CandidatesWriter`]
 //! takes every candidate cluster of every frame ([`CANDIDATES_HEADER`]): its box, cost, whether it
 //! was offered to the track manager, the track it went to and whether it is the robot. Rows stream
 //! to the file as they come.
 
 use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::{BufWriter, Read, Write};
 use std::path::{Path, PathBuf};
 
+use serde::Serialize;
+
+use super::table::{Column, Table, open};
+use super::{FileError, WriteError};
 use crate::detect::Candidate;
 
-/// The header row.
-pub const HEADER: &str = "frame,stamp_s,detected,cost,points,x_m,y_m,z_m,l1_m,l2_m,l3_m";
+/// The header row of `detections.csv`, for the writer and the reader.
+pub const DETECTIONS_HEADER: &str = "frame,stamp_s,detected,cost,points,x_m,y_m,z_m,l1_m,l2_m,l3_m";
 
 /// The header row of `candidates.csv`.
 pub const CANDIDATES_HEADER: &str =
@@ -96,14 +100,6 @@ impl<W: Write> CandidatesWriter<W> {
     }
 }
 
-/// A failure writing the file, naming it.
-#[derive(Debug, thiserror::Error)]
-#[error("writing {path}: {source}")]
-pub struct WriteError {
-    pub path: PathBuf,
-    pub source: std::io::Error,
-}
-
 /// A streaming `detections.csv` writer.
 #[derive(Debug)]
 pub struct DetectionsWriter<W: Write = BufWriter<File>> {
@@ -131,7 +127,7 @@ impl<W: Write> DetectionsWriter<W> {
             path: path.to_path_buf(),
             rows: 0,
         };
-        let r = writeln!(w.out, "{HEADER}");
+        let r = writeln!(w.out, "{DETECTIONS_HEADER}");
         w.check(r)?;
         Ok(w)
     }
@@ -185,6 +181,64 @@ impl<W: Write> DetectionsWriter<W> {
     }
 }
 
+/// One row of `detections.csv`: the detector's box in the floor frame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct DetectionRow {
+    pub frame: usize,
+    pub stamp_s: f64,
+    pub detected: bool,
+    pub cost: Option<f64>,
+    /// Points in the robot cluster (0 when nothing was detected).
+    pub points: Option<usize>,
+    /// Box centre.
+    pub x_m: Option<f64>,
+    pub y_m: Option<f64>,
+    pub z_m: Option<f64>,
+    /// Box edges, l1 ≥ l2 ≥ l3.
+    pub l1_m: Option<f64>,
+    pub l2_m: Option<f64>,
+    pub l3_m: Option<f64>,
+}
+
+/// Reads `detections.csv`.
+pub fn read_detections(path: &Path) -> Result<Vec<DetectionRow>, FileError> {
+    read_detections_from(open(path)?, path)
+}
+
+/// Reads detection rows from any reader; `path` names it in errors.
+pub fn read_detections_from<R: Read>(
+    reader: R,
+    path: &Path,
+) -> Result<Vec<DetectionRow>, FileError> {
+    let mut table = Table::new(reader, path)?;
+    let c: Vec<Column> = DETECTIONS_HEADER
+        .split(',')
+        .map(|name| table.column(name))
+        .collect::<Result<_, _>>()?;
+    let mut rows = Vec::new();
+    while let Some(rec) = table.next_record()? {
+        let detected = match rec.text(c[2]) {
+            "true" => true,
+            "false" => false,
+            other => return Err(rec.invalid(c[2], other, "expected `true` or `false`")),
+        };
+        rows.push(DetectionRow {
+            frame: rec.required(c[0])?,
+            stamp_s: rec.required(c[1])?,
+            detected,
+            cost: rec.optional(c[3])?,
+            points: rec.optional(c[4])?,
+            x_m: rec.optional(c[5])?,
+            y_m: rec.optional(c[6])?,
+            z_m: rec.optional(c[7])?,
+            l1_m: rec.optional(c[8])?,
+            l2_m: rec.optional(c[9])?,
+            l3_m: rec.optional(c[10])?,
+        });
+    }
+    Ok(rows)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -214,7 +268,7 @@ mod tests {
         assert_eq!(w.rows(), 2);
         let text = String::from_utf8(w.finish().unwrap()).unwrap();
         let lines: Vec<&str> = text.lines().collect();
-        assert_eq!(lines[0], HEADER);
+        assert_eq!(lines[0], DETECTIONS_HEADER);
         assert_eq!(lines[1], "0,0,false,,,,,,,,");
         assert_eq!(lines[2], "1,0.25,true,0.25,3,1.5,-0.5,0.125,0.4,0.3,0.2");
         for l in &lines {

@@ -1,118 +1,12 @@
-//! tracks.csv (docs/design.md, "Files the tool writes") and the `filter` command's measurement CSV.
-//!
-//! [`TracksWriter`] streams one row per input frame from [`TrackOutput`]s, with exactly the columns
-//! `frame,stamp_s,status,x_m,y_m,heading_rad,psi_rad,vx_mps,vy_mps,yaw_rate_rps,pxx_m2,pxy_m2,pyy_m2,
-//! pos_std_m,r0_m..r{N-1}_m` (empty fields when the status is `none`); `eval::read_tracks` reads it back.
-//! [`MeasurementReader`] streams `frame,stamp_s,x_m,y_m` (one row per point, frames in order) as
-//! frames of 2D points; its errors name the file and line.
+//! The `filter` command's input: `frame,stamp_s,x_m,y_m`, one row per floor-frame contour point,
+//! frames in increasing order (docs/design.md, "Files the tool reads"). [`MeasurementReader`] streams
+//! it as frames of 2D points; its errors name the file and line.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use nalgebra::Vector2;
 
-use super::ReadError;
-use crate::track::{TrackOutput, TrackStatus};
-
-/// The fixed columns of tracks.csv, before the N radii.
-pub const TRACKS_COLUMNS: [&str; 14] = [
-    "frame",
-    "stamp_s",
-    "status",
-    "x_m",
-    "y_m",
-    "heading_rad",
-    "psi_rad",
-    "vx_mps",
-    "vy_mps",
-    "yaw_rate_rps",
-    "pxx_m2",
-    "pxy_m2",
-    "pyy_m2",
-    "pos_std_m",
-];
-
-/// The full header of tracks.csv for N radii.
-pub fn tracks_header(radii: usize) -> Vec<String> {
-    let mut h: Vec<String> = TRACKS_COLUMNS.iter().map(|s| s.to_string()).collect();
-    h.extend((0..radii).map(|i| format!("r{i}_m")));
-    h
-}
-
-/// Streams tracks.csv rows.
-pub struct TracksWriter<W: Write> {
-    out: csv::Writer<W>,
-    radii: usize,
-    record: Vec<String>,
-}
-
-impl TracksWriter<std::fs::File> {
-    /// Creates `path` and writes the header.
-    pub fn create(path: &Path, radii: usize) -> std::io::Result<Self> {
-        Self::new(std::fs::File::create(path)?, radii)
-    }
-}
-
-impl<W: Write> TracksWriter<W> {
-    /// A writer of estimates with `radii` extent radii; writes the header.
-    pub fn new(writer: W, radii: usize) -> std::io::Result<Self> {
-        let mut out = csv::Writer::from_writer(writer);
-        out.write_record(tracks_header(radii))
-            .map_err(std::io::Error::other)?;
-        Ok(Self {
-            out,
-            radii,
-            record: Vec::with_capacity(TRACKS_COLUMNS.len() + radii),
-        })
-    }
-
-    /// Writes the row of one frame.
-    pub fn write(&mut self, output: &TrackOutput) -> std::io::Result<()> {
-        self.record.clear();
-        self.record.push(output.frame.to_string());
-        self.record.push(output.stamp_s.to_string());
-        match (&output.estimate, output.status) {
-            (Some(e), TrackStatus::Tracking | TrackStatus::Coasting) => {
-                let cov = e.pos_cov();
-                self.record.push(output.status.name().to_string());
-                let heading = output.heading_rad.unwrap_or_else(|| e.psi());
-                for v in [
-                    e.x[0],
-                    e.x[1],
-                    heading,
-                    e.psi(),
-                    e.x[3],
-                    e.x[4],
-                    e.yaw_rate(),
-                    cov[(0, 0)],
-                    cov[(0, 1)],
-                    cov[(1, 1)],
-                    e.pos_std_m(),
-                ] {
-                    self.record.push(v.to_string());
-                }
-                for i in 0..self.radii {
-                    let r = e.radii().get(i).copied();
-                    self.record
-                        .push(r.map(|r| r.to_string()).unwrap_or_default());
-                }
-            }
-            _ => {
-                self.record.push(TrackStatus::None.name().to_string());
-                self.record
-                    .extend(std::iter::repeat_n(String::new(), 11 + self.radii));
-            }
-        }
-        self.out
-            .write_record(&self.record)
-            .map_err(std::io::Error::other)
-    }
-
-    /// Flushes the rows written so far.
-    pub fn flush(&mut self) -> std::io::Result<()> {
-        self.out.flush()
-    }
-}
+use crate::io::ReadError;
 
 /// One frame of the measurement CSV: its index, stamp and points (possibly none).
 #[derive(Debug, Clone, PartialEq)]
@@ -152,7 +46,7 @@ impl<R: std::io::Read> MeasurementReader<R> {
         let mut csv = csv::ReaderBuilder::new()
             .trim(csv::Trim::All)
             .from_reader(reader);
-        let header = csv.headers().map_err(|e| csv_error(path, e))?;
+        let header = csv.headers().map_err(|e| ReadError::csv(path, e))?;
         if header.iter().ne(["frame", "stamp_s", "x_m", "y_m"]) {
             return Err(ReadError::malformed(
                 path,
@@ -181,7 +75,7 @@ impl<R: std::io::Read> MeasurementReader<R> {
         let at = format!("line {line}");
         let path = self.path.clone();
         let parsed = (|| {
-            let record = record.map_err(|e| csv_error(&path, e))?;
+            let record = record.map_err(|e| ReadError::csv(&path, e))?;
             if record.len() != 4 {
                 return Err(ReadError::malformed(
                     &path,
@@ -284,17 +178,6 @@ impl<R: std::io::Read> Iterator for MeasurementReader<R> {
             }
         }
         Some(Ok(out))
-    }
-}
-
-fn csv_error(path: &Path, e: csv::Error) -> ReadError {
-    let at = e
-        .position()
-        .map(|p| format!("line {}", p.line()))
-        .unwrap_or_else(|| "csv".to_string());
-    match e.into_kind() {
-        csv::ErrorKind::Io(io) => ReadError::io(path, io),
-        other => ReadError::malformed(path, at, format!("{other:?}")),
     }
 }
 
