@@ -16,9 +16,10 @@ mod scene;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use scene::{D435I_848, Pose, Scene, Solid, camera_frame, lidar_frame};
-use startrack::detect::crop::Area;
-use startrack::detect::ground::is_ground;
-use startrack::detect::{Dbscan, Detector};
+use startrack::Detector;
+use startrack::internals::detect::Dbscan;
+use startrack::internals::detect::crop::Area;
+use startrack::internals::detect::ground::is_ground;
 use startrack::{Config, PointCloud, Sensor};
 
 const DEG: f64 = std::f64::consts::PI / 180.0;
@@ -105,7 +106,7 @@ fn report(name: &str, detector: &mut Detector, cloud: &PointCloud) {
 trait Edges {
     fn edges_m(&self) -> [f64; 3];
 }
-impl Edges for startrack::detect::Candidate {
+impl Edges for startrack::Candidate {
     fn edges_m(&self) -> [f64; 3] {
         self.obb.edges_m
     }

@@ -11,11 +11,10 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::Vector2;
 use rand::{RngExt, SeedableRng};
 use startrack::RobotModel;
-use startrack::config::{TrackerConfig, TrackerPreset};
-use startrack::geometry::{FloorFrame, Plane};
-use startrack::track::{
-    Assigner, IekfOptions, Model, Offer, TrackManager, Tracker, extract_contour, predict, update,
-};
+use startrack::internals::track::{Assigner, IekfOptions, extract_contour, predict, update};
+use startrack::{FloorFrame, Plane};
+use startrack::{Model, Offer, TrackManager, Tracker};
+use startrack::{TrackerConfig, TrackerPreset};
 
 fn points(c: Vector2<f64>, m: usize, rng: &mut rand_chacha::ChaCha8Rng) -> Vec<Vector2<f64>> {
     let towards = (-c).y.atan2(-c.x);

@@ -9,12 +9,12 @@
 //! evaluator's model), VERBOSE (the frames where the robot was missed). The preset comments in src/config.rs cite its figures; run it with
 //! `cargo run --release --example measure` (add e.g. `PAPER=true` or `SEED=1` in front).
 use rayon::prelude::*;
-use startrack::config::{Config, LimitSource};
-use startrack::detect::Candidate;
+use startrack::Candidate;
+use startrack::FrameOutput;
 use startrack::experiment::run_simulated;
-use startrack::pipeline::FrameOutput;
 use startrack::runfiles::TruthRow;
 use startrack::sim::{Scenario, Trajectory};
+use startrack::{Config, LimitSource};
 use startrack::{RobotModel, Sensor};
 
 fn env<T: std::str::FromStr>(k: &str) -> Option<T> {
@@ -59,7 +59,7 @@ fn config_for(sensor: Sensor) -> Config {
         c.target.urdf = Some(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/turtlebot4.urdf").into());
     }
     if env::<bool>("PPRIOR").unwrap_or(false) {
-        c.target.features = startrack::config::TargetConfig::default().features;
+        c.target.features = startrack::TargetConfig::default().features;
     }
     if let Some(e) = env("MAXCOST") {
         c.target.max_cost = e;

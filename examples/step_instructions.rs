@@ -15,9 +15,10 @@
 
 use rand::{RngExt, SeedableRng};
 use startrack::RobotModel;
-use startrack::config::TrackerConfig;
-use startrack::geometry::{FloorFrame, Plane};
-use startrack::track::{Offer, TrackManager, Tracker, extract_contour};
+use startrack::TrackerConfig;
+use startrack::internals::track::extract_contour;
+use startrack::{FloorFrame, Plane};
+use startrack::{Offer, TrackManager, Tracker};
 
 const FRAMES: usize = 2000;
 

@@ -49,6 +49,24 @@ pub struct SimulatedRun {
 
 /// Simulates `scenario` and runs it through a [`Pipeline`] with `config`, the tracker's prior from
 /// `robot`; `on_frame` sees every frame's output with its truth (for logging or figures).
+///
+/// ```
+/// use startrack::{Config, RobotModel, Sensor, experiment, sim};
+///
+/// let scenario = sim::Scenario {
+///     duration_s: 2.0,
+///     ..sim::Scenario::preset(Sensor::Cube1, sim::Trajectory::straight())
+/// };
+/// let run = experiment::run_simulated(
+///     &scenario,
+///     &Config::preset(Sensor::Cube1),
+///     &RobotModel::turtlebot4(),
+///     |_, _| {},
+/// )?;
+/// assert_eq!(run.metrics.frames, run.truth.len());
+/// assert!(run.metrics.detection_rate.is_some_and(|r| r > 0.5));
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 pub fn run_simulated(
     scenario: &Scenario,
     config: &Config,

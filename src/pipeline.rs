@@ -1,31 +1,4 @@
-//! The per-frame loop: detect, then track, once per frame, in the order the method prescribes.
-//!
-//! Takes [`Frame`]s in the sensor frame, one at a time; gives a [`FrameOutput`] per frame: the
-//! detector's result (every candidate cluster), the track each candidate went to, the reported
-//! robot's track and the contour points it took. The ground plane is fitted on the first frame
-//! (paper Algorithm 1, initialisation); from then on each frame is detected, and every candidate with
-//! J ≤ γ3 that the height cap did not cut is offered to the [`TrackManager`], which predicts each
-//! track once, associates, updates and picks the robot.
-//!
-//! The library reads no clock: a caller that measures latency passes a [`StageClock`], which
-//! [`Pipeline::step`] calls as each stage ends.
-//!
-//! ```
-//! use startrack::pipeline::Pipeline;
-//! use startrack::sim::{self, Scenario, Trajectory};
-//! use startrack::{Config, RobotModel, Sensor};
-//!
-//! let scenario = Scenario {
-//!     duration_s: 1.0,
-//!     ..Scenario::preset(Sensor::Cube1, Trajectory::straight())
-//! };
-//! let mut pipeline = Pipeline::new(&Config::preset(Sensor::Cube1), &RobotModel::turtlebot4())?;
-//! for (frame, _truth) in sim::run(&scenario)? {
-//!     let out = pipeline.step(&frame, &mut ())?;
-//!     assert!(out.robot_candidate().is_some());
-//! }
-//! # Ok::<(), Box<dyn std::error::Error>>(())
-//! ```
+//! The per-frame loop ([`Pipeline`]) and its stage timing ([`StageClock`]).
 
 use crate::cloud::Frame;
 use crate::config::Config;
@@ -116,7 +89,34 @@ impl FrameOutput {
     }
 }
 
-/// The detector and the tracker, driven frame by frame.
+/// The per-frame loop, the detector and the track manager driven frame by frame: detect, then
+/// track, once per frame, in the order the method prescribes.
+///
+/// Takes [`Frame`]s in the sensor frame, one at a time; gives a [`FrameOutput`] per frame: the
+/// detector's result (every candidate cluster), the track each candidate went to, the reported
+/// robot's track and the contour points it took. The ground plane is fitted on the first frame
+/// (paper Algorithm 1, initialisation); from then on each frame is detected, and every candidate with
+/// J ≤ γ3 that the height cap did not cut is offered to the [`TrackManager`], which predicts each
+/// track once, associates, updates and picks the robot.
+///
+/// The library reads no clock: a caller that measures latency passes a [`StageClock`], which
+/// [`Pipeline::step`] calls as each stage ends.
+///
+/// ```
+/// use startrack::sim::{self, Scenario, Trajectory};
+/// use startrack::{Config, Pipeline, RobotModel, Sensor};
+///
+/// let scenario = Scenario {
+///     duration_s: 1.0,
+///     ..Scenario::preset(Sensor::Cube1, Trajectory::straight())
+/// };
+/// let mut pipeline = Pipeline::new(&Config::preset(Sensor::Cube1), &RobotModel::turtlebot4())?;
+/// for (frame, _truth) in sim::run(&scenario)? {
+///     let out = pipeline.step(&frame, &mut ())?;
+///     assert!(out.robot_candidate().is_some());
+/// }
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 #[derive(Debug)]
 pub struct Pipeline {
     config: Config,

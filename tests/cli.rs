@@ -362,7 +362,11 @@ fn track_truth_before_input_and_urdf_paths_from_the_files_folder() {
     // A scenario naming its URDF relative to its own folder, run from another working directory.
     let scen = dir.path().join("scen");
     std::fs::create_dir(&scen).unwrap();
-    std::fs::write(scen.join("robot.urdf"), startrack::robot::TURTLEBOT4_URDF).unwrap();
+    std::fs::write(
+        scen.join("robot.urdf"),
+        startrack::internals::robot::TURTLEBOT4_URDF,
+    )
+    .unwrap();
     let scenario = startrack::sim::Scenario {
         duration_s: 2.0,
         ..startrack::sim::Scenario::preset(

@@ -9,8 +9,8 @@ use std::path::PathBuf;
 
 use nalgebra::Vector3;
 use scene::{D435I_848, Pose, Scene, Solid, camera_frame, lidar_frame, sampled_frame};
-use startrack::detect::{DetectError, Detector, FrameDetection, PriorSource};
 use startrack::{Config, Frame, Pipeline, Plane, PointCloud, RobotModel, Sensor};
+use startrack::{DetectError, Detector, FrameDetection, PriorSource};
 
 const DEG: f64 = std::f64::consts::PI / 180.0;
 
@@ -317,7 +317,7 @@ fn urdf_prior_comes_from_the_box_edges() {
     assert!((prior.features[4] - 0.344 * 0.342).abs() < 1e-9);
     assert_eq!(
         prior.features,
-        startrack::detect::features::prior_features(&RobotModel::turtlebot4())
+        startrack::internals::detect::features::prior_features(&RobotModel::turtlebot4())
     );
     // Without a URDF the configured features are used.
     let config = Config::paper(Sensor::D435i);

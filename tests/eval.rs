@@ -36,7 +36,7 @@ fn circle_truth(frames: usize) -> Vec<TruthRow> {
 }
 
 fn wrap(a: f64) -> f64 {
-    startrack::geometry::wrap_angle(a)
+    startrack::internals::geometry::wrap_angle(a)
 }
 
 /// A track equal to the truth, with the footprint's radii at the test angles and covariance `p`.
@@ -578,7 +578,7 @@ fn eval_command_end_to_end() {
     assert!(json["detection_rate"].is_null());
 
     // --robot wins over scenario.toml; a scenario naming a missing URDF is an error naming both.
-    std::fs::write(p("tb4.urdf"), startrack::robot::TURTLEBOT4_URDF).unwrap();
+    std::fs::write(p("tb4.urdf"), startrack::internals::robot::TURTLEBOT4_URDF).unwrap();
     let out = startrack(&[
         "eval",
         "--truth",

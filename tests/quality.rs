@@ -12,8 +12,8 @@
 use std::sync::OnceLock;
 
 use rayon::prelude::*;
-use startrack::config::Config;
-use startrack::detect::Detector;
+use startrack::Config;
+use startrack::Detector;
 use startrack::eval::Metrics;
 use startrack::experiment::{SimulatedRun, run_simulated};
 use startrack::sim::{Object, Scenario, Trajectory};

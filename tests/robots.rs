@@ -10,11 +10,11 @@
 use std::path::PathBuf;
 
 use rayon::prelude::*;
-use startrack::config::Config;
-use startrack::detect::limits::{self, Limits};
-use startrack::detect::{Detector, PriorSource};
-use startrack::geometry::Plane;
+use startrack::Config;
+use startrack::Plane;
+use startrack::internals::detect::limits::{self, Limits};
 use startrack::sim::{Scenario, Trajectory};
+use startrack::{Detector, PriorSource};
 use startrack::{RobotModel, Sensor};
 
 fn tall_urdf() -> PathBuf {
@@ -170,9 +170,9 @@ fn limits_follow_the_urdf() {
 /// The noise figures the limits are derived from are the simulator's (and `docs/sensors.md`'s).
 #[test]
 fn noise_figures_match_the_simulator() {
-    let lidar = startrack::sim::lidar::LidarModel::default();
+    let lidar = startrack::sim::LidarModel::default();
     assert_eq!(lidar.range_sigma_m, limits::CUBE1_RANGE_SIGMA_M);
-    let stereo = startrack::sim::stereo::StereoModel::default();
+    let stereo = startrack::sim::StereoModel::default();
     assert_eq!(stereo.subpixel_px, limits::D435I_SUBPIXEL_PX);
     assert_eq!(stereo.fx_px, limits::D435I_FOCAL_PX);
     assert_eq!(stereo.baseline_m, limits::D435I_BASELINE_M);

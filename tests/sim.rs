@@ -8,8 +8,7 @@ use rayon::prelude::*;
 use startrack::Sensor;
 use startrack::internals::io::pcd::write_binary;
 use startrack::runfiles::TruthRow;
-use startrack::sim::scene::{Object, Room};
-use startrack::sim::{Scenario, Scene, SensorPose, Simulator, Trajectory};
+use startrack::sim::{Object, Room, Scenario, Scene, SensorPose, Simulator, Trajectory};
 
 fn preset(sensor: Sensor, trajectory: &str) -> Scenario {
     Scenario::preset(sensor, Trajectory::preset(trajectory).unwrap())
@@ -503,10 +502,10 @@ fn cube_pulses_see_the_robot_at_their_own_time() {
 
 #[test]
 fn culled_robot_recast_equals_a_full_cast_of_scene_and_robot() {
-    use startrack::sim::noise::NoiseKey;
-    use startrack::sim::robot::RobotShape;
-    use startrack::sim::stereo::StereoSim;
-    use startrack::sim::trajectory::Segment;
+    use startrack::internals::sim::noise::NoiseKey;
+    use startrack::internals::sim::robot::RobotShape;
+    use startrack::internals::sim::stereo::StereoSim;
+    use startrack::sim::Segment;
     let shape = RobotShape::new(&startrack::RobotModel::turtlebot4());
     let key = NoiseKey { seed: 3 };
     // D435i: per-frame recast of the robot's pixel rectangle against casting every pixel at the
@@ -538,11 +537,16 @@ fn culled_robot_recast_equals_a_full_cast_of_scene_and_robot() {
     cube.trajectory.segments = vec![Segment::Straight { length_m: 0.0 }];
     cube.trajectory.start_m = [2.2, 0.4];
     let world_from_cube = cube.sensor.pose.world_from_sensor(Sensor::Cube1);
-    let fast = startrack::sim::lidar::LidarSim::new(cube.lidar.clone(), world_from_cube, &scene);
+    let fast = startrack::internals::sim::lidar::LidarSim::new(
+        cube.lidar.clone(),
+        world_from_cube,
+        &scene,
+    );
     let robot = shape.pose(&cube.trajectory.state_at(0.0).pose);
     let mut all = scene.clone();
     all.extend_from_slice(&robot.primitives);
-    let brute = startrack::sim::lidar::LidarSim::new(cube.lidar.clone(), world_from_cube, &all);
+    let brute =
+        startrack::internals::sim::lidar::LidarSim::new(cube.lidar.clone(), world_from_cube, &all);
     let a = fast.frame(2, 0.0, Some((&shape, &cube.trajectory)), &key);
     let b = brute.frame(2, 0.0, None, &key);
     assert_eq!(a.points, b.points);

@@ -8,9 +8,10 @@ use std::path::Path;
 
 use nalgebra::{DMatrix, DVector, Vector2};
 use startrack::RobotModel;
-use startrack::config::{GpMean, KernelDerivative, StopTest, TrackerConfig};
-use startrack::track::model::{F0, PSI};
-use startrack::track::{Estimate, IekfOptions, Model, predict, update};
+use startrack::internals::track::model::{F0, PSI};
+use startrack::internals::track::{IekfOptions, predict, update};
+use startrack::{Estimate, Model};
+use startrack::{GpMean, KernelDerivative, StopTest, TrackerConfig};
 
 /// `key = numbers` lines and `key:` blocks of indented rows.
 fn golden() -> HashMap<String, Vec<f64>> {
@@ -213,7 +214,7 @@ fn jacobian_case(model: &Model) -> (DVector<f64>, Vec<Vector2<f64>>) {
 
 #[test]
 fn jacobians_match_central_differences() {
-    use startrack::config::PriorShape;
+    use startrack::PriorShape;
     let variants = [
         TrackerConfig {
             gp_mean: GpMean::Zero,
@@ -347,7 +348,7 @@ fn dense_iekf(
     while it < iters {
         let (h, jac, _, k) = &last;
         let mut d = &prior.x - &xi;
-        d[PSI] = startrack::geometry::wrap_angle(d[PSI]);
+        d[PSI] = startrack::internals::geometry::wrap_angle(d[PSI]);
         let next = &prior.x + k * (&z - h - jac * d);
         let step = (&next - &xi).norm();
         xi = next;
@@ -388,7 +389,7 @@ fn half_circle_points(
 fn information_form_matches_the_dense_iekf() {
     for (config, iters) in [
         (TrackerConfig::default(), 10),
-        (startrack::config::TrackerPreset::Reference.config(), 1),
+        (startrack::TrackerPreset::Reference.config(), 1),
     ] {
         let model = paper_model(&config);
         let truth = Vector2::new(2.1, 0.6);
@@ -411,7 +412,7 @@ fn information_form_matches_the_dense_iekf() {
         let (x, p, it) = dense_iekf(&model, &prior, &points, iters, 1e-9);
         assert_eq!(up.iterations, it);
         let mut dx = &up.estimate.x - &x;
-        dx[PSI] = startrack::geometry::wrap_angle(dx[PSI]);
+        dx[PSI] = startrack::internals::geometry::wrap_angle(dx[PSI]);
         assert!(dx.amax() < 1e-9, "{dx}");
         let rel = (&up.estimate.p - &p).amax() / p.amax();
         assert!(rel < 1e-9, "{rel}");
@@ -450,7 +451,7 @@ fn gaussian(rng: &mut rand_chacha::ChaCha8Rng) -> f64 {
 #[test]
 fn paper_variant_tracks_a_moving_circle() {
     use rand::SeedableRng;
-    use startrack::track::{TrackStatus, Tracker};
+    use startrack::{TrackStatus, Tracker};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
     let config = TrackerConfig::default();
     let mut tracker = Tracker::new(&config, &RobotModel::turtlebot4()).unwrap();
@@ -499,7 +500,7 @@ fn long_random_runs_keep_p_symmetric_positive_definite() {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
     for (run, config) in [
         TrackerConfig::default(),
-        startrack::config::TrackerPreset::Reference.config(),
+        startrack::TrackerPreset::Reference.config(),
     ]
     .into_iter()
     .enumerate()
@@ -544,10 +545,10 @@ fn long_random_runs_keep_p_symmetric_positive_definite() {
 
 #[test]
 fn degenerate_frames_neither_panic_nor_give_nan() {
-    use startrack::track::{TrackStatus, Tracker};
+    use startrack::{TrackStatus, Tracker};
     for config in [
         TrackerConfig::default(),
-        startrack::config::TrackerPreset::Reference.config(),
+        startrack::TrackerPreset::Reference.config(),
     ] {
         let mut tracker = Tracker::new(&config, &RobotModel::turtlebot4()).unwrap();
         let c = Vector2::new(1.8, 0.4);
@@ -601,7 +602,7 @@ fn degenerate_frames_neither_panic_nor_give_nan() {
 
 #[test]
 fn time_going_backwards_is_an_error_naming_the_frame() {
-    use startrack::track::{TrackError, Tracker};
+    use startrack::{TrackError, Tracker};
     let mut tracker = Tracker::new(&TrackerConfig::default(), &RobotModel::turtlebot4()).unwrap();
     let pts = half_circle_points(Vector2::new(2.0, 0.0), 0.17, 20, &mut || 0.0);
     tracker.step(41, 4.1, Some(&pts)).unwrap();
@@ -618,7 +619,7 @@ fn time_going_backwards_is_an_error_naming_the_frame() {
 
 #[test]
 fn track_life_cycle_start_coast_end_restart() {
-    use startrack::track::{TrackStatus, Tracker};
+    use startrack::{TrackStatus, Tracker};
     let config = TrackerConfig::default();
     let mut tracker = Tracker::new(&config, &RobotModel::turtlebot4()).unwrap();
     let pts = half_circle_points(Vector2::new(2.0, 0.0), 0.17, 20, &mut || 0.0);
@@ -673,7 +674,7 @@ fn track_life_cycle_start_coast_end_restart() {
 
 #[test]
 fn heading_comes_from_the_velocity_when_moving() {
-    use startrack::track::Tracker;
+    use startrack::Tracker;
     let mut tracker = Tracker::new(&TrackerConfig::default(), &RobotModel::turtlebot4()).unwrap();
     let mut last = None;
     for k in 0..60 {
@@ -685,7 +686,7 @@ fn heading_comes_from_the_velocity_when_moving() {
     let out = last.unwrap();
     let h = out.heading_rad.unwrap();
     assert!(
-        (startrack::geometry::wrap_angle(h - std::f64::consts::PI)).abs() < 0.1,
+        (startrack::internals::geometry::wrap_angle(h - std::f64::consts::PI)).abs() < 0.1,
         "{h}"
     );
     // Standing still: heading = ψ.
@@ -699,7 +700,7 @@ fn heading_comes_from_the_velocity_when_moving() {
 fn tracks_csv_round_trip() {
     use startrack::runfiles::read_tracks;
     use startrack::runfiles::{TracksWriter, tracks_header};
-    use startrack::track::{TrackStatus, Tracker};
+    use startrack::{TrackStatus, Tracker};
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("tracks.csv");
     let mut tracker = Tracker::new(&TrackerConfig::default(), &RobotModel::turtlebot4()).unwrap();
@@ -785,7 +786,7 @@ fn filter_cli_end_to_end() {
         let rows = startrack::runfiles::read_tracks(&out_dir.join("tracks.csv")).unwrap();
         assert_eq!(rows.len(), 40);
         assert!(rows.iter().enumerate().all(|(i, r)| r.frame == i));
-        use startrack::track::TrackStatus;
+        use startrack::TrackStatus;
         assert!(
             rows[10..15]
                 .iter()

@@ -58,6 +58,5 @@ impl SensorArgs {
 
 /// Parses a sensor name for clap.
 pub fn parse_sensor(s: &str) -> Result<Sensor, String> {
-    s.parse()
-        .map_err(|e: startrack::config::ConfigError| e.to_string())
+    s.parse().map_err(|e: startrack::ConfigError| e.to_string())
 }

@@ -10,11 +10,11 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
-use startrack::config::Config;
-use startrack::config::{TrackerConfig, TrackerPreset};
+use startrack::Config;
 use startrack::runfiles::{MeasurementReader, TracksWriter};
-use startrack::track::{TrackStatus, Tracker};
 use startrack::{RobotModel, Sensor};
+use startrack::{TrackStatus, Tracker};
+use startrack::{TrackerConfig, TrackerPreset};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -33,8 +33,7 @@ pub struct Args {
 }
 
 fn parse_preset(s: &str) -> Result<TrackerPreset, String> {
-    s.parse()
-        .map_err(|e: startrack::config::ConfigError| e.to_string())
+    s.parse().map_err(|e: startrack::ConfigError| e.to_string())
 }
 
 /// The preset's tracker configuration with the file's `[tracker]` keys over it, validated (the

@@ -9,14 +9,14 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use startrack::detect::{Detector, PriorSource};
 use startrack::io::ReadError;
 use startrack::io::{McapRecorder, OdometryData, Recorder, topics};
-use startrack::pipeline::{FrameOutput, Stage, StageClock};
 use startrack::runfiles::TracksWriter;
 use startrack::runfiles::{CandidatesWriter, DetectionsWriter, LatencyStats, Summary};
-use startrack::track::{TrackOutput, TrackStatus};
 use startrack::{Config, FloorFrame, Frame, Pipeline, PointCloud, RobotModel};
+use startrack::{Detector, PriorSource};
+use startrack::{FrameOutput, Stage, StageClock};
+use startrack::{TrackOutput, TrackStatus};
 
 /// Where a run writes, besides `out/detections.csv`, `out/tracks.csv` and `out/summary.json`.
 pub struct RunOptions<'a> {

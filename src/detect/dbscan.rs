@@ -234,7 +234,7 @@ impl Dbscan {
     ///
     /// # Example
     /// ```
-    /// use startrack::detect::dbscan::{Dbscan, NOISE};
+    /// use startrack::internals::detect::dbscan::{Dbscan, NOISE};
     /// let mut points: Vec<[f32; 3]> = (0..10).map(|i| [i as f32 * 0.01, 0.0, 0.0]).collect();
     /// points.push([5.0, 5.0, 5.0]);
     /// let mut dbscan = Dbscan::new(0.03, 3).unwrap();

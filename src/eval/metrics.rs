@@ -130,7 +130,9 @@ impl Metrics {
 /// Returns the [`Metrics`]; [`evaluate_series`] also gives the per-frame errors for plots.
 ///
 /// ```
-/// use startrack::eval::{evaluate, EvalOptions, TrackRow, TrackStatus, TruthRow};
+/// use startrack::eval::{evaluate, EvalOptions};
+/// use startrack::runfiles::{TrackRow, TruthRow};
+/// use startrack::TrackStatus;
 /// use startrack::RobotModel;
 /// let truth = [TruthRow { frame: 0, stamp_s: 0.0, x_m: 1.0, y_m: 0.0, heading_rad: 0.0,
 ///                         vx_mps: 0.0, vy_mps: 0.0, visible_points: 100 }];

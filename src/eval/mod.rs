@@ -1,6 +1,7 @@
 //! Evaluation against ground truth (docs/tracker.md, "Evaluation"): a run's files, read with
-//! [`crate::runfiles`], measured against the simulator's truth ([`metrics`]: detection rate, RMSEs, contour IoU, NEES) and
-//! format the numbers as a table ([`report`]). [`evaluate`] is the entry point.
+//! [`crate::runfiles`], measured against the simulator's truth ([`Metrics`]: detection rate, RMSEs,
+//! contour IoU, NEES) and formatted as a table ([`markdown_table`], [`RunReport`]). [`evaluate`] is
+//! the entry point.
 
 pub mod align;
 pub(crate) mod metrics;

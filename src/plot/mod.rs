@@ -7,9 +7,9 @@
 //! elements, which the viewer renders with its own fonts (tested: labels appear as `<text>`). Inputs are
 //! plain slices, so callers can plot from memory or from the files [`crate::runfiles`] reads.
 
-pub mod detection;
-pub mod errors;
-pub mod tracking;
+mod detection;
+mod errors;
+mod tracking;
 
 use std::ops::Range;
 use std::path::{Path, PathBuf};

@@ -18,26 +18,26 @@
 //! assert!(frames[0].1.visible_points > 50);
 //! ```
 
-pub mod lidar;
-pub mod noise;
-pub mod pose;
-pub mod raycast;
-pub mod robot;
-pub mod scenario;
-pub mod scene;
-pub mod simulator;
-pub mod stereo;
-pub mod trajectory;
+pub(crate) mod lidar;
+pub(crate) mod noise;
+mod pose;
+pub(crate) mod raycast;
+pub(crate) mod robot;
+mod scenario;
+pub(crate) mod scene;
+mod simulator;
+pub(crate) mod stereo;
+pub(crate) mod trajectory;
 
 use std::path::PathBuf;
 
 pub use lidar::LidarModel;
 pub use pose::SensorPose;
 pub use scenario::{RobotSpec, Scenario, SensorSetup};
-pub use scene::{Object, Scene, SceneError};
+pub use scene::{Object, Room, Scene, SceneError};
 pub use simulator::Simulator;
 pub use stereo::{Resolution, StereoModel};
-pub use trajectory::{Trajectory, TrajectoryError, WaypointPath};
+pub use trajectory::{Segment, Trajectory, TrajectoryError, WaypointPath};
 
 use crate::cloud::Frame;
 use crate::runfiles::TruthRow;

@@ -191,8 +191,8 @@ fn information(p_inv: &DMatrix<f64>, ws: &Workspace) -> (DMatrix<f64>, DMatrix<f
 ///
 /// ```
 /// use nalgebra::Vector2;
-/// use startrack::config::{StopTest, TrackerConfig};
-/// use startrack::track::{predict, update, IekfOptions, Model};
+/// use startrack::{Model, StopTest, TrackerConfig};
+/// use startrack::internals::track::{predict, update, IekfOptions};
 /// let config = TrackerConfig::default();
 /// let model = Model::new(&config, &startrack::RobotModel::turtlebot4()).unwrap();
 /// let points: Vec<Vector2<f64>> = (0..20)

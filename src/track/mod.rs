@@ -9,8 +9,7 @@
 //!
 //! ```
 //! use nalgebra::Vector2;
-//! use startrack::config::TrackerConfig;
-//! use startrack::track::{Tracker, TrackStatus};
+//! use startrack::{TrackStatus, Tracker, TrackerConfig};
 //! let mut tracker = Tracker::new(&TrackerConfig::default(), &startrack::RobotModel::turtlebot4()).unwrap();
 //! let points: Vec<Vector2<f64>> = (0..20)
 //!     .map(|i| {

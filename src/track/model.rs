@@ -6,7 +6,7 @@
 //! `DVector`/`DMatrix`: a fixed 16-state would only speed up the dense 16×16 part (Cholesky factors,
 //! solves, one SPD inverse), about a quarter of an update's time in a profile of the 60-point
 //! bench; the per-point linearisation, which dominates, works on slices either way. [`predict`] applies
-//! F = [[1,T],[0,1]] ⊗ I₃ and the forgetting e^{−ηT} as row and column operations on P (no dense
+//! F = \[\[1,T\],\[0,1\]\] ⊗ I₃ and the forgetting e^{−ηT} as row and column operations on P (no dense
 //! 16×16 product); [`Model::linearize_point`] gives h_j, its Jacobian blocks and R_j for one point.
 
 use nalgebra::{DMatrix, DVector, Matrix2, Vector2};

@@ -152,7 +152,7 @@ impl Tracker {
     }
 
     /// Predicts the current track to the frame at `stamp_s`: the first half of a frame, once per
-    /// frame. The [`Prediction`] gives the detector its hint ([`Prediction::hint`]) and goes to
+    /// frame. The `Prediction` goes to
     /// [`Tracker::update`] (or [`Tracker::update_points`]) with the frame's detection.
     ///
     /// A track that has gone unseen for more than `max_coast_s` ends here. Errors: a non-finite

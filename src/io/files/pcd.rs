@@ -131,7 +131,7 @@ fn truncated_binary(header: &PcdHeader, need: usize, present: u64, path: &Path) 
 ///
 /// ```
 /// let text = b"VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 2\nHEIGHT 1\nPOINTS 2\nDATA ascii\n1 2 3\nnan 0 0\n";
-/// let pcd = startrack::io::pcd::read_pcd_bytes(text, "a.pcd".as_ref()).unwrap();
+/// let pcd = startrack::internals::io::pcd::read_pcd_bytes(text, "a.pcd".as_ref()).unwrap();
 /// assert_eq!(pcd.cloud.points, vec![[1.0, 2.0, 3.0]]);
 /// assert_eq!(pcd.dropped_non_finite, 1);
 /// ```

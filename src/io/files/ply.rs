@@ -159,7 +159,7 @@ pub fn read_ply_file(path: &Path) -> Result<PlyCloud, ReadError> {
 ///
 /// ```
 /// let text = b"ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\nend_header\n1 2 3\n4 5 nan\n";
-/// let ply = startrack::io::ply::read_ply_bytes(text, "a.ply".as_ref()).unwrap();
+/// let ply = startrack::internals::io::ply::read_ply_bytes(text, "a.ply".as_ref()).unwrap();
 /// assert_eq!(ply.cloud.points, vec![[1.0, 2.0, 3.0]]);
 /// assert_eq!(ply.dropped_non_finite, 1);
 /// ```

@@ -4,7 +4,7 @@
 //! Takes a [`MessageStore`] (a storage that lists its topics and streams raw messages in file order)
 //! and the `--topic` option; gives a [`FrameSource`] of the chosen topic's frames, decoded one message
 //! at a time: `sensor_msgs/PointCloud2` ([`super::pointcloud2`]) or a depth `sensor_msgs/Image` with its
-//! `sensor_msgs/CameraInfo` ([`crate::io::depth`]). Stamps come from the message header, or from the bag's
+//! `sensor_msgs/CameraInfo` (`io::depth`). Stamps come from the message header, or from the bag's
 //! receive time when the header stamp is zero; `describe()` says which. Without `--topic`, the
 //! suitable topics are the PointCloud2 ones and the Image topics named `*depth*` that have a
 //! CameraInfo topic (in the same namespace, else the bag's only one); exactly one must exist. When
