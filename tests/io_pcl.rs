@@ -2,7 +2,7 @@
 //! checked against naive decoders written here; hostile input (truncations, byte flips, lying headers)
 //! is a named error, never a panic,
 //! and runs in 256 MB of address space; write → read round trips;
-//! `open_input` and `startrack info` on these files.
+//! `io::open` and `startrack info` on these files.
 
 use std::path::{Path, PathBuf};
 
