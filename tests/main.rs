@@ -1,0 +1,15 @@
+//! The integration tests, one crate with a module per area: one library link and one test binary
+//! instead of one per file, which is what dominates building the tests on two cores. Run one area
+//! with `cargo test --release --test integration quality::`.
+
+mod cli;
+mod detect;
+mod eval;
+mod io_bags;
+mod io_compressed;
+mod io_pcl;
+mod layers;
+mod quality;
+mod robots;
+mod sim;
+mod track;
