@@ -178,4 +178,35 @@ mod tests {
             "{e}"
         );
     }
+
+    #[test]
+    fn what_is_written_reads_back() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("summary.json");
+        let mut samples = [3.0, 1.0, 2.0];
+        let written = Summary {
+            frames: Some(3),
+            detected_frames: Some(2),
+            detected_fraction: Some(2.0 / 3.0),
+            latency_ms: [("total".to_string(), LatencyStats::of_samples(&mut samples))].into(),
+            ground_plane: Some([0.0, -1.0, 0.0, 0.5]),
+            config: Some(Config::preset(crate::config::Sensor::Cube1)),
+        };
+        written.write(&path).unwrap();
+        let read = read_summary(&path).unwrap();
+        assert_eq!(
+            read.latency_ms["total"],
+            LatencyStats {
+                median: 2.0,
+                p95: 3.0
+            }
+        );
+        assert_eq!(
+            Summary {
+                config: None,
+                ..written
+            },
+            read
+        );
+    }
 }
