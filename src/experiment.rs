@@ -8,12 +8,12 @@
 use std::path::Path;
 
 use crate::config::Config;
-use crate::eval::{self, DetectionRow, EvalError, EvalOptions, Metrics, TrackRow};
-use crate::io::detections::{DetectionsWriter, WriteError};
-use crate::io::tracks::TracksWriter;
-use crate::io::truth::TruthRow;
+use crate::eval::{self, EvalError, EvalOptions, Metrics};
 use crate::pipeline::{FrameOutput, Pipeline, PipelineError};
 use crate::robot::RobotModel;
+use crate::runfiles::{
+    self, DetectionRow, DetectionsWriter, FileError, TrackRow, TracksWriter, TruthRow, WriteError,
+};
 use crate::sim::{self, Scenario, SimError};
 use crate::track::TrackError;
 
@@ -31,6 +31,8 @@ pub enum ExperimentError {
     #[error("writing detections.csv in memory: {0}")]
     Detections(#[from] WriteError),
     #[error(transparent)]
+    Read(#[from] FileError),
+    #[error(transparent)]
     Eval(#[from] EvalError),
 }
 
@@ -47,6 +49,24 @@ pub struct SimulatedRun {
 
 /// Simulates `scenario` and runs it through a [`Pipeline`] with `config`, the tracker's prior from
 /// `robot`; `on_frame` sees every frame's output with its truth (for logging or figures).
+///
+/// ```
+/// use startrack::{Config, RobotModel, Sensor, experiment, sim};
+///
+/// let scenario = sim::Scenario {
+///     duration_s: 2.0,
+///     ..sim::Scenario::preset(Sensor::Cube1, sim::Trajectory::straight())
+/// };
+/// let run = experiment::run_simulated(
+///     &scenario,
+///     &Config::preset(Sensor::Cube1),
+///     &RobotModel::turtlebot4(),
+///     |_, _| {},
+/// )?;
+/// assert_eq!(run.metrics.frames, run.truth.len());
+/// assert!(run.metrics.detection_rate.is_some_and(|r| r > 0.5));
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 pub fn run_simulated(
     scenario: &Scenario,
     config: &Config,
@@ -70,9 +90,9 @@ pub fn run_simulated(
         tracks.flush()?;
         detections.finish()?;
     }
-    let tracks = eval::load::read_tracks_from(&tracks_csv[..], Path::new("tracks.csv"))?;
+    let tracks = runfiles::read_tracks_from(&tracks_csv[..], Path::new("tracks.csv"))?;
     let detections =
-        eval::load::read_detections_from(&detections_csv[..], Path::new("detections.csv"))?;
+        runfiles::read_detections_from(&detections_csv[..], Path::new("detections.csv"))?;
     let metrics = eval::evaluate(
         &truth,
         &tracks,

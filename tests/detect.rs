@@ -9,8 +9,8 @@ use std::path::PathBuf;
 
 use nalgebra::Vector3;
 use scene::{D435I_848, Pose, Scene, Solid, camera_frame, lidar_frame, sampled_frame};
-use startrack::detect::{DetectError, Detector, FrameDetection, PriorSource};
 use startrack::{Config, Frame, Pipeline, Plane, PointCloud, RobotModel, Sensor};
+use startrack::{DetectError, Detector, FrameDetection, PriorSource};
 
 const DEG: f64 = std::f64::consts::PI / 180.0;
 
@@ -317,7 +317,7 @@ fn urdf_prior_comes_from_the_box_edges() {
     assert!((prior.features[4] - 0.344 * 0.342).abs() < 1e-9);
     assert_eq!(
         prior.features,
-        startrack::detect::features::prior_features(&RobotModel::turtlebot4())
+        startrack::internals::detect::features::prior_features(&RobotModel::turtlebot4())
     );
     // Without a URDF the configured features are used.
     let config = Config::paper(Sensor::D435i);
@@ -407,7 +407,9 @@ fn the_pcl_table_scene_holds_no_robot() {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("tests/data/realdata/pcl/table_scene_mug_stereo_textured.pcd");
     let config = Config::preset(Sensor::D435i);
-    let cloud = startrack::io::pcd::read_pcd_file(&path).unwrap().cloud;
+    let cloud = startrack::internals::io::pcd::read_pcd_file(&path)
+        .unwrap()
+        .cloud;
     let mut detector = Detector::new(&config, &cloud).unwrap();
     let result = detector.detect(&cloud);
     assert!(result.detection.is_none(), "{:?}", result.detection);

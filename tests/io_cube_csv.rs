@@ -9,7 +9,7 @@ use std::process::Command;
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use startrack::io::{OpenOptions, open_input};
+use startrack::io::{OpenOptions, open as open_input};
 
 /// A value as Blickfeld's recorder writes it: 18 decimals, a signed two-digit exponent.
 fn blickfeld(v: f64) -> String {

@@ -8,10 +8,7 @@
 //! frames at 30 Hz (over 9 hours of data), with `cargo test --release --test soak -- --ignored`.
 
 use rand::{RngExt, SeedableRng};
-use startrack::RobotModel;
-use startrack::config::TrackerConfig;
-use startrack::geometry::{FloorFrame, Plane};
-use startrack::track::{Offer, TrackError, TrackManager};
+use startrack::{FloorFrame, Offer, Plane, RobotModel, TrackError, TrackManager, TrackerConfig};
 
 /// Sensor-frame points (Cube convention, floor at z = −1) of the sensor-facing half of a 0.17 m
 /// cylinder at floor (x, y) at bumper height, with 1 cm noise.

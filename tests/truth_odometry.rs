@@ -13,8 +13,8 @@ use std::process::Command;
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use startrack::io::mcap_write::{McapRecorder, OdometryData};
 use startrack::io::poses::{self, PoseQuery};
+use startrack::io::{McapRecorder, OdometryData, Recorder};
 use startrack::sim::{Scenario, Simulator};
 
 const YAW_DEG: f64 = 30.0;
@@ -398,7 +398,7 @@ fn pose_topics_read_and_wrong_ones_say_what_was_expected() {
     assert!((p.heading_rad.unwrap() - 0.3).abs() < 1e-9, "{p:?}");
     // The same poses from a .db3 bag.
     let db3 = dir.path().join("odom.db3");
-    let mut rec = startrack::io::db3_write::Db3Recorder::create(&db3).unwrap();
+    let mut rec = startrack::io::Db3Recorder::create(&db3).unwrap();
     for q in &s.poses {
         let odom = OdometryData {
             x_m: q.x_m,
@@ -483,7 +483,7 @@ fn damaged_odometry_bags_give_one_line_errors_never_panics() {
     small_bag(&original);
     let db3 = dir.path().join("odom.db3");
     {
-        let mut rec = startrack::io::db3_write::Db3Recorder::create(&db3).unwrap();
+        let mut rec = startrack::io::Db3Recorder::create(&db3).unwrap();
         for k in 0..50 {
             rec.write_odometry("/odom", "odom", k as f64 * 0.1, &OdometryData::default())
                 .unwrap();
@@ -542,7 +542,7 @@ fn tf_transforms_between_two_named_frames_are_read() {
     let dir = tempfile::tempdir().unwrap();
     let bag = dir.path().join("tf.mcap");
     let mut rec = McapRecorder::create(&bag).unwrap();
-    let mut e = startrack::io::cdr::Encoder::new();
+    let mut e = startrack::internals::io::cdr::Encoder::new();
     for k in 0..20 {
         let t = 1.0 + 0.1 * k as f64;
         e.reset();

@@ -16,8 +16,9 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, bail};
 use startrack::RobotModel;
 use startrack::eval::odometry::{self, AlignMode, AlignOptions, AlignmentReport};
-use startrack::eval::{self, EvalOptions, TrackRow};
+use startrack::eval::{self, EvalOptions};
 use startrack::io::poses::{self, PoseQuery};
+use startrack::runfiles::{self, TrackRow};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -244,7 +245,7 @@ pub struct Evaluation {
     /// Where the robot came from.
     pub robot_source: String,
     /// The truth the metrics are against (aligned, for a pose series).
-    pub truth: Vec<eval::TruthRow>,
+    pub truth: Vec<runfiles::TruthRow>,
     pub alignment: Option<AlignmentReport>,
 }
 
@@ -255,21 +256,20 @@ pub fn load_truth(
     poses: Option<&TruthArgs>,
     tracks: impl FnOnce() -> anyhow::Result<Vec<TrackRow>>,
     options: &EvalOptions,
-) -> anyhow::Result<(Vec<eval::TruthRow>, Vec<TrackRow>, Option<AlignmentReport>)> {
+) -> anyhow::Result<(
+    Vec<runfiles::TruthRow>,
+    Vec<TrackRow>,
+    Option<AlignmentReport>,
+)> {
     let default = TruthArgs::default();
     let is_csv = path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("csv"));
     // A recording given without --truth-topic: the reader's error lists its pose topics.
-    let recording = poses.is_none()
-        && !is_csv
-        && startrack::io::recordings::open_bag(path)
-            .ok()
-            .flatten()
-            .is_some();
+    let recording = poses.is_none() && !is_csv && poses::is_recording(path);
     let poses = if recording { Some(&default) } else { poses };
     let Some(args) = poses else {
-        let truth = eval::read_truth(path)?;
+        let truth = runfiles::read_truth(path)?;
         return Ok((truth, tracks()?, None));
     };
     let align = args.options()?;
@@ -301,10 +301,13 @@ pub fn evaluate_files(
     let (truth, mut tracks, alignment) = load_truth(
         files.truth,
         files.poses,
-        || Ok(eval::read_tracks(files.tracks)?),
+        || Ok(runfiles::read_tracks(files.tracks)?),
         options,
     )?;
-    let mut detections = files.detections.map(eval::read_detections).transpose()?;
+    let mut detections = files
+        .detections
+        .map(runfiles::read_detections)
+        .transpose()?;
     if alignment.is_some() {
         // Frames the poses do not cover have no truth: they are left out, not scored as misses.
         let covered: std::collections::HashSet<usize> = truth.iter().map(|t| t.frame).collect();
@@ -322,7 +325,7 @@ pub fn evaluate_files(
             )
         })?;
     if let Some(path) = files.summary {
-        metrics.attach_summary(&eval::read_summary(path)?);
+        metrics.attach_summary(&runfiles::read_summary(path)?);
     }
     Ok(Evaluation {
         metrics,

@@ -27,10 +27,11 @@ use std::f64::consts::TAU;
 use serde::Serialize;
 
 use super::EvalError;
-use super::load::{DetectionRow, LatencyStats, Summary, TrackRow, TrackStatus, TruthRow};
 use super::shape::{self, ContourInterpolation, ContourInterpolator};
 use crate::geometry::wrap_angle;
 use crate::robot::RobotModel;
+use crate::runfiles::{DetectionRow, LatencyStats, Summary, TrackRow, TruthRow};
+use crate::track::TrackStatus;
 
 /// Evaluation settings; `Default` gives the values the demo and the quality bar use.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -129,7 +130,9 @@ impl Metrics {
 /// Returns the [`Metrics`]; [`evaluate_series`] also gives the per-frame errors for plots.
 ///
 /// ```
-/// use startrack::eval::{evaluate, EvalOptions, TrackRow, TrackStatus, TruthRow};
+/// use startrack::eval::{evaluate, EvalOptions};
+/// use startrack::runfiles::{TrackRow, TruthRow};
+/// use startrack::TrackStatus;
 /// use startrack::RobotModel;
 /// let truth = [TruthRow { frame: 0, stamp_s: 0.0, x_m: 1.0, y_m: 0.0, heading_rad: 0.0,
 ///                         vx_mps: 0.0, vy_mps: 0.0, visible_points: 100 }];

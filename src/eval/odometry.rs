@@ -20,9 +20,10 @@
 use serde::Serialize;
 
 use super::align::{self, Alignment, OdomSample, Se2, fit_se2, interpolate};
-use super::load::{TrackRow, TrackStatus, TruthRow};
 use crate::geometry::wrap_angle;
 use crate::io::poses::Pose2;
+use crate::runfiles::{TrackRow, TruthRow};
+use crate::track::TrackStatus;
 
 /// Half the time step of the velocity's central difference (s).
 pub const VELOCITY_HALF_STEP_S: f64 = 0.05;

@@ -14,8 +14,8 @@
 use std::path::{Path, PathBuf};
 
 use super::ReadError;
-use super::bag::{MessageStore, RawMessage, TopicInfo};
-use super::cdr::{DecodeError, Decoder, Encoding};
+use super::ros::bag::{MessageStore, RawMessage, TopicInfo};
+use super::ros::cdr::{DecodeError, Decoder, Encoding};
 
 /// One pose in its own frame (the odometry frame for `/odom`).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -127,6 +127,11 @@ fn candidates(topics: &[TopicInfo]) -> String {
     text
 }
 
+/// Whether `path` opens as a bag (rosbag2 or ROS 1) that [`read_poses`] could read topics from.
+pub fn is_recording(path: &Path) -> bool {
+    super::ros::open_bag(path).ok().flatten().is_some()
+}
+
 /// Reads the poses at `path`: a `.csv` file, else a recording's topic `query.topic`.
 pub fn read_poses(path: &Path, query: &PoseQuery) -> Result<PoseSeries, PoseError> {
     let is_csv = path
@@ -144,7 +149,7 @@ pub fn read_poses(path: &Path, query: &PoseQuery) -> Result<PoseSeries, PoseErro
         let file = std::fs::File::open(path).map_err(|e| ReadError::io(path, e))?;
         return read_csv(file, path);
     }
-    let store = super::recordings::open_bag(path)?.ok_or_else(|| PoseError::NotARecording {
+    let store = super::ros::open_bag(path)?.ok_or_else(|| PoseError::NotARecording {
         path: path.to_path_buf(),
     })?;
     read_store(store, query)
@@ -409,7 +414,7 @@ pub fn decode_one(data: &[u8], encoding: Encoding, type_name: &str) -> Result<Po
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::io::cdr::Encoder;
+    use crate::io::ros::cdr::Encoder;
 
     /// The ROS 1 form of a `nav_msgs/Odometry` message: header with
     /// `seq`, child frame, pose, zero covariances and twist.
@@ -422,7 +427,7 @@ mod tests {
         yaw: f64,
     ) -> Vec<u8> {
         let mut b = Vec::with_capacity(800);
-        let (sec, nsec) = crate::io::cdr::split_stamp(stamp_s);
+        let (sec, nsec) = crate::io::ros::cdr::split_stamp(stamp_s);
         b.extend_from_slice(&seq.to_le_bytes());
         b.extend_from_slice(&(sec.max(0) as u32).to_le_bytes());
         b.extend_from_slice(&nsec.to_le_bytes());

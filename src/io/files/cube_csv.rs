@@ -14,8 +14,8 @@
 use std::io::{BufRead, Read};
 use std::path::{Path, PathBuf};
 
-use super::{FrameSource, OpenOptions, ReadError};
 use crate::cloud::{Frame, PointCloud};
+use crate::io::{FrameSource, OpenOptions, ReadError};
 
 /// Longest header + first row read to learn a file's columns and first stamp.
 const HEAD_BYTES: u64 = 1 << 16;
@@ -208,7 +208,7 @@ impl CubeCsv {
             let mut csvs = Vec::new();
             for entry in entries {
                 let p = entry.map_err(|e| ReadError::io(path, e))?.path();
-                if super::frames_dir::is_cloud_file(&p) {
+                if super::is_cloud_file(&p) {
                     return Ok(None);
                 }
                 if is_csv(&p) && p.is_file() {

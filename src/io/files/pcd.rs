@@ -10,9 +10,9 @@
 use std::io::{Read, Write};
 use std::path::Path;
 
-use super::ReadError;
 use super::lzf;
 use crate::cloud::PointCloud;
+use crate::io::ReadError;
 
 mod header;
 
@@ -131,7 +131,7 @@ fn truncated_binary(header: &PcdHeader, need: usize, present: u64, path: &Path) 
 ///
 /// ```
 /// let text = b"VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 2\nHEIGHT 1\nPOINTS 2\nDATA ascii\n1 2 3\nnan 0 0\n";
-/// let pcd = startrack::io::pcd::read_pcd_bytes(text, "a.pcd".as_ref()).unwrap();
+/// let pcd = startrack::internals::io::pcd::read_pcd_bytes(text, "a.pcd".as_ref()).unwrap();
 /// assert_eq!(pcd.cloud.points, vec![[1.0, 2.0, 3.0]]);
 /// assert_eq!(pcd.dropped_non_finite, 1);
 /// ```
@@ -457,12 +457,12 @@ pub fn write_binary<W: Write>(w: &mut W, cloud: &PointCloud) -> std::io::Result<
 }
 
 /// Writes `cloud` to a binary PCD file at `path`.
-pub fn write_file(path: &Path, cloud: &PointCloud) -> Result<(), super::ReadError> {
-    let file = std::fs::File::create(path).map_err(|e| super::ReadError::io(path, e))?;
+pub fn write_file(path: &Path, cloud: &PointCloud) -> Result<(), ReadError> {
+    let file = std::fs::File::create(path).map_err(|e| ReadError::io(path, e))?;
     let mut w = std::io::BufWriter::new(file);
     write_binary(&mut w, cloud)
         .and_then(|()| w.flush())
-        .map_err(|e| super::ReadError::io(path, e))
+        .map_err(|e| ReadError::io(path, e))
 }
 
 #[cfg(test)]
