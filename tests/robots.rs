@@ -5,7 +5,7 @@
 //!
 //! Each run is simulated in memory and scored against the simulator's truth
 //! (`startrack::experiment::run_simulated`), the runs in parallel. Release mode: `cargo test --release
-//! --test robots`.
+//! --test integration robots::`.
 
 use std::path::PathBuf;
 

@@ -5,7 +5,7 @@
 //! `tracker.manager.max_tracks` (which bounds the manager's per-frame buffers).
 //!
 //! The short version runs in the normal test run (10⁵ frames, a few seconds); the long one, 10⁶
-//! frames at 30 Hz (over 9 hours of data), with `cargo test --release --test soak -- --ignored`.
+//! frames at 30 Hz (over 9 hours of data), with `cargo test --release --test integration soak:: -- --ignored`.
 
 use rand::{RngExt, SeedableRng};
 use startrack::{FloorFrame, Offer, Plane, RobotModel, TrackError, TrackManager, TrackerConfig};

@@ -5,7 +5,7 @@
 //! the metrics against truth.csv; with a drift of 1 % of the distance travelled, `--align window`
 //! must report it. Also the reader's errors: damaged files, missing topics, wrong types, CSVs.
 //!
-//! Release mode (`cargo test --release --test truth_odometry`): two short simulated runs.
+//! Release mode (`cargo test --release --test integration truth_odometry::`): two short simulated runs.
 
 use std::panic::AssertUnwindSafe;
 use std::path::{Path, PathBuf};
