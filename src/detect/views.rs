@@ -5,7 +5,7 @@
 //! a camera at the robot's height sees its front, so for a robot much taller or longer than it is
 //! wide the visible box differs from the whole one, mostly in the smallest edge, and the variance
 //! term of the cost (weight 100) alone can push the robot above γ3. Here the robot description's
-//! collision primitives are ray cast ([`crate::raycast`]) from a viewpoint at the sensor's height
+//! collision primitives are ray cast (`src/raycast.rs`) from a viewpoint at the sensor's height
 //! above the floor, at `RANGES_M` and `HEADINGS`, on an angular grid of `STEP_RAD`; the hits that
 //! survive ground removal (γ2) and the height cap are boxed as the detector boxes a cluster
 //! ([`fit_box`]). With `target.views = true` the cost of a candidate is the least over these views and
