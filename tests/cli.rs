@@ -4,14 +4,16 @@
 use std::path::Path;
 use std::process::Command;
 
-fn startrack(args: &[&str]) -> std::process::Output {
+/// Runs the binary (shared with the other areas of the test crate).
+pub(crate) fn startrack(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_startrack"))
         .args(args)
         .output()
         .expect("the startrack binary runs")
 }
 
-fn ok(args: &[&str]) -> String {
+/// Runs the binary and returns its stdout; fails the test when it fails.
+pub(crate) fn ok(args: &[&str]) -> String {
     let out = startrack(args);
     assert!(
         out.status.success(),

@@ -9,7 +9,6 @@
 
 use std::panic::AssertUnwindSafe;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -23,22 +22,7 @@ const OFFSET_S: f64 = 0.23;
 /// Odometry rate (the TurtleBot 4 publishes /odom at about this).
 const ODOM_HZ: f64 = 50.0;
 
-fn startrack(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_startrack"))
-        .args(args)
-        .output()
-        .expect("the startrack binary runs")
-}
-
-fn ok(args: &[&str]) -> String {
-    let out = startrack(args);
-    assert!(
-        out.status.success(),
-        "startrack {args:?} failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8(out.stdout).expect("UTF-8 output")
-}
+use crate::cli::{ok, startrack};
 
 /// Simulates `trajectory` (a preset name or a TOML file) with the Cube and tracks it; gives the
 /// simulation folder and the run folder.
