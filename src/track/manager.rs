@@ -475,17 +475,8 @@ impl TrackManager {
     ) -> ManagerOutput {
         let previous = std::mem::replace(&mut self.reported, robot);
         let mut out = TrackOutput {
-            frame,
-            stamp_s,
-            status: TrackStatus::None,
-            estimate: None,
-            heading_rad: None,
-            iterations: 0,
-            converged: true,
-            points_used: 0,
-            points_skipped: 0,
-            started: false,
             failure,
+            ..TrackOutput::none(frame, stamp_s)
         };
         let mut contour = Contour::default();
         let mut reported_offer = None;

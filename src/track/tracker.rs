@@ -104,6 +104,25 @@ impl Prediction {
     }
 }
 
+impl TrackOutput {
+    /// The output of a frame without a track (status `None`), to fill in.
+    pub(crate) fn none(frame: usize, stamp_s: f64) -> Self {
+        Self {
+            frame,
+            stamp_s,
+            status: TrackStatus::None,
+            estimate: None,
+            heading_rad: None,
+            iterations: 0,
+            converged: true,
+            points_used: 0,
+            points_skipped: 0,
+            started: false,
+            failure: None,
+        }
+    }
+}
+
 #[derive(Debug, Clone)]
 struct Track {
     estimate: Estimate,
@@ -221,17 +240,8 @@ impl Tracker {
         }
         let detected = !self.finite.is_empty();
         let mut out = TrackOutput {
-            frame,
-            stamp_s,
-            status: TrackStatus::None,
-            estimate: None,
-            heading_rad: None,
-            iterations: 0,
-            converged: true,
-            points_used: 0,
             points_skipped,
-            started: false,
-            failure: None,
+            ..TrackOutput::none(frame, stamp_s)
         };
         self.track = None;
         match predicted {
