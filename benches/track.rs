@@ -11,7 +11,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::Vector2;
 use rand::{RngExt, SeedableRng};
 use startrack::RobotModel;
-use startrack::internals::track::{Assigner, IekfOptions, extract_contour, predict, update};
+use startrack::internals::track::{Assigner, ContourExtractor, IekfOptions, predict, update};
 use startrack::{FloorFrame, Plane};
 use startrack::{Model, Offer, TrackManager, Tracker};
 use startrack::{TrackerConfig, TrackerPreset};
@@ -110,10 +110,11 @@ fn bench_management(c: &mut Criterion) {
         cost: 0.2,
         points: &cluster,
     }];
+    let extractor = ContourExtractor::new(&config, &robot);
     let mut tracker = Tracker::new(&config, &robot).unwrap();
     let mut manager = TrackManager::new(&config, &robot).unwrap();
     for k in 0..10 {
-        let contour = extract_contour(&cluster, &floor, &config.contour, None);
+        let contour = extractor.extract(&cluster, &floor, None);
         tracker
             .step(k, k as f64 * 0.1, Some(&contour.points))
             .unwrap();
@@ -125,12 +126,31 @@ fn bench_management(c: &mut Criterion) {
             k += 1;
             let prediction = tracker.predict(k, k as f64 * 0.1).unwrap();
             let gate = prediction.estimate().map(|e| (e, tracker.model()));
-            let contour = extract_contour(&cluster, &floor, &config.contour, gate);
+            let contour = extractor.extract(&cluster, &floor, gate);
             tracker.update_points(prediction, Some(&contour.points))
         })
     });
     let mut k = 10;
     c.bench_function("frame_one_robot_manager", |b| {
+        b.iter(|| {
+            k += 1;
+            manager.step(k, k as f64 * 0.1, &offer, &floor).unwrap()
+        })
+    });
+    // The same with the Cube preset's sensor noise model: per-point covariances in the contour and
+    // the update.
+    let noisy = TrackerConfig {
+        noise: startrack::Config::preset(startrack::Sensor::Cube1)
+            .tracker
+            .noise,
+        ..TrackerConfig::default()
+    };
+    let mut manager = TrackManager::new(&noisy, &robot).unwrap();
+    for k in 0..10 {
+        manager.step(k, k as f64 * 0.1, &offer, &floor).unwrap();
+    }
+    let mut k = 10;
+    c.bench_function("frame_one_robot_manager_sensor_noise", |b| {
         b.iter(|| {
             k += 1;
             manager.step(k, k as f64 * 0.1, &offer, &floor).unwrap()

@@ -2,7 +2,7 @@
 //! the library pipeline (`startrack::experiment::run_simulated`), evaluated by `startrack::eval`. Env: SENSOR, TRAJ, SEED, SEEDS
 //! (a range `0-9` or a list `0,3,5`: every run on each seed, then the aggregate per sensor and
 //! trajectory), PAPER (start from the paper's settings), EPS, MINPTS, N,
-//! REFIT, SIGMA_M, CMIN (target.min_points), HMIN, HMAX, CGATE,
+//! REFIT, SIGMA_M, SIGMA_PSI, SIGMA_C, FORGET, SIGMA_F, MOTION (cv|ct), CMIN (target.min_points), HMIN, HMAX, CGATE,
 //! MAXPTS, LMIN (target.min_length_m), HCAP (ground.max_height_m), MAXCOST, PPRIOR (paper f_p),
 //! VIEWS (true|false: `target.views`), LIMITS (config|robot: `target.limits`), CUTBAND, CUTR (`ground.cut_band_m`, `ground.cut_radius_m`),
 //! URDF, ROBOT (a URDF driven as the robot: the scenario's robot, `target.urdf` and the tracker's and
@@ -57,6 +57,25 @@ fn config_for(sensor: Sensor) -> Config {
     }
     if let Some(e) = env("SIGMA_M") {
         c.tracker.sigma_m_m = e;
+    }
+    if let Some(e) = env("SIGMA_PSI") {
+        c.tracker.sigma_psi = e;
+    }
+    if let Some(e) = env("FORGET") {
+        c.tracker.forgetting_per_s = e;
+    }
+    if let Some(e) = env("SIGMA_F") {
+        c.tracker.sigma_f_m = e;
+    }
+    if let Some(e) = env("SIGMA_C") {
+        c.tracker.sigma_c = e;
+    }
+    if let Some(e) = env::<String>("MOTION") {
+        c.tracker.motion = if e == "cv" {
+            startrack::Motion::ConstantVelocity
+        } else {
+            startrack::Motion::CoordinatedTurn
+        };
     }
     if env::<bool>("URDF").unwrap_or(false) {
         c.target.urdf = Some(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/turtlebot4.urdf").into());
@@ -150,7 +169,7 @@ fn main() {
                 track_frames: m.track_frames,
             };
             let line = format!(
-                "{log}{sensor} {:8} seed {seed:2} frames {:3} det-rate {:5.1}% ({}/{}) false {:3} rmse {:.4} iou {:.3} nees {:.2} radial {:.4} track {} plane d {:.3}",
+                "{log}{sensor} {:8} seed {seed:2} frames {:3} det-rate {:5.1}% ({}/{}) false {:3} rmse {:.4} bias r {:+.4} ±{:.4} t {:+.4} ±{:.4} heading {:.3} ({}) iou {:.3} nees {:.2} shape {:.4} track {} plane d {:.3}",
                 traj.name,
                 m.frames,
                 100.0 * m.detection_rate.unwrap_or(0.0),
@@ -158,6 +177,12 @@ fn main() {
                 m.visible_frames,
                 m.false_detections.unwrap_or(0),
                 m.position_rmse_m.unwrap_or(f64::NAN),
+                m.radial_bias_m.unwrap_or(f64::NAN),
+                m.radial_std_m.unwrap_or(f64::NAN),
+                m.tangential_bias_m.unwrap_or(f64::NAN),
+                m.tangential_std_m.unwrap_or(f64::NAN),
+                m.heading_rmse_rad.unwrap_or(f64::NAN),
+                m.heading_frames,
                 m.mean_iou.unwrap_or(f64::NAN),
                 m.mean_nees.unwrap_or(f64::NAN),
                 m.radial_rmse_m.unwrap_or(f64::NAN),

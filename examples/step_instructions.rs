@@ -7,6 +7,7 @@
 //! valgrind --tool=callgrind --callgrind-out-file=/dev/null target/release/examples/step_instructions tracker
 //! valgrind --tool=callgrind --callgrind-out-file=/dev/null target/release/examples/step_instructions manager
 //! valgrind --tool=callgrind --callgrind-out-file=/dev/null target/release/examples/step_instructions none
+//! valgrind --tool=callgrind --callgrind-out-file=/dev/null target/release/examples/step_instructions manager noise
 //! ```
 //!
 //! Each runs the same set-up and 2000 frames (a 0.17 m cylinder, 600 points, at 10 Hz); `none`
@@ -16,7 +17,7 @@
 use rand::{RngExt, SeedableRng};
 use startrack::RobotModel;
 use startrack::TrackerConfig;
-use startrack::internals::track::extract_contour;
+use startrack::internals::track::ContourExtractor;
 use startrack::{FloorFrame, Plane};
 use startrack::{Offer, TrackManager, Tracker};
 
@@ -37,7 +38,18 @@ fn main() {
         })
         .collect();
     let robot = RobotModel::turtlebot4();
-    let config = TrackerConfig::default();
+    // `noise` as the second argument: the Cube preset's sensor noise model (per-point R).
+    let config = if std::env::args().nth(2).as_deref() == Some("noise") {
+        TrackerConfig {
+            noise: startrack::Config::preset(startrack::Sensor::Cube1)
+                .tracker
+                .noise,
+            ..TrackerConfig::default()
+        }
+    } else {
+        TrackerConfig::default()
+    };
+    let extractor = ContourExtractor::new(&config, &robot);
     let plane = Plane::from_coefficients([0.0, 0.0, 1.0, 1.0]).expect("a plane");
     let floor = FloorFrame::new(&plane, &nalgebra::Vector3::y()).expect("a floor frame");
     let offer = [Offer {
@@ -54,7 +66,7 @@ fn main() {
             "tracker" => {
                 let prediction = tracker.predict(k, stamp_s).expect("stamps go forward");
                 let gate = prediction.estimate().map(|e| (e, tracker.model()));
-                let contour = extract_contour(&cluster, &floor, &config.contour, gate);
+                let contour = extractor.extract(&cluster, &floor, gate);
                 let out = tracker.update_points(prediction, Some(&contour.points));
                 tracked += usize::from(out.status.has_track());
             }

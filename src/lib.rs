@@ -81,9 +81,9 @@ pub use cloud::{Frame, PointCloud};
 /// ```
 pub use config::Config;
 pub use config::{
-    AreaConfig, ClusterConfig, ConfigError, ContourConfig, GpMean, GroundConfig, KernelDerivative,
-    LimitSource, ManagerConfig, PriorShape, Sensor, SensorConfig, StopTest, TargetConfig,
-    TrackerConfig, TrackerPreset,
+    AreaConfig, BandSource, ClusterConfig, ConfigError, ContourConfig, ContourEstimator, GpMean,
+    GroundConfig, KernelDerivative, LimitSource, ManagerConfig, Motion, PriorShape, Sensor,
+    SensorConfig, SensorNoise, StopTest, TargetConfig, TrackerConfig, TrackerPreset,
 };
 /// The detector of paper Algorithm 1: fitted on the first cloud, then one call per cloud.
 ///

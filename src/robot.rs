@@ -137,9 +137,15 @@ impl RobotModel {
     /// The footprint: the convex hull of the primitives projected onto the floor, counter-clockwise,
     /// in the base frame. Circles are sampled with `segments` vertices.
     pub fn footprint(&self, segments: usize) -> Vec<[f64; 2]> {
+        self.footprint_of(segments, |_| true)
+    }
+
+    /// The footprint of the primitives whose index `keep` selects.
+    fn footprint_of(&self, segments: usize, keep: impl Fn(usize) -> bool) -> Vec<[f64; 2]> {
         let segments = segments.max(8);
         let mut pts: Vec<[f64; 2]> = Vec::new();
-        for c in &self.collisions {
+        let kept = self.collisions.iter().enumerate().filter(|(i, _)| keep(*i));
+        for (_, c) in kept {
             match c.shape {
                 Shape::Box { size_m } => {
                     for corner in box_corners(&size_m) {
@@ -171,6 +177,53 @@ impl RobotModel {
             }
         }
         convex_hull(pts)
+    }
+
+    /// The robot's outermost height band `(low, high)` above the floor, in metres: the longest run
+    /// of heights at which the primitives reaching that height have the whole footprint as their
+    /// hull (area within 2 %). Sensors see the robot's outline there: the TurtleBot 4's bumper body,
+    /// 0.005–0.095 m, not its narrower shell above. A primitive reaches a height when its
+    /// axis-aligned bounds span it (exact for upright primitives, generous for tilted ones); the set
+    /// changes only at the primitives' lower and upper bounds, so each interval between consecutive
+    /// bounds is tested once, at its middle. `None` when no height qualifies.
+    pub fn outer_band_m(&self) -> Option<(f64, f64)> {
+        let full = polygon_area(&self.footprint(64));
+        let bounds: Vec<(f64, f64)> = self
+            .collisions
+            .iter()
+            .map(|c| {
+                let (a, b) = primitive_bounds(c);
+                (a.z, b.z)
+            })
+            .collect();
+        let mut cuts: Vec<f64> = bounds
+            .iter()
+            .flat_map(|&(a, b)| [a, b])
+            .filter(|z| z.is_finite())
+            .collect();
+        if full.is_nan() || full <= 0.0 || cuts.is_empty() {
+            return None;
+        }
+        cuts.sort_by(f64::total_cmp);
+        cuts.dedup();
+        let mut best: Option<(f64, f64)> = None;
+        let mut run: Option<(f64, f64)> = None;
+        for w in cuts.windows(2) {
+            let (a, b) = (w[0], w[1]);
+            let z = 0.5 * (a + b);
+            let hull = self.footprint_of(64, |i| bounds[i].0 <= z && z <= bounds[i].1);
+            if polygon_area(&hull) >= 0.98 * full {
+                run = Some(run.map_or((a, b), |(start, _)| (start, b)));
+            } else {
+                run = None;
+            }
+            if let Some((start, end)) = run
+                && best.is_none_or(|(x, y)| end - start > y - x)
+            {
+                best = Some((start, end));
+            }
+        }
+        best.map(|(a, b)| (a.max(0.0), b))
     }
 
     /// The largest distance of the footprint from the body centre.
@@ -440,6 +493,18 @@ fn parse_positive(v: &str) -> Option<f64> {
         .filter(|x| x.is_finite() && *x > 0.0)
 }
 
+/// The area of a simple polygon (shoelace), non-negative.
+fn polygon_area(poly: &[[f64; 2]]) -> f64 {
+    let n = poly.len();
+    let twice: f64 = (0..n)
+        .map(|i| {
+            let (a, b) = (poly[i], poly[(i + 1) % n]);
+            a[0] * b[1] - b[0] * a[1]
+        })
+        .sum();
+    twice.abs() / 2.0
+}
+
 /// Andrew's monotone chain; counter-clockwise, no repeated end point.
 fn convex_hull(mut pts: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
     pts.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
@@ -499,6 +564,31 @@ mod tests {
         assert!((r.footprint_inner_radius_m() - inner).abs() < 1e-9);
         assert!((r.footprint_min_width_m() - 2.0 * inner).abs() < 1e-9);
         assert!(r.footprint_inner_radius_m() <= r.footprint_radius_m());
+    }
+
+    #[test]
+    fn the_outer_band_is_where_the_cross_section_is_the_footprint() {
+        // TurtleBot 4: the 0.171 m body spans 0.005–0.095 m; the 0.137 m shell above is narrower.
+        let (lo, hi) = RobotModel::turtlebot4().outer_band_m().unwrap();
+        assert!(
+            (lo - 0.005).abs() < 1e-9 && (hi - 0.095).abs() < 1.1e-3,
+            "{lo} {hi}"
+        );
+        // With the payload box (corners 0.1697 m out, within 2 % of the area) the body is still
+        // the outer band: above it the box alone is far from the round footprint.
+        let payload = RobotModel::from_urdf_str(
+            include_str!("../assets/turtlebot4_payload.urdf"),
+            Path::new("turtlebot4_payload.urdf"),
+        )
+        .unwrap();
+        let (lo, hi) = payload.outer_band_m().unwrap();
+        assert!(lo < 0.01 && (hi - 0.095).abs() < 1e-9, "{lo} {hi}");
+        // A box robot: its whole height.
+        let urdf = r#"<robot name="b"><link name="base"><collision><origin xyz="0 0 0.2"/>
+            <geometry><box size="0.5 0.3 0.4"/></geometry></collision></link></robot>"#;
+        let b = RobotModel::from_urdf_str(urdf, Path::new("b.urdf")).unwrap();
+        let (lo, hi) = b.outer_band_m().unwrap();
+        assert!(lo.abs() < 1e-9 && (hi - 0.4).abs() < 1e-9, "{lo} {hi}");
     }
 
     #[test]

@@ -86,7 +86,9 @@ fn a_perfect_track_has_zero_error_and_unit_iou() {
     assert!(m.position_rmse_m.unwrap() < 1e-12);
     assert!(m.velocity_rmse_mps.unwrap() < 1e-12);
     assert!(m.heading_rmse_rad.unwrap() < 1e-12);
-    assert_eq!(m.heading_frames, 50);
+    // 10 Hz: the heading counts from 2 s into the track, frames 20–49.
+    assert_eq!(m.heading_frames, 30);
+    assert!(m.radial_bias_m.unwrap().abs() < 1e-12 && m.tangential_std_m.unwrap() < 1e-12);
     assert!(m.mean_nees.unwrap() < 1e-12);
     // The footprint is a 64-gon, the estimate a 360-vertex contour through its radii.
     let iou = m.mean_iou.unwrap();
@@ -261,13 +263,64 @@ fn heading_error_is_wrapped_and_only_while_moving() {
         .collect();
     tracks[0].heading_rad = Some(-3.1);
     tracks[1].heading_rad = Some(truth[1].heading_rad + 1.0);
-    let (m, series) =
-        eval::evaluate_series(&truth, &tracks, None, &robot, &EvalOptions::default()).unwrap();
+    // The estimated speed of frame 1 is below 0.05 m/s; settling is tested below.
+    tracks[1].vx_mps = Some(0.01);
+    tracks[1].vy_mps = Some(0.02);
+    let options = EvalOptions {
+        heading_settle_s: 0.0,
+        ..EvalOptions::default()
+    };
+    let (m, series) = eval::evaluate_series(&truth, &tracks, None, &robot, &options).unwrap();
     let expected = TAU - 6.2;
     assert!((series[0].heading_error_rad.unwrap() - expected).abs() < 1e-12);
     assert!(series[1].heading_error_rad.is_none());
     assert_eq!(m.heading_frames, 1);
     assert!((m.heading_rmse_rad.unwrap() - expected).abs() < 1e-12);
+}
+
+#[test]
+fn heading_counts_after_the_track_has_settled_and_restarts_with_a_new_track() {
+    let robot = RobotModel::turtlebot4();
+    let truth = circle_truth(60);
+    let mut tracks: Vec<TrackRow> = truth
+        .iter()
+        .map(|t| perfect_track(t, &robot, [1e-4, 0.0, 1e-4]))
+        .collect();
+    // A lost frame at 3.0 s: the next track's heading counts from 5.1 s (frame 51).
+    tracks[30] = TrackRow::none(30, truth[30].stamp_s);
+    let (m, series) =
+        eval::evaluate_series(&truth, &tracks, None, &robot, &EvalOptions::default()).unwrap();
+    let measured: Vec<usize> = series
+        .iter()
+        .filter(|e| e.heading_error_rad.is_some())
+        .map(|e| e.frame)
+        .collect();
+    let want: Vec<usize> = (20..30).chain(51..60).collect();
+    assert_eq!(measured, want);
+    assert_eq!(m.heading_frames, 19);
+}
+
+#[test]
+fn radial_and_tangential_bias_split_the_error_along_the_sensor_ray() {
+    let robot = RobotModel::turtlebot4();
+    let truth = circle_truth(20);
+    // Every estimate 2 cm nearer the sensor (the floor-frame origin) and 1 cm counter-clockwise.
+    let tracks: Vec<TrackRow> = truth
+        .iter()
+        .map(|t| {
+            let mut r = perfect_track(t, &robot, [1e-4, 0.0, 1e-4]);
+            let range = t.x_m.hypot(t.y_m);
+            let (ux, uy) = (t.x_m / range, t.y_m / range);
+            r.x_m = Some(t.x_m - 0.02 * ux - 0.01 * uy);
+            r.y_m = Some(t.y_m - 0.02 * uy + 0.01 * ux);
+            r
+        })
+        .collect();
+    let m = eval::evaluate(&truth, &tracks, None, &robot, &EvalOptions::default()).unwrap();
+    assert!((m.radial_bias_m.unwrap() + 0.02).abs() < 1e-9);
+    assert!((m.tangential_bias_m.unwrap() - 0.01).abs() < 1e-9);
+    assert!(m.radial_std_m.unwrap() < 1e-9 && m.tangential_std_m.unwrap() < 1e-9);
+    assert!((m.position_rmse_m.unwrap() - 0.0005f64.sqrt()).abs() < 1e-9);
 }
 
 #[test]

@@ -326,6 +326,18 @@ fn dense_iekf(
     iters: usize,
     tol: f64,
 ) -> (DVector<f64>, DMatrix<f64>, usize) {
+    dense_iekf_with_noise(model, prior, points, &[], iters, tol)
+}
+
+/// [`dense_iekf`] with each point's sensor covariance added to its R block.
+fn dense_iekf_with_noise(
+    model: &Model,
+    prior: &Estimate,
+    points: &[Vector2<f64>],
+    noise: &[nalgebra::Matrix2<f64>],
+    iters: usize,
+    tol: f64,
+) -> (DVector<f64>, DMatrix<f64>, usize) {
     let z = DVector::from_iterator(2 * points.len(), points.iter().flat_map(|p| [p.x, p.y]));
     let dense_r = |blocks: &[nalgebra::Matrix2<f64>]| {
         let mut r = DMatrix::zeros(2 * blocks.len(), 2 * blocks.len());
@@ -335,7 +347,10 @@ fn dense_iekf(
         r
     };
     let gain = |x: &DVector<f64>| {
-        let (h, jac, rb) = model.measurement_model(x, points);
+        let (h, jac, mut rb) = model.measurement_model(x, points);
+        for (b, n) in rb.iter_mut().zip(noise) {
+            *b += n;
+        }
         let r = dense_r(&rb);
         let s = &jac * &prior.p * jac.transpose() + &r;
         let k = &prior.p * jac.transpose() * s.try_inverse().unwrap();
@@ -417,6 +432,119 @@ fn information_form_matches_the_dense_iekf() {
         let rel = (&up.estimate.p - &p).amax() / p.amax();
         assert!(rel < 1e-9, "{rel}");
     }
+}
+
+#[test]
+fn per_point_noise_in_the_information_form_matches_the_dense_iekf() {
+    use startrack::internals::track::update_with_noise;
+    let config = TrackerConfig {
+        sigma_m_m: 0.01,
+        ..TrackerConfig::default()
+    };
+    let model = paper_model(&config);
+    let truth = Vector2::new(2.1, 0.6);
+    let mut k = 0u32;
+    let mut noise = || {
+        k += 1;
+        0.005 * ((k as f64) * 12.9898).sin()
+    };
+    let points = half_circle_points(truth, 0.17, 25, &mut noise);
+    // Anisotropic covariances along each point's sensor ray, of different sizes.
+    let blocks: Vec<nalgebra::Matrix2<f64>> = points
+        .iter()
+        .enumerate()
+        .map(|(j, p)| {
+            let u = p.normalize();
+            let v = Vector2::new(-u.y, u.x);
+            let along = (0.002 + 0.0004 * j as f64).powi(2);
+            u * u.transpose() * along + v * v.transpose() * 1e-6
+        })
+        .collect();
+    for iters in [1, 10] {
+        let init = model.initial_estimate(0.0, &points, &config).unwrap();
+        let mut prior = predict(&init, 0.1, &model).unwrap();
+        prior.x[0] += 0.02;
+        let opts = IekfOptions {
+            max_iterations: iters,
+            tolerance: 1e-9,
+            stop: StopTest::StepNorm,
+        };
+        let up = update_with_noise(&prior, &points, &blocks, &model, &opts).unwrap();
+        let (x, p, it) = dense_iekf_with_noise(&model, &prior, &points, &blocks, iters, 1e-9);
+        assert_eq!(up.iterations, it);
+        let mut dx = &up.estimate.x - &x;
+        dx[PSI] = startrack::internals::geometry::wrap_angle(dx[PSI]);
+        assert!(dx.amax() < 1e-9, "{dx}");
+        let rel = (&up.estimate.p - &p).amax() / p.amax();
+        assert!(rel < 1e-9, "{rel}");
+        // The sensor term matters: without it the position variance is smaller (by 4 %: along
+        // the view the centre is held by the extent prior more than by the points).
+        let plain = update(&prior, &points, &model, &opts).unwrap();
+        let (with, without) = (p[(0, 0)], plain.estimate.p[(0, 0)]);
+        assert!(with > 1.02 * without, "{with} vs {without}");
+    }
+}
+
+#[test]
+fn coordinated_turn_predict_is_f_p_ft_plus_q() {
+    let config = TrackerConfig {
+        motion: startrack::Motion::CoordinatedTurn,
+        sigma_psi: 0.8,
+        ..TrackerConfig::default()
+    };
+    let model = paper_model(&config);
+    let (mut x, _) = jacobian_case(&model);
+    x[3] = 0.15;
+    x[4] = -0.1;
+    x[5] = 0.6;
+    let n = x.len();
+    let mut p0 = DMatrix::from_fn(n, n, |i, j| ((i * 7 + j * 3) as f64).sin() * 0.01);
+    p0 = &p0 * p0.transpose() + DMatrix::identity(n, n) * 1e-4;
+    let est = Estimate {
+        stamp_s: 0.0,
+        x: x.clone(),
+        p: p0.clone(),
+    };
+    let t = 0.23;
+    let out = predict(&est, t, &model).unwrap();
+    // F by central differences of the mean prediction (P = 0 there), Q as the CV model's.
+    let mean = |x: &DVector<f64>| {
+        let e = Estimate {
+            stamp_s: 0.0,
+            x: x.clone(),
+            p: DMatrix::identity(n, n),
+        };
+        predict(&e, t, &model).unwrap().x
+    };
+    let mut f = DMatrix::zeros(n, n);
+    for k in 0..n {
+        let h = 1e-6;
+        let (mut up, mut dn) = (x.clone(), x.clone());
+        up[k] += h;
+        dn[k] -= h;
+        f.set_column(k, &((mean(&up) - mean(&dn)) / (2.0 * h)));
+    }
+    let a = (-config.forgetting_per_s * t).exp();
+    let mut q = DMatrix::zeros(n, n);
+    let s2 = [0.05f64.powi(2), 0.05f64.powi(2), 0.8f64.powi(2)];
+    for d in 0..3 {
+        q[(d, d)] = t.powi(3) / 3.0 * s2[d];
+        q[(d, d + 3)] = t * t / 2.0 * s2[d];
+        q[(d + 3, d)] = t * t / 2.0 * s2[d];
+        q[(d + 3, d + 3)] = t * s2[d];
+    }
+    q.view_mut((F0, F0), (10, 10))
+        .copy_from(&(model.gp().k_prior() * (1.0 - a * a)));
+    let want = &f * &p0 * f.transpose() + q;
+    assert!(
+        (&out.p - &want).amax() < 1e-9,
+        "{}",
+        (&out.p - &want).amax()
+    );
+    // The velocity turned by ωT.
+    let turned = 0.6 * t;
+    let want_vx = 0.15 * turned.cos() + 0.1 * turned.sin();
+    assert!((out.x[3] - want_vx).abs() < 1e-12);
 }
 
 #[test]

@@ -11,8 +11,8 @@ use serde::{Deserialize, Serialize};
 mod tracker;
 
 pub use tracker::{
-    ContourConfig, GpMean, KernelDerivative, ManagerConfig, PriorShape, StopTest, TrackerConfig,
-    TrackerPreset,
+    BandSource, ContourConfig, ContourEstimator, GpMean, KernelDerivative, ManagerConfig, Motion,
+    PriorShape, SensorNoise, StopTest, TrackerConfig, TrackerPreset,
 };
 
 /// The sensors with a preset.
@@ -364,6 +364,11 @@ impl Config {
         c.target.features = None;
         // Height cap, minimum length and cut test from the robot and the sensor (`detect::limits`).
         c.target.limits = LimitSource::Robot;
+        // The velocity turns with the yaw rate (a wheeled robot drives where it faces), and the
+        // yaw rate may change as fast as a turn starts: from 0 to v / r = 0.2 / 0.35 rad/s within
+        // τ = 0.5 s, σ_ψ = Δω / √τ ≈ 0.8 rad s^-3/2 (docs/presets.md, "Motion").
+        c.tracker.motion = Motion::CoordinatedTurn;
+        c.tracker.sigma_psi = 0.8;
         match sensor {
             Sensor::Cube1 => {
                 // DBSCAN 0.06 m / 8: 0.03 m / 30 finds no core point in the Cube's sparse returns.
@@ -371,14 +376,29 @@ impl Config {
                 c.cluster.min_points = 8;
                 // γ2 0.05 m: floor points of rays grazing the floor (σ 1.5 cm) chain clusters.
                 c.ground.remove_m = 0.05;
-                // σ_m 0.05 m: the paper's 0.1 m is far above the Cube's noise (NEES 0.40).
-                c.tracker.sigma_m_m = 0.05;
+                // σ_m 0.03 m beside the per-point sensor noise below: the Cube's scan smear
+                // (v T / √12 = 1.3 cm at 0.2 m/s over 1/4.4 s) and the extent model's error
+                // (docs/presets.md, "Measurement noise").
+                c.tracker.sigma_m_m = 0.03;
+                // Per-point noise from the Cube 1's range σ and pulse spacing (docs/sensors.md).
+                c.tracker.noise = SensorNoise::Lidar {
+                    range_sigma_m: 0.015,
+                    angular_step_rad: 0.21_f64.to_radians(),
+                };
             }
             Sensor::D435i => {
                 // RANSAC n = 3: n = 10 rarely draws a clean floor sample in this room.
                 c.ground.sample_size = 3;
-                // σ_m 0.2 m: the camera sees only the front arc, so its contour is biased.
-                c.tracker.sigma_m_m = 0.2;
+                // σ_m 0.015 m beside the per-point stereo noise below: the extent model's error
+                // (docs/presets.md, "Measurement noise").
+                c.tracker.sigma_m_m = 0.015;
+                // Per-point noise from the D435i's stereo model at 848×480 (docs/sensors.md).
+                c.tracker.noise = SensorNoise::Stereo {
+                    focal_px: 425.0,
+                    baseline_m: 0.05,
+                    subpixel_px: 0.08,
+                    depth_axis: [0.0, 0.0, 1.0],
+                };
             }
         }
         c
@@ -706,7 +726,14 @@ mod tests {
             preset.cluster = ClusterConfig::default();
             preset.ground.sample_size = 10;
             preset.ground.remove_m = 0.02;
+            // The tracker's measurement and motion model (`docs/presets.md`).
+            assert!(preset.tracker.sigma_m_m <= 0.1);
+            assert_ne!(preset.tracker.noise, SensorNoise::None);
+            assert_eq!(paper.tracker.noise, SensorNoise::None);
             preset.tracker.sigma_m_m = 0.1;
+            preset.tracker.noise = SensorNoise::None;
+            preset.tracker.motion = Motion::ConstantVelocity;
+            preset.tracker.sigma_psi = paper.tracker.sigma_psi;
             assert_eq!(preset, paper);
         }
         assert_eq!(Config::preset(Sensor::D435i).ground.sample_size, 3);

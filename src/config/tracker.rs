@@ -100,17 +100,59 @@ impl std::str::FromStr for TrackerPreset {
     }
 }
 
+/// The motion model of the centre (`docs/tracker.md`, "Motion model").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Motion {
+    /// The paper's: constant velocity for the centre, ψ turning at ω, independent of it.
+    #[default]
+    ConstantVelocity,
+    /// The velocity turns at the yaw rate ω as ψ does (a wheeled robot drives where it faces): arcs
+    /// are predicted without lag, and ω is observed through the velocity even for a round robot.
+    CoordinatedTurn,
+}
+
+/// Where the contour's height band comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BandSource {
+    /// The robot description's outermost band: the heights where its cross-section is its whole
+    /// footprint (`RobotModel::outer_band_m`; TurtleBot 4: the bumper, 0.005–0.095 m).
+    #[default]
+    Robot,
+    /// `min_height_m` to `max_height_m` as configured.
+    Config,
+}
+
+/// How one azimuth bin's points become one contour point (`docs/tracker.md`, "Contour
+/// measurements").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ContourEstimator {
+    /// The mean of the bin's first-surface points within 3 σ of their median range, σ from
+    /// `tracker.noise` (or the bin's own spread): an unbiased estimate of the surface.
+    #[default]
+    Surface,
+    /// The point nearest the sensor (the first tracker notes): under range noise it is the bin's
+    /// most negative noise sample, biased towards the sensor by about 2 σ with tens of points.
+    Nearest,
+}
+
 /// Contour extraction from a detected 3D cluster (`docs/tracker.md`, "Contour measurements").
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ContourConfig {
-    /// Lowest floor-frame height kept, in metres (TurtleBot 4 bumper: 0.005–0.095 m).
+    /// Where the height band comes from: `robot` (default) or `config`.
+    pub band: BandSource,
+    /// Lowest floor-frame height kept with `band = "config"`, in metres.
     pub min_height_m: f64,
-    /// Highest floor-frame height kept, in metres.
+    /// Highest floor-frame height kept with `band = "config"`, in metres.
     pub max_height_m: f64,
-    /// Width of a sensor-azimuth bin (about the floor-frame origin), in radians; the nearest point
-    /// per bin is kept.
+    /// Width of a sensor-azimuth bin (about the floor-frame origin), in radians; each occupied bin
+    /// gives one contour point.
     pub azimuth_bin_rad: f64,
+    /// How a bin's points become its contour point: `surface` (default) or `nearest`.
+    pub estimator: ContourEstimator,
     /// At most this many points per frame (evenly subsampled in azimuth order).
     pub max_points: usize,
     /// Radial gate: a point is kept when |‖z − c‖ − r(θ)| ≤ `gate_m` + `gate_std_factor` × position
@@ -123,14 +165,46 @@ pub struct ContourConfig {
 impl Default for ContourConfig {
     fn default() -> Self {
         Self {
+            band: BandSource::Robot,
             min_height_m: 0.02,
             max_height_m: 0.09,
             azimuth_bin_rad: 0.005,
+            estimator: ContourEstimator::Surface,
             max_points: 40,
             gate_m: 0.1,
             gate_std_factor: 3.0,
         }
     }
+}
+
+/// The sensor's noise model, from which every contour point gets its own covariance
+/// (`docs/tracker.md`, "Measurement noise"). Written as a table with a `model` key:
+/// `[tracker.noise] model = "stereo"`, `focal_px = 425.0`, ...
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(tag = "model", rename_all = "snake_case", deny_unknown_fields)]
+pub enum SensorNoise {
+    /// No sensor term: a point's covariance is σ_m² I alone (the paper).
+    #[default]
+    None,
+    /// Active stereo (RealSense D4xx): depth error σ_z = z² s / (f B) along the ray, z the depth
+    /// along `depth_axis`; across the ray the pixel footprint, z / f.
+    Stereo {
+        /// Focal length f, in pixels (D435i at 848×480: 425).
+        focal_px: f64,
+        /// Baseline B, in metres (D435i: 0.05).
+        baseline_m: f64,
+        /// Sub-pixel disparity accuracy s, in pixels (D435i: 0.08).
+        subpixel_px: f64,
+        /// The optical axis in the sensor frame (the optical frame's z: [0, 0, 1]).
+        depth_axis: [f64; 3],
+    },
+    /// A scanning LiDAR: range error σ along the ray, the angular step across it.
+    Lidar {
+        /// Range noise std, in metres (Blickfeld Cube 1: 0.015).
+        range_sigma_m: f64,
+        /// Angle between neighbouring pulses, in radians (Cube 1: 0.21°).
+        angular_step_rad: f64,
+    },
 }
 
 /// Tracker parameters; `Default` is the `paper` preset.
@@ -139,10 +213,15 @@ impl Default for ContourConfig {
 pub struct TrackerConfig {
     /// σ_c: constant-velocity process noise of the centre, in m s^-3/2 (paper 0.05).
     pub sigma_c: f64,
-    /// σ_ψ: process noise of ψ, in rad s^-3/2 *(choice, 0.01)*.
+    /// σ_ψ: process noise of ψ, in rad s^-3/2 *(choice, 0.01)*: how fast the yaw rate ω may change.
     pub sigma_psi: f64,
-    /// σ_m: std of a contour point's noise, in metres (paper "σ_r = 0.1 m").
+    /// The motion model: `constant_velocity` (the paper) or `coordinated_turn`.
+    pub motion: Motion,
+    /// σ_m: std of a contour point's noise beyond the sensor's, in metres (paper "σ_r = 0.1 m",
+    /// its whole point noise): the extent model's error, added to each point's sensor covariance.
     pub sigma_m_m: f64,
+    /// The sensor's noise model, giving each contour point its own covariance (default `none`).
+    pub noise: SensorNoise,
     /// N: number of test angles θ_i = 2π i / N.
     pub test_angles: usize,
     /// σ_f: GP kernel amplitude, in metres (paper 0.01).
@@ -253,7 +332,9 @@ impl Default for TrackerConfig {
         Self {
             sigma_c: 0.05,
             sigma_psi: 0.01,
+            motion: Motion::ConstantVelocity,
             sigma_m_m: 0.1,
+            noise: SensorNoise::None,
             test_angles: 10,
             sigma_f_m: 0.01,
             sigma_r_m: 0.005,
@@ -347,6 +428,33 @@ impl TrackerConfig {
         }
         positive("contour.gate_m", c.gate_m)?;
         non_negative("contour.gate_std_factor", c.gate_std_factor)?;
+        match self.noise {
+            SensorNoise::None => {}
+            SensorNoise::Stereo {
+                focal_px,
+                baseline_m,
+                subpixel_px,
+                depth_axis,
+            } => {
+                positive("noise.focal_px", focal_px)?;
+                positive("noise.baseline_m", baseline_m)?;
+                non_negative("noise.subpixel_px", subpixel_px)?;
+                let norm = depth_axis.iter().map(|v| v * v).sum::<f64>().sqrt();
+                if !(norm.is_finite() && norm > 1e-9) {
+                    return Err(invalid(
+                        "tracker.noise.depth_axis",
+                        format!("must be a finite non-zero vector, got {depth_axis:?}"),
+                    ));
+                }
+            }
+            SensorNoise::Lidar {
+                range_sigma_m,
+                angular_step_rad,
+            } => {
+                non_negative("noise.range_sigma_m", range_sigma_m)?;
+                non_negative("noise.angular_step_rad", angular_step_rad)?;
+            }
+        }
         let m = &self.manager;
         if m.confirm_hits == 0 || m.confirm_hits > m.confirm_frames || m.confirm_frames > 64 {
             return Err(invalid(

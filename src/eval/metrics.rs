@@ -13,7 +13,13 @@
 //!   is the paper's count without truth: detected rows / rows (98 % Cube, 91 % D435i in the paper).
 //! - Tracking (over frames whose status is `tracking` or `coasting`): position error
 //!   `‖(x, y) − (x, y)_true‖`, velocity error `‖v − v_true‖`, heading error `wrap(heading − heading_true)`
-//!   in (−π, π] only where the true speed is ≥ `min_speed_mps`; RMSEs over those frames.
+//!   in (−π, π] only where the *estimated* speed is ≥ `min_speed_mps` (the tracker reports a heading
+//!   from its velocity there) and the track has run `heading_settle_s` (a run of consecutive frames
+//!   with a track starts the clock); RMSEs over those frames.
+//! - Bias along the sensor ray: the position error split into its component along the unit vector
+//!   from the floor-frame origin (the point below the sensor) to the true position (`radial`, negative
+//!   = towards the sensor) and across it (`tangential`, counter-clockwise positive); their means and
+//!   standard deviations tell bias from scatter.
 //! - Shape: IoU of the estimated contour ([`shape::contour_polygon`], `contour_samples` vertices) with
 //!   the footprint `robot.footprint(footprint_segments)` posed at the true pose; the radial RMSE compares
 //!   each `r_i` with the true footprint's radius at the same body angle `2πi/N` (estimate measured from
@@ -40,8 +46,10 @@ pub struct EvalOptions {
     pub min_visible_points: usize,
     /// A detection matches when its box centre is this close to the true centre, horizontally (0.25 m).
     pub gate_m: f64,
-    /// The heading error is measured where the true speed is at least this (0.05 m/s).
+    /// The heading error is measured where the estimated speed is at least this (0.05 m/s).
     pub min_speed_mps: f64,
+    /// ... and the track has existed this long, in seconds (2 s: the velocity needs a few frames).
+    pub heading_settle_s: f64,
     /// How the contour is interpolated between the radii (the GP with the paper's kernel).
     pub contour: ContourInterpolation,
     /// Vertices of the estimated contour polygon (360).
@@ -56,6 +64,7 @@ impl Default for EvalOptions {
             min_visible_points: 50,
             gate_m: 0.25,
             min_speed_mps: 0.05,
+            heading_settle_s: 2.0,
             contour: ContourInterpolation::default(),
             contour_samples: 360,
             footprint_segments: 64,
@@ -71,8 +80,12 @@ pub struct FrameError {
     /// `none` when the tracks file has no row for this frame.
     pub status: TrackStatus,
     pub position_error_m: Option<f64>,
+    /// Position error along the ray from the floor-frame origin (negative: towards the sensor).
+    pub radial_error_m: Option<f64>,
+    /// Position error across that ray (counter-clockwise positive).
+    pub tangential_error_m: Option<f64>,
     pub velocity_error_mps: Option<f64>,
-    /// Wrapped to (−π, π]; only while the robot moves.
+    /// Wrapped to (−π, π]; only where the track is settled and moving (module docs).
     pub heading_error_rad: Option<f64>,
     pub iou: Option<f64>,
     /// RMS over the test angles of (estimated − true) radius.
@@ -102,9 +115,15 @@ pub struct Metrics {
     pub track_frames: usize,
     pub frames_without_track_row: usize,
     pub position_rmse_m: Option<f64>,
+    /// Mean and standard deviation of the radial error (module docs): the bias along the ray.
+    pub radial_bias_m: Option<f64>,
+    pub radial_std_m: Option<f64>,
+    /// The same across the ray.
+    pub tangential_bias_m: Option<f64>,
+    pub tangential_std_m: Option<f64>,
     pub velocity_rmse_mps: Option<f64>,
     pub heading_rmse_rad: Option<f64>,
-    /// Frames where the heading error was measured (tracked and moving).
+    /// Frames where the heading error was measured (settled and moving).
     pub heading_frames: usize,
     pub mean_iou: Option<f64>,
     pub radial_rmse_m: Option<f64>,
@@ -183,6 +202,10 @@ pub fn evaluate_series(
     };
     metrics.track_frames = series.iter().filter(|e| e.status.has_track()).count();
     metrics.position_rmse_m = rms(series.iter().filter_map(|e| e.position_error_m));
+    (metrics.radial_bias_m, metrics.radial_std_m) =
+        mean_std(series.iter().filter_map(|e| e.radial_error_m));
+    (metrics.tangential_bias_m, metrics.tangential_std_m) =
+        mean_std(series.iter().filter_map(|e| e.tangential_error_m));
     metrics.velocity_rmse_mps = rms(series.iter().filter_map(|e| e.velocity_error_mps));
     metrics.heading_rmse_rad = rms(series.iter().filter_map(|e| e.heading_error_rad));
     metrics.heading_frames = series
@@ -212,6 +235,8 @@ pub fn frame_errors(
     // One interpolator per number of radii (a run has one).
     let mut interpolators: HashMap<usize, Option<ContourInterpolator>> = HashMap::new();
     let mut out = Vec::with_capacity(order.len());
+    // Stamp of the first frame of the current run of frames with a track.
+    let mut run_start: Option<f64> = None;
     for t in order {
         let none;
         let row = match tracks_by_frame.get(&t.frame) {
@@ -231,7 +256,20 @@ pub fn frame_errors(
                 )
             })
             .as_ref();
-        out.push(frame_error(t, row, &footprint, interpolator, options));
+        run_start = match (row.status.has_track(), run_start) {
+            (false, _) => None,
+            (true, None) => Some(t.stamp_s),
+            (true, start) => start,
+        };
+        let settled = run_start.is_some_and(|s| t.stamp_s - s >= options.heading_settle_s);
+        out.push(frame_error(
+            t,
+            row,
+            &footprint,
+            interpolator,
+            settled,
+            options,
+        ));
     }
     Ok(out)
 }
@@ -251,6 +289,7 @@ fn frame_error(
     r: &TrackRow,
     footprint: &[[f64; 2]],
     interpolator: Option<&ContourInterpolator>,
+    settled: bool,
     options: &EvalOptions,
 ) -> FrameError {
     let mut e = FrameError {
@@ -258,6 +297,8 @@ fn frame_error(
         stamp_s: t.stamp_s,
         status: r.status,
         position_error_m: None,
+        radial_error_m: None,
+        tangential_error_m: None,
         velocity_error_mps: None,
         heading_error_rad: None,
         iou: None,
@@ -270,6 +311,12 @@ fn frame_error(
     if let (Some(x), Some(y)) = (r.x_m, r.y_m) {
         let err = [x - t.x_m, y - t.y_m];
         e.position_error_m = Some(err[0].hypot(err[1]));
+        let range = t.x_m.hypot(t.y_m);
+        if range > 0.0 {
+            let u = [t.x_m / range, t.y_m / range];
+            e.radial_error_m = Some(err[0] * u[0] + err[1] * u[1]);
+            e.tangential_error_m = Some(err[1] * u[0] - err[0] * u[1]);
+        }
         if let (Some(pxx), Some(pxy), Some(pyy)) = (r.pxx_m2, r.pxy_m2, r.pyy_m2) {
             e.nees = position_nees(err, pxx, pxy, pyy);
         }
@@ -282,8 +329,9 @@ fn frame_error(
     if let (Some(vx), Some(vy)) = (r.vx_mps, r.vy_mps) {
         e.velocity_error_mps = Some((vx - t.vx_mps).hypot(vy - t.vy_mps));
     }
-    if let Some(h) = r.heading_rad
-        && t.vx_mps.hypot(t.vy_mps) >= options.min_speed_mps
+    if let (Some(h), Some(vx), Some(vy)) = (r.heading_rad, r.vx_mps, r.vy_mps)
+        && settled
+        && vx.hypot(vy) >= options.min_speed_mps
     {
         e.heading_error_rad = Some(wrap_angle(h - t.heading_rad));
     }
@@ -392,6 +440,16 @@ fn ratio(a: usize, b: usize) -> Option<f64> {
 fn mean(values: impl Iterator<Item = f64>) -> Option<f64> {
     let (sum, n) = values.fold((0.0, 0usize), |(s, n), v| (s + v, n + 1));
     (n > 0).then(|| sum / n as f64)
+}
+
+/// Mean and (population) standard deviation.
+fn mean_std(values: impl Iterator<Item = f64>) -> (Option<f64>, Option<f64>) {
+    let v: Vec<f64> = values.collect();
+    let Some(m) = mean(v.iter().copied()) else {
+        return (None, None);
+    };
+    let var = v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / v.len() as f64;
+    (Some(m), Some(var.sqrt()))
 }
 
 fn rms(values: impl Iterator<Item = f64>) -> Option<f64> {

@@ -1,25 +1,41 @@
 //! Contour measurements from a detected 3D cluster (`docs/tracker.md`, "Contour
 //! measurements"; the paper: "we first remove all measurements that do not originate from the contour").
 //!
-//! Takes a cluster's points (sensor frame, as a `Detection` holds the robot's) and the [`FloorFrame`]; gives 2D floor
-//! points on the contour facing the sensor: project to the floor frame, keep the height band that
-//! holds the bumper, keep the nearest point per sensor-azimuth bin (the sensor is at the floor-frame
-//! origin, so the azimuth is about (0, 0): the first surface each ray hits), gate each point on its
-//! radial residual against the current estimate when one is given, and cap the count by even
-//! subsampling in azimuth order (the filter treats points as independent; dense points make it
-//! overconfident).
+//! Takes a cluster's points (sensor frame, as a `Detection` holds the robot's) and the [`FloorFrame`];
+//! gives 2D floor points on the contour facing the sensor, each with its own sensor covariance:
+//! - project to the floor frame and keep the robot's outermost height band
+//!   ([`RobotModel::outer_band_m`], or the configured band), narrowed at both ends by twice the
+//!   vertical part of the ray noise (at the mean of the band's points, one margin per frame), so
+//!   that the surfaces just above and below (the TurtleBot 4's narrower shell, the floor) do not
+//!   leak in;
+//! - bin by sensor azimuth (the sensor is at the floor-frame origin, so the azimuth is about (0, 0));
+//! - per bin, one point: with the `surface` estimator the centroid of the bin's first-surface points
+//!   within 3 σ of their median range (an unbiased estimate of the surface under symmetric range
+//!   noise, with variance σ²/n along the ray), with `nearest` the nearest point (biased towards the
+//!   sensor by about 2 σ with tens of points per bin);
+//! - gate each point on its radial residual against the current estimate when one is given, and cap
+//!   the count by even subsampling in azimuth order.
+//!
+//! The sensor covariance of a point comes from `tracker.noise` ([`SensorNoise`]): the range error
+//! along the ray (D435i: σ_z = z² s / (f B), Cube 1: its range σ) projected onto the floor, and the
+//! sensor's footprint across it (a pixel, a pulse step: width² / 12), each divided by the number of
+//! points the bin averages. Points are treated as independent, as the simulator draws them.
 
-use nalgebra::Vector2;
+use nalgebra::{Matrix2, Vector2, Vector3};
 
 use super::model::{Estimate, Model};
-use crate::config::ContourConfig;
+use crate::config::{BandSource, ContourConfig, ContourEstimator, SensorNoise, TrackerConfig};
 use crate::geometry::FloorFrame;
+use crate::robot::RobotModel;
 
 /// One frame's contour points and what was dropped on the way.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Contour {
     /// Floor-frame (x, y) points, sorted by sensor azimuth.
     pub points: Vec<Vector2<f64>>,
+    /// Each point's sensor covariance in the floor frame, in m² (zero with `tracker.noise = none`);
+    /// the tracker adds σ_m² I and the extent term.
+    pub noise: Vec<Matrix2<f64>>,
     /// Points of the detection inside the height band.
     pub in_band: usize,
     /// Occupied azimuth bins (one point each).
@@ -28,61 +44,289 @@ pub struct Contour {
     pub gated_out: usize,
 }
 
-/// Extracts the contour points of a cluster's `points` (sensor frame, as
-/// [`crate::detect::Detection`] holds them); `gate` = the current estimate (predicted to this frame) and the model, or `None` for no
-/// gating (a new track).
-///
-/// Returns at most `config.max_points` points, sorted by azimuth about the floor-frame origin.
-pub fn extract_contour(
-    points: &[[f32; 3]],
-    floor: &FloorFrame,
-    config: &ContourConfig,
-    gate: Option<(&Estimate, &Model)>,
-) -> Contour {
-    let bin_w = config.azimuth_bin_rad;
-    // (bin, range², x, y) of every point in the band.
-    let mut binned: Vec<(i64, f64, f64, f64)> = points
-        .iter()
-        .filter_map(|p| {
-            let q = floor.point_to_floor(p);
-            let keep = q.z >= config.min_height_m && q.z <= config.max_height_m;
-            let finite = q.x.is_finite() && q.y.is_finite();
-            (keep && finite).then(|| {
-                let az = q.y.atan2(q.x);
-                let bin = ((az + std::f64::consts::PI) / bin_w).floor() as i64;
-                (bin, q.x * q.x + q.y * q.y, q.x, q.y)
-            })
-        })
-        .collect();
-    let in_band = binned.len();
-    binned.sort_unstable_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
-    binned.dedup_by_key(|e| e.0);
-    let bins = binned.len();
-    let mut points: Vec<Vector2<f64>> = binned.iter().map(|e| Vector2::new(e.2, e.3)).collect();
+/// Extracts contours: the contour configuration, the height band and the sensor's noise model,
+/// fixed for a tracker's life.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ContourExtractor {
+    config: ContourConfig,
+    band_m: (f64, f64),
+    noise: SensorNoise,
+}
 
-    let mut gated_out = 0;
-    if let Some((estimate, model)) = gate {
-        let before = points.len();
-        points = gate_points(points, estimate, model, config);
-        gated_out = before - points.len();
+/// A point in the band, with what its bin needs.
+#[derive(Debug, Clone, Copy)]
+struct Binned {
+    bin: i64,
+    /// Floor range from the origin, in metres.
+    range_m: f64,
+    x: f64,
+    y: f64,
+    /// Variance of the floor range from the sensor model, in m².
+    range_var_m2: f64,
+    /// Variance across the ray from the sensor's footprint, in m².
+    across_var_m2: f64,
+}
+
+impl ContourExtractor {
+    /// The extractor of a tracker configuration for `robot` (its outer band when
+    /// `contour.band = "robot"`; the configured band when the robot has none).
+    pub fn new(config: &TrackerConfig, robot: &RobotModel) -> Self {
+        let c = &config.contour;
+        let band_m = match c.band {
+            BandSource::Robot => robot
+                .outer_band_m()
+                .unwrap_or((c.min_height_m, c.max_height_m)),
+            BandSource::Config => (c.min_height_m, c.max_height_m),
+        };
+        let noise = match config.noise {
+            SensorNoise::Stereo {
+                focal_px,
+                baseline_m,
+                subpixel_px,
+                depth_axis,
+            } => {
+                let a = Vector3::from(depth_axis);
+                let a = a / a.norm();
+                SensorNoise::Stereo {
+                    focal_px,
+                    baseline_m,
+                    subpixel_px,
+                    depth_axis: [a.x, a.y, a.z],
+                }
+            }
+            ref other => other.clone(),
+        };
+        Self {
+            config: c.clone(),
+            band_m,
+            noise,
+        }
     }
-    Contour {
-        points: cap_evenly(points, config.max_points),
-        in_band,
-        bins,
-        gated_out,
+
+    /// The height band `(low, high)` above the floor, in metres, before the per-point margins.
+    pub fn band_m(&self) -> (f64, f64) {
+        self.band_m
+    }
+
+    /// The std of a sensor-frame point's range error along its ray and the width of its footprint
+    /// across the ray, in metres (both 0 with no sensor model).
+    pub fn ray_noise_m(&self, p: &Vector3<f64>) -> (f64, f64) {
+        let distance = p.norm();
+        match self.noise {
+            SensorNoise::None => (0.0, 0.0),
+            SensorNoise::Stereo {
+                focal_px,
+                baseline_m,
+                subpixel_px,
+                depth_axis,
+            } => {
+                let z = p.dot(&Vector3::from(depth_axis));
+                if z.is_nan() || z <= 0.0 {
+                    return (0.0, 0.0);
+                }
+                // σ_z = z² s / (f B) on the depth; a point moves along its ray, so its distance
+                // varies by σ_z · distance / z.
+                let sigma_z = z * z * subpixel_px / (focal_px * baseline_m);
+                (sigma_z * distance / z, distance / focal_px)
+            }
+            SensorNoise::Lidar {
+                range_sigma_m,
+                angular_step_rad,
+            } => (range_sigma_m, distance * angular_step_rad),
+        }
+    }
+
+    /// Extracts the contour points of a cluster's `points` (sensor frame, as
+    /// [`crate::detect::Detection`] holds them); `gate` = the current estimate (predicted to this
+    /// frame) and the model, or `None` for no gating (a new track).
+    ///
+    /// Returns at most `contour.max_points` points, sorted by azimuth about the floor-frame origin.
+    pub fn extract(
+        &self,
+        points: &[[f32; 3]],
+        floor: &FloorFrame,
+        gate: Option<(&Estimate, &Model)>,
+    ) -> Contour {
+        let config = &self.config;
+        let bin_w = config.azimuth_bin_rad;
+        let (lo, hi) = self.band_m;
+        let quarter = (hi - lo) / 4.0;
+        let h = floor.sensor_height_m;
+        // One margin for the frame, from the mean of the band's points: a margin from each point's
+        // own (noisy) distance would cut far-pushed points more often than near-pushed ones, a
+        // bias towards the sensor (1.8 mm at 5 m for the D435i).
+        let mut floor_points: Vec<(usize, Vector3<f64>)> = Vec::with_capacity(points.len());
+        let mut sum = Vector3::zeros();
+        for (i, p) in points.iter().enumerate() {
+            let q = floor.point_to_floor(p);
+            if q.x.is_finite() && q.y.is_finite() && q.z >= lo && q.z <= hi {
+                floor_points.push((i, q));
+                sum += Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]));
+            }
+        }
+        let margin = if floor_points.is_empty() {
+            0.0
+        } else {
+            let mean = sum / floor_points.len() as f64;
+            let q = floor.to_floor(&mean);
+            let distance = (q.x * q.x + q.y * q.y + (q.z - h) * (q.z - h)).sqrt();
+            let sin_el = if distance > 0.0 {
+                (q.z - h).abs() / distance
+            } else {
+                0.0
+            };
+            // Twice the vertical part of the ray noise, at most a quarter of the band.
+            (2.0 * self.ray_noise_m(&mean).0 * sin_el).min(quarter)
+        };
+        let mut binned: Vec<Binned> = Vec::with_capacity(floor_points.len());
+        for &(i, q) in &floor_points {
+            if q.z < lo + margin || q.z > hi - margin {
+                continue;
+            }
+            let p = points[i];
+            let range2 = q.x * q.x + q.y * q.y;
+            let range_m = range2.sqrt();
+            let distance = (range2 + (q.z - h) * (q.z - h)).sqrt();
+            let ps = Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]));
+            let (sigma_ray, footprint) = self.ray_noise_m(&ps);
+            let cos_el = if distance > 0.0 {
+                range_m / distance
+            } else {
+                0.0
+            };
+            let az = q.y.atan2(q.x);
+            binned.push(Binned {
+                bin: ((az + std::f64::consts::PI) / bin_w).floor() as i64,
+                range_m,
+                x: q.x,
+                y: q.y,
+                range_var_m2: (sigma_ray * cos_el).powi(2),
+                across_var_m2: footprint * footprint / 12.0,
+            });
+        }
+        let in_band = binned.len();
+        binned.sort_unstable_by(|a, b| a.bin.cmp(&b.bin).then(a.range_m.total_cmp(&b.range_m)));
+        let mut out_points = Vec::with_capacity(binned.len().min(1024));
+        let mut out_noise = Vec::with_capacity(binned.len().min(1024));
+        for group in binned.chunk_by(|a, b| a.bin == b.bin) {
+            let (p, n) = match config.estimator {
+                ContourEstimator::Nearest => bin_point(&group[..1]),
+                ContourEstimator::Surface => bin_point(first_surface(group)),
+            };
+            out_points.push(p);
+            out_noise.push(n);
+        }
+        let bins = out_points.len();
+
+        let mut gated_out = 0;
+        if let Some((estimate, model)) = gate {
+            let keep = gate_mask(&out_points, estimate, model, config);
+            gated_out = keep.iter().filter(|k| !**k).count();
+            let mut it = keep.iter();
+            out_points.retain(|_| *it.next().unwrap_or(&true));
+            let mut it = keep.iter();
+            out_noise.retain(|_| *it.next().unwrap_or(&true));
+        }
+        Contour {
+            points: cap_evenly(out_points, config.max_points),
+            noise: cap_evenly(out_noise, config.max_points),
+            in_band,
+            bins,
+            gated_out,
+        }
     }
 }
 
-/// Keeps the points whose radial residual |‖z − c‖ − r(θ)| is within the gate.
-fn gate_points(
-    points: Vec<Vector2<f64>>,
+/// [`ContourExtractor::extract`] with an extractor built for this call (the configured band and no
+/// sensor model unless `config` says so); keep a [`ContourExtractor`] for repeated calls.
+pub fn extract_contour(
+    points: &[[f32; 3]],
+    floor: &FloorFrame,
+    config: &TrackerConfig,
+    robot: &RobotModel,
+    gate: Option<(&Estimate, &Model)>,
+) -> Contour {
+    ContourExtractor::new(config, robot).extract(points, floor, gate)
+}
+
+/// The first-surface points of one bin (sorted by range): split where consecutive ranges are more
+/// than 3 σ apart, take the nearest run that holds at least a quarter of the bin's points, and keep
+/// its points within 3 σ of its median range. σ is the sensor model's (the bin's RMS); with no
+/// model, the bin's own robust spread (1.4826 × the median absolute deviation) from 5 points on,
+/// and all points below that.
+fn first_surface(group: &[Binned]) -> &[Binned] {
+    let n = group.len();
+    let model_var = group.iter().map(|b| b.range_var_m2).sum::<f64>() / n as f64;
+    let sigma = if model_var > 0.0 {
+        model_var.sqrt()
+    } else if n >= 5 {
+        let med = median_sorted(group);
+        let mut dev: Vec<f64> = group.iter().map(|b| (b.range_m - med).abs()).collect();
+        dev.sort_unstable_by(f64::total_cmp);
+        1.4826 * dev[n / 2]
+    } else {
+        return group;
+    };
+    if sigma.is_nan() || sigma <= 0.0 {
+        return group;
+    }
+    let need = n.div_ceil(4);
+    let mut start = 0;
+    let mut run = group;
+    for i in 1..=n {
+        if i == n || group[i].range_m - group[i - 1].range_m > 3.0 * sigma {
+            if i - start >= need {
+                run = &group[start..i];
+                break;
+            }
+            start = i;
+        }
+    }
+    let med = median_sorted(run);
+    let first = run.partition_point(|b| b.range_m < med - 3.0 * sigma);
+    let last = run.partition_point(|b| b.range_m <= med + 3.0 * sigma);
+    &run[first..last.max(first + 1)]
+}
+
+/// The median range of points sorted by range.
+fn median_sorted(points: &[Binned]) -> f64 {
+    let n = points.len();
+    if n % 2 == 1 {
+        points[n / 2].range_m
+    } else {
+        0.5 * (points[n / 2 - 1].range_m + points[n / 2].range_m)
+    }
+}
+
+/// The centroid of a bin's chosen points and its covariance: the mean range variance / n along the
+/// ray, the mean footprint variance / n across it.
+fn bin_point(points: &[Binned]) -> (Vector2<f64>, Matrix2<f64>) {
+    let n = points.len() as f64;
+    let (mut x, mut y, mut along, mut across) = (0.0, 0.0, 0.0, 0.0);
+    for b in points {
+        x += b.x;
+        y += b.y;
+        along += b.range_var_m2;
+        across += b.across_var_m2;
+    }
+    let c = Vector2::new(x / n, y / n);
+    let (along, across) = (along / (n * n), across / (n * n));
+    let norm = c.norm();
+    let u = if norm > 0.0 { c / norm } else { Vector2::x() };
+    let v = Vector2::new(-u.y, u.x);
+    (c, u * u.transpose() * along + v * v.transpose() * across)
+}
+
+/// Which points have a radial residual |‖z − c‖ − r(θ)| within the gate (all with an estimate of
+/// another model's size).
+fn gate_mask(
+    points: &[Vector2<f64>],
     estimate: &Estimate,
     model: &Model,
     config: &ContourConfig,
-) -> Vec<Vector2<f64>> {
+) -> Vec<bool> {
     if estimate.x.len() != model.state_dim() {
-        return points;
+        return vec![true; points.len()];
     }
     let limit = config.gate_m + config.gate_std_factor * estimate.pos_std_m();
     let n = model.gp().len();
@@ -90,8 +334,8 @@ fn gate_points(
     let at = model.linearization_point(&estimate.x);
     let c = estimate.position();
     points
-        .into_iter()
-        .filter(|z| {
+        .iter()
+        .map(|z| {
             let rho = (z - c).norm();
             match model.linearize_point(&at, z, &mut k, &mut dk, &mut hf) {
                 Some(lin) => (rho - lin.r).abs() <= limit,
@@ -103,7 +347,7 @@ fn gate_points(
 }
 
 /// At most `max` points, picked evenly (index ⌊i·len/max⌋), order kept.
-fn cap_evenly(points: Vec<Vector2<f64>>, max: usize) -> Vec<Vector2<f64>> {
+fn cap_evenly<T: Copy>(points: Vec<T>, max: usize) -> Vec<T> {
     let len = points.len();
     if len <= max {
         return points;
@@ -128,9 +372,28 @@ mod tests {
         [(-y) as f32, x as f32, (z - 1.0) as f32]
     }
 
+    fn tracker_config(contour: ContourConfig) -> TrackerConfig {
+        TrackerConfig {
+            contour: ContourConfig {
+                band: BandSource::Config,
+                ..contour
+            },
+            ..TrackerConfig::default()
+        }
+    }
+
+    fn extract(points: &[[f32; 3]], contour: ContourConfig) -> Contour {
+        let config = tracker_config(contour);
+        ContourExtractor::new(&config, &RobotModel::turtlebot4()).extract(
+            points,
+            &cube_floor(),
+            None,
+        )
+    }
+
     #[test]
     fn empty_detection_gives_no_points() {
-        let c = extract_contour(&[], &cube_floor(), &ContourConfig::default(), None);
+        let c = extract(&[], ContourConfig::default());
         assert!(c.points.is_empty());
         assert_eq!((c.in_band, c.bins, c.gated_out), (0, 0, 0));
     }
@@ -139,6 +402,7 @@ mod tests {
     fn height_band_and_nearest_per_bin() {
         let config = ContourConfig {
             azimuth_bin_rad: 0.01,
+            estimator: ContourEstimator::Nearest,
             ..Default::default()
         };
         // A 0.17 m cylinder at (2, 0): front wall points at two heights, back points behind them
@@ -151,7 +415,7 @@ mod tests {
             pts.push(sensor_point(x + 0.1, y, 0.05)); // farther on (nearly) the same ray
             pts.push(sensor_point(x, y, 0.2)); // above the band
         }
-        let c = extract_contour(&pts, &cube_floor(), &config, None);
+        let c = extract(&pts, config);
         assert_eq!(c.in_band, 100);
         assert!(c.bins <= 50 && c.bins >= 15, "{}", c.bins);
         for p in &c.points {
@@ -179,8 +443,9 @@ mod tests {
                 sensor_point(2.0 + 0.17 * a.cos(), 0.17 * a.sin(), 0.05)
             })
             .collect();
-        let c = extract_contour(&pts, &cube_floor(), &config, None);
+        let c = extract(&pts, config);
         assert!(c.bins > 30);
+        assert_eq!(c.noise.len(), 30);
         assert_eq!(c.points.len(), 30);
         // Even: the first and last points span most of the visible arc.
         let span = c.points[29].y - c.points[0].y;
@@ -189,7 +454,6 @@ mod tests {
 
     #[test]
     fn the_gate_drops_far_points() {
-        use crate::config::TrackerConfig;
         let tc = TrackerConfig::default();
         let model = Model::new(&tc, &crate::robot::RobotModel::turtlebot4()).unwrap();
         let front: Vec<Vector2<f64>> = (0..20)
@@ -206,12 +470,247 @@ mod tests {
         // A leg 0.5 m beside the robot, and a point at the centre.
         pts.push(sensor_point(2.0, 0.6, 0.05));
         pts.push(sensor_point(2.0, 0.0, 0.05));
-        let config = ContourConfig {
+        let config = tracker_config(ContourConfig {
             azimuth_bin_rad: 0.002,
             ..Default::default()
-        };
-        let c = extract_contour(&pts, &cube_floor(), &config, Some((&est, &model)));
+        });
+        let c = ContourExtractor::new(&config, &RobotModel::turtlebot4()).extract(
+            &pts,
+            &cube_floor(),
+            Some((&est, &model)),
+        );
         assert_eq!(c.gated_out, 2);
         assert_eq!(c.points.len(), 20);
+    }
+}
+
+/// The estimator's bias on synthetic noisy views of a 0.171 m cylinder's bumper band, 1–5 m from a
+/// D435i-like camera and a Cube-like LiDAR, against the exact first-surface range on each contour
+/// point's own ray.
+#[cfg(test)]
+mod bias {
+    use super::*;
+    use crate::geometry::Plane;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    const R_ROBOT: f64 = 0.171;
+
+    /// Sensor frame x forward, y left, z up, `h` above a level floor.
+    fn floor(h: f64) -> FloorFrame {
+        FloorFrame::new(
+            &Plane::from_coefficients([0.0, 0.0, 1.0, h]).unwrap(),
+            &Vector3::x(),
+        )
+        .unwrap()
+    }
+
+    fn normal(rng: &mut ChaCha8Rng) -> f64 {
+        let (u1, u2): (f64, f64) = (rng.random::<f64>().max(1e-300), rng.random());
+        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    }
+
+    /// The distance s along `dir` (x component 1) to the cylinder at (range, 0), if the ray hits.
+    fn hit(dir: &Vector3<f64>, range: f64) -> Option<f64> {
+        // |s (1, ty) − (range, 0)|² = r² → (1 + ty²) s² − 2 range s + range² − r² = 0.
+        let a = 1.0 + dir.y * dir.y;
+        let disc = range * range - a * (range * range - R_ROBOT * R_ROBOT);
+        (disc >= 0.0).then(|| (range - disc.sqrt()) / a)
+    }
+
+    enum Sensor {
+        Stereo,
+        Lidar,
+    }
+
+    impl Sensor {
+        fn height_m(&self) -> f64 {
+            match self {
+                Sensor::Stereo => 0.5,
+                Sensor::Lidar => 1.0,
+            }
+        }
+
+        fn noise(&self) -> SensorNoise {
+            match self {
+                Sensor::Stereo => SensorNoise::Stereo {
+                    focal_px: 425.0,
+                    baseline_m: 0.05,
+                    subpixel_px: 0.08,
+                    depth_axis: [1.0, 0.0, 0.0],
+                },
+                Sensor::Lidar => SensorNoise::Lidar {
+                    range_sigma_m: 0.015,
+                    angular_step_rad: 0.21_f64.to_radians(),
+                },
+            }
+        }
+
+        /// One frame of the cylinder at `range`: the sensor's rays (a pixel grid; pulses 0.21°
+        /// apart on lines 0.45° apart with a random phase) that hit the band 0.005–0.095 m,
+        /// with the sensor's noise along each ray.
+        fn frame(&self, range: f64, rng: &mut ChaCha8Rng) -> Vec<[f32; 3]> {
+            let h = self.height_m();
+            let half = (R_ROBOT / range).asin() * 1.05;
+            let (step_h, step_v, phase) = match self {
+                Sensor::Stereo => (1.0 / 425.0, 1.0 / 425.0, (0.0, 0.0)),
+                Sensor::Lidar => {
+                    let (sh, sv) = (0.21_f64.to_radians(), 0.45_f64.to_radians());
+                    (sh, sv, (rng.random::<f64>() * sh, rng.random::<f64>() * sv))
+                }
+            };
+            let el_lo = ((0.0 - h) / (range - R_ROBOT)).atan() - 0.02;
+            let el_hi = ((0.1 - h) / (range + R_ROBOT)).atan() + 0.02;
+            let mut out = Vec::new();
+            let mut az = -half + phase.0;
+            while az < half {
+                let mut el = el_lo + phase.1;
+                while el < el_hi {
+                    // Stereo: pixel rays (1, tan, tan); the LiDAR: angles, the same to first order.
+                    let dir = Vector3::new(1.0, az.tan(), el.tan());
+                    if let Some(s) = hit(&dir, range) {
+                        let z_floor = h + s * dir.z;
+                        if (0.005..=0.095).contains(&z_floor) {
+                            let s_noisy = match self {
+                                Sensor::Stereo => {
+                                    let sigma_z = s * s * 0.08 / (425.0 * 0.05);
+                                    // Z16: depth in whole millimetres.
+                                    ((s + sigma_z * normal(rng)) / 0.001).round() * 0.001
+                                }
+                                Sensor::Lidar => {
+                                    let d = dir.norm();
+                                    (s * d + 0.015 * normal(rng)) / d
+                                }
+                            };
+                            let p = dir * s_noisy;
+                            out.push([p.x as f32, p.y as f32, (p.z) as f32]);
+                        }
+                    }
+                    el += step_v;
+                }
+                az += step_h;
+            }
+            out
+        }
+    }
+
+    /// Mean of (estimated − true) floor range of the contour points, and the count.
+    fn bias(
+        sensor: &Sensor,
+        estimator: ContourEstimator,
+        range: f64,
+        frames: usize,
+    ) -> (f64, usize) {
+        let config = TrackerConfig {
+            noise: sensor.noise(),
+            contour: ContourConfig {
+                estimator,
+                max_points: 1000,
+                ..ContourConfig::default()
+            },
+            ..TrackerConfig::default()
+        };
+        let extractor = ContourExtractor::new(&config, &RobotModel::turtlebot4());
+        let floor = floor(sensor.height_m());
+        let mut rng = ChaCha8Rng::seed_from_u64(range.to_bits());
+        let (mut sum, mut n) = (0.0, 0);
+        for _ in 0..frames {
+            let points = sensor.frame(range, &mut rng);
+            let c = extractor.extract(&points, &floor, None);
+            for p in &c.points {
+                let phi = p.y.atan2(p.x);
+                let disc = R_ROBOT * R_ROBOT - (range * phi.sin()).powi(2);
+                if disc >= 0.0 {
+                    sum += p.norm() - (range * phi.cos() - disc.sqrt());
+                    n += 1;
+                }
+            }
+        }
+        (sum / n as f64, n)
+    }
+
+    #[test]
+    fn the_surface_estimator_is_unbiased_from_1_to_5_m() {
+        for sensor in [Sensor::Stereo, Sensor::Lidar] {
+            for range in [1.0, 2.0, 3.0, 4.0, 5.0] {
+                let frames = match sensor {
+                    Sensor::Stereo => 100 + 150 * range as usize,
+                    Sensor::Lidar => 400,
+                };
+                let (b, n) = bias(&sensor, ContourEstimator::Surface, range, frames);
+                assert!(n > 1000, "{range} m: {n} points");
+                assert!(
+                    b.abs() < 0.001,
+                    "{range} m: bias {:.2} mm over {n}",
+                    b * 1e3
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn the_nearest_point_is_biased_towards_the_sensor() {
+        // What the first tracker notes prescribed: about −2 σ of a bin's points at 3 m (D435i
+        // σ_z 3.4 cm), still −1 cm for the Cube's few points per bin.
+        let (b, _) = bias(&Sensor::Stereo, ContourEstimator::Nearest, 3.0, 50);
+        assert!(b < -0.03, "{b}");
+        let (b, _) = bias(&Sensor::Lidar, ContourEstimator::Nearest, 3.0, 100);
+        assert!(b < -0.005, "{b}");
+    }
+
+    #[test]
+    fn a_points_covariance_follows_the_sensor_model() {
+        let config = TrackerConfig {
+            noise: Sensor::Stereo.noise(),
+            ..TrackerConfig::default()
+        };
+        let extractor = ContourExtractor::new(&config, &RobotModel::turtlebot4());
+        // On the optical axis at 2 m: σ_z = 4 · 0.08 / (425 · 0.05) = 15.06 mm; 30° off axis at
+        // the same depth the ray is longer by 1 / cos 30°, and so is its error.
+        let (s, w) = extractor.ray_noise_m(&Vector3::new(2.0, 0.0, 0.0));
+        assert!((s - 4.0 * 0.08 / 21.25).abs() < 1e-12 && (w - 2.0 / 425.0).abs() < 1e-12);
+        let off = Vector3::new(2.0, 2.0 * 30f64.to_radians().tan(), 0.0);
+        let (s_off, _) = extractor.ray_noise_m(&off);
+        assert!((s_off - s / 30f64.to_radians().cos()).abs() < 1e-12);
+        // A bin of n noise-free points on one ray at floor range 2 m (sensor 0.5 m up): the
+        // covariance along the floor ray is σ_ray² cos²(elevation) / n, across it the pixel
+        // footprint's w² / 12 / n.
+        let h = 0.5;
+        let floor = floor(h);
+        let n = 9;
+        let points: Vec<[f32; 3]> = (0..n)
+            .map(|k| {
+                let z = 0.03 + 0.005 * k as f64; // floor heights in the band
+                [2.0, 0.0, (z - h) as f32]
+            })
+            .collect();
+        let c = extractor.extract(&points, &floor, None);
+        assert_eq!(c.points.len(), 1);
+        let cov = c.noise[0];
+        let want_along: f64 = points
+            .iter()
+            .map(|p| {
+                let p = Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]));
+                let (s, _) = extractor.ray_noise_m(&p);
+                (s * 2.0 / p.norm()).powi(2)
+            })
+            .sum::<f64>()
+            / (n * n) as f64;
+        assert!(
+            (cov[(0, 0)] - want_along).abs() < 1e-9 * want_along,
+            "{cov}"
+        );
+        assert!(cov[(0, 1)].abs() < 1e-15);
+        let want_across: f64 = points
+            .iter()
+            .map(|p| {
+                (Vector3::new(f64::from(p[0]), 0.0, f64::from(p[2])).norm() / 425.0).powi(2) / 12.0
+            })
+            .sum::<f64>()
+            / (n * n) as f64;
+        assert!(
+            (cov[(1, 1)] - want_across).abs() < 1e-6 * want_across,
+            "{cov}"
+        );
     }
 }

@@ -20,7 +20,7 @@
 //! textbook EKF covariance). Both golden vectors of `tests/data/golden/gp_eot_case1.txt` follow this
 //! rule (the IEKF P to 5e-14; linearising the IEKF's P one iterate earlier would miss it by 3e-10).
 
-use nalgebra::{DMatrix, DVector, Vector2};
+use nalgebra::{DMatrix, DVector, Matrix2, Vector2};
 
 use super::TrackError;
 use super::model::{CX, CY, Estimate, F0, Model, PSI, check_dims, symmetrize};
@@ -97,6 +97,7 @@ fn accumulate(
     x_prior: &DVector<f64>,
     xi: &DVector<f64>,
     points: &[Vector2<f64>],
+    noise: &[Matrix2<f64>],
     ws: &mut Workspace,
 ) -> Result<usize, TrackError> {
     let n = model.gp().len();
@@ -112,22 +113,38 @@ fn accumulate(
     let at = model.linearization_point(xi);
     let sigma_m2 = model.sigma_m2();
     let mut used = 0;
-    for z in points {
+    for (j, z) in points.iter().enumerate() {
         let Some(lin) = model.linearize_point(&at, z, &mut ws.k, &mut ws.dk, &mut ws.h_f) else {
             continue;
         };
         used += 1;
-        // R_j = σ_m² I + R_f u uᵀ has eigenvalues σ_m² (⊥ u) and σ_m² + R_f (along u), so
-        // R_j⁻¹ = (I − u uᵀ)/σ_m² + s u uᵀ with s = 1/(σ_m² + R_f), and R_j⁻¹ u = s u.
-        let along = sigma_m2 + lin.r_f;
-        if !(along > 0.0 && along.is_finite()) {
-            return Err(TrackError::NotPositiveDefinite {
-                what: "point noise R_j",
-            });
-        }
-        let s = 1.0 / along;
         let u = lin.u;
-        let w = nalgebra::Matrix2::identity() / sigma_m2 + u * u.transpose() * (s - 1.0 / sigma_m2);
+        // R_j = N_j + σ_m² I + R_f u uᵀ (N_j the point's sensor covariance, zero without one).
+        let w = match noise.get(j) {
+            None => {
+                // R_j = σ_m² I + R_f u uᵀ has eigenvalues σ_m² (⊥ u) and σ_m² + R_f (along u), so
+                // R_j⁻¹ = (I − u uᵀ)/σ_m² + u uᵀ/(σ_m² + R_f).
+                let along = sigma_m2 + lin.r_f;
+                if !(along > 0.0 && along.is_finite()) {
+                    return Err(TrackError::NotPositiveDefinite {
+                        what: "point noise R_j",
+                    });
+                }
+                Matrix2::identity() / sigma_m2 + u * u.transpose() * (1.0 / along - 1.0 / sigma_m2)
+            }
+            Some(n_j) => {
+                let r = n_j + Matrix2::identity() * sigma_m2 + u * u.transpose() * lin.r_f;
+                let det = r.m11 * r.m22 - r.m12 * r.m21;
+                if !(r.m11 > 0.0 && det > 0.0 && det.is_finite()) {
+                    return Err(TrackError::NotPositiveDefinite {
+                        what: "point noise R_j",
+                    });
+                }
+                Matrix2::new(r.m22, -r.m12, -r.m21, r.m11) / det
+            }
+        };
+        let wu = w * u;
+        let s = u.dot(&wu);
         // H_j = [J_k | u h_f] on the active columns, J_k = [∂h/∂c, ∂h/∂ψ] (2×3).
         let jk = nalgebra::Matrix2x3::from_columns(&[
             lin.dh_dc.column(0).into_owned(),
@@ -142,7 +159,7 @@ fn accumulate(
         let we = w * e;
         let wjk = w * jk; // 2×3
         let gkk = jk.transpose() * wjk; // 3×3
-        let qk = jk.transpose() * u * s; // J_kᵀ R⁻¹ u (3)
+        let qk = jk.transpose() * wu; // J_kᵀ R⁻¹ u (3)
         let bk = jk.transpose() * we;
         let ue = u.dot(&we); // uᵀ R⁻¹ e
         for a in 0..3 {
@@ -212,6 +229,19 @@ pub fn update(
     model: &Model,
     options: &IekfOptions,
 ) -> Result<Updated, TrackError> {
+    update_with_noise(prior, points, &[], model, options)
+}
+
+/// [`update`] with each point's own sensor covariance `noise[j]` (floor frame, m², as
+/// [`crate::track::Contour::noise`]) added to R_j = σ_m² I + R_f u uᵀ; an empty `noise` is the
+/// paper's R_j. Points beyond `noise.len()` get no sensor term.
+pub fn update_with_noise(
+    prior: &Estimate,
+    points: &[Vector2<f64>],
+    noise: &[Matrix2<f64>],
+    model: &Model,
+    options: &IekfOptions,
+) -> Result<Updated, TrackError> {
     let dim = model.state_dim();
     check_dims(prior, dim)?;
     let p_prior = &prior.p;
@@ -226,7 +256,7 @@ pub fn update(
     let mut ws = Workspace::new(model.gp().len());
     let x_prior = &prior.x;
     let mut xi = x_prior.clone();
-    let mut used = accumulate(model, x_prior, &xi, points, &mut ws)?;
+    let mut used = accumulate(model, x_prior, &xi, points, noise, &mut ws)?;
     if used == 0 {
         return Ok(Updated {
             estimate: prior.clone(),
@@ -271,12 +301,12 @@ pub fn update(
             converged = small;
             if small && max_iterations > 1 {
                 // Converged: P⁺ from H, R, K re-evaluated at the final iterate.
-                used = accumulate(model, x_prior, &xi, points, &mut ws)?;
+                used = accumulate(model, x_prior, &xi, points, noise, &mut ws)?;
                 lambda_g = information(&p_inv, &ws);
             }
             break;
         }
-        used = accumulate(model, x_prior, &xi, points, &mut ws)?;
+        used = accumulate(model, x_prior, &xi, points, noise, &mut ws)?;
         lambda_g = information(&p_inv, &ws);
     }
     if max_iterations == 1 {

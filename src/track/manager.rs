@@ -32,8 +32,8 @@ use nalgebra::{Matrix2, Vector2};
 
 use super::TrackError;
 use super::assign::Assigner;
-use super::contour::{Contour, extract_contour};
-use super::iekf::{IekfOptions, update};
+use super::contour::{Contour, ContourExtractor};
+use super::iekf::{IekfOptions, update_with_noise};
 use super::model::{Estimate, Model, predict};
 use super::tracker::{TrackOutput, TrackStatus, advance_clock, reported_heading};
 use crate::config::TrackerConfig;
@@ -120,6 +120,7 @@ pub struct TrackManager {
     assigner: Assigner,
     costs: Vec<Option<f64>>,
     assigned: Vec<Option<usize>>,
+    contour: ContourExtractor,
 }
 
 /// An update's outcome for the frame's output.
@@ -147,6 +148,7 @@ impl TrackManager {
             assigner: Assigner::default(),
             costs: Vec::new(),
             assigned: Vec::new(),
+            contour: ContourExtractor::new(config, robot),
         })
     }
 
@@ -289,20 +291,22 @@ impl TrackManager {
     /// Updates track `i` with its associated offer (re-initialising it when the contour disowns
     /// it, the filter fails, or the speed is implausible).
     fn update_track(&mut self, i: usize, offer: &Offer, stamp_s: f64, floor: &FloorFrame) -> Step {
-        let contour_config = &self.config.contour;
         let t = &self.tracks[i];
-        let gated = extract_contour(
-            offer.points,
-            floor,
-            contour_config,
-            Some((&t.estimate, &self.model)),
-        );
+        let gated = self
+            .contour
+            .extract(offer.points, floor, Some((&t.estimate, &self.model)));
         let mut step = Step::default();
         let wrong_track = gated.bins > 0 && 2 * gated.gated_out > gated.bins;
         let updated = if wrong_track || gated.points.is_empty() {
             None
         } else {
-            match update(&t.estimate, &gated.points, &self.model, &self.options) {
+            match update_with_noise(
+                &t.estimate,
+                &gated.points,
+                &gated.noise,
+                &self.model,
+                &self.options,
+            ) {
                 Ok(up) if up.estimate.is_finite() => Some(up),
                 Ok(_) => {
                     step.failure = Some(TrackError::NonFinite { what: "estimate" });
@@ -350,11 +354,17 @@ impl TrackManager {
         floor: &FloorFrame,
         step: &mut Step,
     ) -> Option<Estimate> {
-        let contour = extract_contour(offer.points, floor, &self.config.contour, None);
+        let contour = self.contour.extract(offer.points, floor, None);
         let initial = self
             .model
             .initial_estimate(stamp_s, &contour.points, &self.config)?;
-        match update(&initial, &contour.points, &self.model, &self.options) {
+        match update_with_noise(
+            &initial,
+            &contour.points,
+            &contour.noise,
+            &self.model,
+            &self.options,
+        ) {
             Ok(up) if up.estimate.is_finite() => {
                 step.iterations = up.iterations;
                 step.converged = up.converged;

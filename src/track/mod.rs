@@ -32,8 +32,8 @@ pub mod model;
 mod tracker;
 
 pub use assign::Assigner;
-pub use contour::{Contour, extract_contour};
-pub use iekf::{IekfOptions, Updated, update};
+pub use contour::{Contour, ContourExtractor, extract_contour};
+pub use iekf::{IekfOptions, Updated, update, update_with_noise};
 pub use manager::{ManagedTrack, ManagerOutput, Offer, TrackManager, TrackStage};
 pub use model::{Estimate, Model, predict};
 pub use tracker::{TrackOutput, TrackStatus, Tracker};

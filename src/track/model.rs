@@ -13,7 +13,7 @@ use nalgebra::{DMatrix, DVector, Matrix2, Vector2};
 
 use super::TrackError;
 use super::gp::{Gp, MeanShape};
-use crate::config::{GpMean, PriorShape, TrackerConfig};
+use crate::config::{GpMean, Motion, PriorShape, TrackerConfig};
 use crate::geometry::wrap_angle;
 use crate::robot::RobotModel;
 
@@ -130,6 +130,7 @@ pub struct Model {
     sigma_psi2: f64,
     sigma_m2: f64,
     eta_per_s: f64,
+    motion: Motion,
 }
 
 impl Model {
@@ -178,6 +179,7 @@ impl Model {
             prior_shape,
             sigma_c2: config.sigma_c * config.sigma_c,
             sigma_psi2: config.sigma_psi * config.sigma_psi,
+            motion: config.motion,
             sigma_m2: config.sigma_m_m * config.sigma_m_m,
             eta_per_s: config.forgetting_per_s,
         })
@@ -388,33 +390,81 @@ pub fn predict(estimate: &Estimate, dt_s: f64, model: &Model) -> Result<Estimate
     let m = model.gp.mean_theta();
 
     let mut x = estimate.x.clone();
-    for d in 0..3 {
-        x[d] += t * x[d + 3];
+    let mut p = estimate.p.clone();
+    match model.motion {
+        Motion::ConstantVelocity => {
+            for d in 0..3 {
+                x[d] += t * x[d + 3];
+            }
+            // P ← F P Fᵀ: rows then columns. F = [[I, T I], [0, I]] on the kinematics, a I on the
+            // extent.
+            for col in 0..dim {
+                let mut c = p.column_mut(col);
+                for d in 0..3 {
+                    c[d] += t * c[d + 3];
+                }
+                for i in F0..dim {
+                    c[i] *= a;
+                }
+            }
+            for d in 0..3 {
+                for i in 0..dim {
+                    p[(i, d)] += t * p[(i, d + 3)];
+                }
+            }
+            for col in F0..dim {
+                p.column_mut(col).scale_mut(a);
+            }
+        }
+        Motion::CoordinatedTurn => {
+            let f = coordinated_turn(&mut x, t);
+            // P ← F P Fᵀ with F = diag(F_kin, a I): the kinematic rows and columns by the 6×6
+            // F_kin, the extent ones scaled by a.
+            let mut rows = DMatrix::zeros(F0, dim);
+            for r in 0..F0 {
+                for k in 0..F0 {
+                    let fk = f[(r, k)];
+                    if fk != 0.0 {
+                        for col in 0..dim {
+                            rows[(r, col)] += fk * p[(k, col)];
+                        }
+                    }
+                }
+            }
+            for col in 0..dim {
+                for r in 0..F0 {
+                    p[(r, col)] = rows[(r, col)];
+                }
+                for i in F0..dim {
+                    p[(i, col)] *= a;
+                }
+            }
+            let mut cols = DMatrix::zeros(dim, F0);
+            for c in 0..F0 {
+                for k in 0..F0 {
+                    let fk = f[(c, k)];
+                    if fk != 0.0 {
+                        for i in 0..dim {
+                            cols[(i, c)] += fk * p[(i, k)];
+                        }
+                    }
+                }
+            }
+            for c in 0..F0 {
+                for i in 0..dim {
+                    p[(i, c)] = cols[(i, c)];
+                }
+            }
+            for col in F0..dim {
+                p.column_mut(col).scale_mut(a);
+            }
+        }
     }
     x[PSI] = wrap_angle(x[PSI]);
     for i in 0..n {
         x[F0 + i] = m[i] + a * (x[F0 + i] - m[i]);
     }
 
-    // P ← F P Fᵀ: rows then columns. F = [[I, T I], [0, I]] on the kinematics, a I on the extent.
-    let mut p = estimate.p.clone();
-    for col in 0..dim {
-        let mut c = p.column_mut(col);
-        for d in 0..3 {
-            c[d] += t * c[d + 3];
-        }
-        for i in F0..dim {
-            c[i] *= a;
-        }
-    }
-    for d in 0..3 {
-        for i in 0..dim {
-            p[(i, d)] += t * p[(i, d + 3)];
-        }
-    }
-    for col in F0..dim {
-        p.column_mut(col).scale_mut(a);
-    }
     // Q_kin = [[T³/3, T²/2], [T²/2, T]] ⊗ diag(σ_c², σ_c², σ_ψ²).
     let (t2, t3) = (t * t / 2.0, t * t * t / 3.0);
     for (d, q) in [model.sigma_c2, model.sigma_c2, model.sigma_psi2]
@@ -443,6 +493,53 @@ pub fn predict(estimate: &Estimate, dt_s: f64, model: &Model) -> Result<Estimate
     })
 }
 
+/// Moves the kinematic part of `x` by the coordinated-turn model over `t` seconds and returns its
+/// Jacobian F_kin (6×6, state order c_x, c_y, ψ, v_x, v_y, ω): the velocity turns by θ = ωT,
+/// v' = R(θ) v, the centre moves along the arc, c' = c + S v + C J v with S = sin θ / ω,
+/// C = (1 − cos θ)/ω and J the 90° rotation, ψ' = ψ + ωT, ω' = ω. Near ω = 0, S and C and their
+/// ω-derivatives come from their series (the constant-velocity model in the limit).
+pub(crate) fn coordinated_turn(x: &mut DVector<f64>, t: f64) -> nalgebra::Matrix6<f64> {
+    let (vx, vy, w) = (x[VX], x[VY], x[OMEGA]);
+    let th = w * t;
+    let (sn, cs) = th.sin_cos();
+    let (s, c, ds, dc) = if th.abs() < 1e-4 {
+        let t2 = t * t;
+        (
+            t * (1.0 - th * th / 6.0),
+            t * th / 2.0 * (1.0 - th * th / 12.0),
+            -w * t2 * t / 3.0,
+            t2 / 2.0 * (1.0 - th * th / 4.0),
+        )
+    } else {
+        (
+            sn / w,
+            (1.0 - cs) / w,
+            (t * cs * w - sn) / (w * w),
+            (t * sn * w - (1.0 - cs)) / (w * w),
+        )
+    };
+    x[CX] += s * vx - c * vy;
+    x[CY] += c * vx + s * vy;
+    x[PSI] += th;
+    x[VX] = cs * vx - sn * vy;
+    x[VY] = sn * vx + cs * vy;
+    let mut f = nalgebra::Matrix6::identity();
+    f[(CX, VX)] = s;
+    f[(CX, VY)] = -c;
+    f[(CX, OMEGA)] = ds * vx - dc * vy;
+    f[(CY, VX)] = c;
+    f[(CY, VY)] = s;
+    f[(CY, OMEGA)] = dc * vx + ds * vy;
+    f[(PSI, OMEGA)] = t;
+    f[(VX, VX)] = cs;
+    f[(VX, VY)] = -sn;
+    f[(VX, OMEGA)] = t * (-sn * vx - cs * vy);
+    f[(VY, VX)] = sn;
+    f[(VY, VY)] = cs;
+    f[(VY, OMEGA)] = t * (cs * vx - sn * vy);
+    f
+}
+
 /// P ← (P + Pᵀ)/2.
 pub(crate) fn symmetrize(p: &mut DMatrix<f64>) {
     let n = p.nrows();
@@ -463,4 +560,58 @@ pub(crate) fn check_dims(estimate: &Estimate, dim: usize) -> Result<(), TrackErr
         });
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn state(vx: f64, vy: f64, w: f64) -> DVector<f64> {
+        DVector::from_vec(vec![1.0, 2.0, 0.3, vx, vy, w])
+    }
+
+    #[test]
+    fn coordinated_turn_jacobian_matches_finite_differences() {
+        for (w, t) in [(0.6, 0.23), (-1.1, 0.033), (1e-7, 0.2), (0.0, 0.1)] {
+            let x0 = state(0.15, -0.1, w);
+            let f = coordinated_turn(&mut x0.clone(), t);
+            for k in 0..6 {
+                let h = 1e-6;
+                let (mut up, mut dn) = (x0.clone(), x0.clone());
+                up[k] += h;
+                dn[k] -= h;
+                coordinated_turn(&mut up, t);
+                coordinated_turn(&mut dn, t);
+                for r in 0..6 {
+                    let fd = (up[r] - dn[r]) / (2.0 * h);
+                    assert!(
+                        (fd - f[(r, k)]).abs() < 1e-7,
+                        "w {w} t {t}: F[{r},{k}] = {} vs {fd}",
+                        f[(r, k)]
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn coordinated_turn_drives_the_arc() {
+        // 0.2 m/s on a 0.35 m radius circle (ω = 0.2 / 0.35), counter-clockwise, starting at
+        // (1, 2) heading +x: after a quarter turn the centre is at (1.35, 2.35) heading +y.
+        let w = 0.2 / 0.35;
+        let mut x = state(0.2, 0.0, w);
+        let quarter = std::f64::consts::FRAC_PI_2 / w;
+        for _ in 0..10 {
+            coordinated_turn(&mut x, quarter / 10.0);
+        }
+        assert!(
+            (x[CX] - 1.35).abs() < 1e-12 && (x[CY] - 2.35).abs() < 1e-12,
+            "{x}"
+        );
+        assert!(x[VX].abs() < 1e-12 && (x[VY] - 0.2).abs() < 1e-12);
+        // ω = 0 is the constant-velocity model.
+        let mut x = state(0.2, -0.1, 0.0);
+        coordinated_turn(&mut x, 0.5);
+        assert!((x[CX] - 1.1).abs() < 1e-15 && (x[CY] - 1.95).abs() < 1e-15);
+    }
 }

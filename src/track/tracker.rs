@@ -8,11 +8,11 @@
 //! [`TrackOutput::failure`] and the track restarts — no NaN is ever emitted. [`Tracker`] is the only
 //! type in the crate that keeps state from frame to frame.
 
-use nalgebra::Vector2;
+use nalgebra::{Matrix2, Vector2};
 
 use super::TrackError;
-use super::contour::{Contour, extract_contour};
-use super::iekf::{IekfOptions, update};
+use super::contour::{Contour, ContourExtractor};
+use super::iekf::{IekfOptions, update_with_noise};
 use super::model::{Estimate, Model, predict};
 use crate::config::TrackerConfig;
 use crate::detect::Detection;
@@ -139,6 +139,9 @@ pub struct Tracker {
     last_stamp_s: Option<f64>,
     /// Finite input points of the current frame (reused).
     finite: Vec<Vector2<f64>>,
+    /// Their sensor covariances, when the frame's contour came with them (reused).
+    finite_noise: Vec<Matrix2<f64>>,
+    contour: ContourExtractor,
 }
 
 impl Tracker {
@@ -152,6 +155,8 @@ impl Tracker {
             track: None,
             last_stamp_s: None,
             finite: Vec::new(),
+            finite_noise: Vec::new(),
+            contour: ContourExtractor::new(config, robot),
         })
     }
 
@@ -210,9 +215,9 @@ impl Tracker {
     ) -> (TrackOutput, Contour) {
         let contour = detection.map_or_else(Contour::default, |d| {
             let gate = prediction.estimate().map(|e| (e, &self.model));
-            extract_contour(&d.points, floor, &self.config.contour, gate)
+            self.contour.extract(&d.points, floor, gate)
         });
-        let out = self.update_points(prediction, Some(&contour.points));
+        let out = self.update_measured(prediction, &contour.points, &contour.noise);
         (out, contour)
     }
 
@@ -224,16 +229,30 @@ impl Tracker {
         prediction: Prediction,
         points: Option<&[Vector2<f64>]>,
     ) -> TrackOutput {
+        self.update_measured(prediction, points.unwrap_or(&[]), &[])
+    }
+
+    /// [`Tracker::update_points`] with each point's sensor covariance (`noise` empty: none).
+    fn update_measured(
+        &mut self,
+        prediction: Prediction,
+        points: &[Vector2<f64>],
+        noise: &[Matrix2<f64>],
+    ) -> TrackOutput {
         let Prediction {
             frame,
             stamp_s,
             predicted,
         } = prediction;
         self.finite.clear();
+        self.finite_noise.clear();
         let mut points_skipped = 0;
-        for p in points.unwrap_or(&[]) {
+        for (i, p) in points.iter().enumerate() {
             if p.x.is_finite() && p.y.is_finite() {
                 self.finite.push(*p);
+                if let Some(n) = noise.get(i) {
+                    self.finite_noise.push(*n);
+                }
             } else {
                 points_skipped += 1;
             }
@@ -289,9 +308,10 @@ impl Tracker {
         out: &mut TrackOutput,
     ) -> Result<Option<Track>, TrackError> {
         let (estimate, last_detection_s) = if detected {
-            let up = update(
+            let up = update_with_noise(
                 &predicted.estimate,
                 &self.finite,
+                &self.finite_noise,
                 &self.model,
                 &self.options,
             )?;
@@ -325,7 +345,13 @@ impl Tracker {
         else {
             return;
         };
-        match update(&initial, &self.finite, &self.model, &self.options) {
+        match update_with_noise(
+            &initial,
+            &self.finite,
+            &self.finite_noise,
+            &self.model,
+            &self.options,
+        ) {
             Ok(up) if up.estimate.is_finite() => {
                 out.iterations = up.iterations;
                 out.converged = up.converged;
