@@ -2,7 +2,7 @@
 //! the library pipeline (`startrack::experiment::run_simulated`), evaluated by `startrack::eval`. Env: SENSOR, TRAJ, SEED, SEEDS
 //! (a range `0-9` or a list `0,3,5`: every run on each seed, then the aggregate per sensor and
 //! trajectory), PAPER (start from the paper's settings), EPS, MINPTS, N,
-//! REFIT, SIGMA_M, SIGMA_PSI, SIGMA_C, FORGET, SIGMA_F, MOTION (cv|ct), CMIN (target.min_points), HMIN, HMAX, CGATE,
+//! REFIT, SIGMA_M, SIGMA_PSI, SIGMA_C, FORGET, SIGMA_F, SIGMA_R, MOTION (cv|ct), CMIN (target.min_points), HMIN, HMAX, CGATE,
 //! MAXPTS, LMIN (target.min_length_m), HCAP (ground.max_height_m), MAXCOST, PPRIOR (paper f_p),
 //! VIEWS (true|false: `target.views`), LIMITS (config|robot: `target.limits`), CUTBAND, CUTR (`ground.cut_band_m`, `ground.cut_radius_m`),
 //! URDF, ROBOT (a URDF driven as the robot: the scenario's robot, `target.urdf` and the tracker's and
@@ -66,6 +66,9 @@ fn config_for(sensor: Sensor) -> Config {
     }
     if let Some(e) = env("SIGMA_F") {
         c.tracker.sigma_f_m = e;
+    }
+    if let Some(e) = env("SIGMA_R") {
+        c.tracker.sigma_r_m = e;
     }
     if let Some(e) = env("SIGMA_C") {
         c.tracker.sigma_c = e;

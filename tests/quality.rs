@@ -136,8 +136,8 @@ fn detector_finds_the_robot_in_the_simulated_runs() {
 
 /// The end-to-end quality bar on seed 0: detection ≥ 97 % (Cube) / ≥ 95 % (D435i), position RMSE
 /// ≤ 1.3 cm (Cube) / ≤ 1.5 cm (D435i), mean IoU ≥ 0.85, and a track in ≥ 95 % of the frames after
-/// it is confirmed. Measured (seed 0, straight / turn): Cube 97.9 / 100 %, 0.84 / 0.84 cm, IoU 0.93
-/// / 0.90; D435i 98.8 / 95.6 %, 0.29 / 0.22 cm, IoU 0.98 / 0.99.
+/// it is confirmed. Measured (seed 0, straight / turn): Cube 97.9 / 100 %, 0.90 / 0.59 cm, IoU 0.95
+/// / 0.95; D435i 98.8 / 95.6 %, 0.17 / 0.10 cm, IoU 0.99 / 1.00.
 #[test]
 fn end_to_end_quality_bar() {
     // Detection per run: ≥ 97 % (Cube) / ≥ 95 % (D435i). The Cube's 98 % holds over seeds 0–9
@@ -166,17 +166,16 @@ fn end_to_end_quality_bar() {
     }
 }
 
-/// Centimetre tracking over seeds 0–9 (the unbiased contour, the per-point sensor noise and the
-/// coordinated-turn motion model; `docs/tracker.md`). Bars met: position RMSE, Cube median ≤ 1.0 cm
-/// and every run ≤ 1.3 cm, D435i every run ≤ 1.5 cm; heading RMSE (estimated speed ≥ 0.05 m/s,
-/// ≥ 2 s into the track) ≤ 0.10 rad on `straight`, ≤ 0.15 rad on `turn`. Measured: Cube median
-/// 0.68 cm, worst 0.84 cm; D435i worst 0.49 cm; heading ≤ 0.063 rad.
+/// Centimetre tracking over seeds 0–9 (the unbiased contour, the per-point sensor noise, the trusted
+/// extent prior and the coordinated-turn motion model; `docs/tracker.md`). Bars met: position RMSE,
+/// Cube median ≤ 1.0 cm and every run ≤ 1.3 cm, D435i every run ≤ 1.5 cm; |mean radial bias| ≤ 0.3 cm
+/// in every run; heading RMSE (estimated speed ≥ 0.05 m/s, ≥ 2 s into the track) ≤ 0.10 rad on
+/// `straight`, ≤ 0.15 rad on `turn`. Measured: Cube median 0.62 cm, worst 0.95 cm; D435i worst
+/// 0.35 cm; radial bias Cube −0.13 to +0.17 cm, D435i −0.03 to +0.27 cm; heading ≤ 0.085 rad.
 ///
 /// Not yet met, asserted at the level reached so that it cannot regress (`docs/presets.md`,
-/// "Measurement noise"): the radial bias (bar 0.3 cm; measured D435i ≤ 0.31 cm, Cube 0.23–0.50 cm,
-/// away from the sensor: the Cube's scan smear, which the measurement model does not know) and the
-/// NEES (bar: mean in [1.6, 2.5]; measured 0.06–0.70, mean 0.26, underconfident: with σ_m at the
-/// sensor's own noise the extent absorbs the transients and the centre drifts with it).
+/// "Measurement noise"): the NEES (bar: mean over the runs in [1.6, 2.5], every run in [0.8, 4];
+/// measured mean 0.98, Cube 0.94–1.92, D435i 0.26–3.13, the D435i `turn` runs underconfident).
 #[test]
 fn centimetre_tracking_over_all_seeds() {
     let mut cube_rmse: Vec<f64> = Vec::new();
@@ -185,13 +184,14 @@ fn centimetre_tracking_over_all_seeds() {
         let m = &r.metrics;
         let what = format!("{} {} seed {}: {m:?}", r.sensor, r.trajectory, r.seed);
         let rmse = m.position_rmse_m.unwrap();
-        let (max_rmse, max_bias) = match r.sensor {
+        let max_rmse = match r.sensor {
             Sensor::Cube1 => {
                 cube_rmse.push(rmse);
-                (0.013, 0.006)
+                0.013
             }
-            Sensor::D435i => (0.015, 0.004),
+            Sensor::D435i => 0.015,
         };
+        let max_bias = 0.003;
         assert!(rmse <= max_rmse, "{what}");
         assert!(m.radial_bias_m.unwrap().abs() <= max_bias, "{what}");
         let max_heading = if r.trajectory == "straight" {
@@ -202,7 +202,7 @@ fn centimetre_tracking_over_all_seeds() {
         assert!(m.heading_rmse_rad.unwrap() <= max_heading, "{what}");
         assert!(m.heading_frames >= 30, "{what}");
         let nees = m.mean_nees.unwrap();
-        assert!((0.03..=4.0).contains(&nees), "{what}");
+        assert!((0.2..=4.0).contains(&nees), "{what}");
         nees_sum += nees;
     }
     cube_rmse.sort_by(f64::total_cmp);
@@ -212,6 +212,8 @@ fn centimetre_tracking_over_all_seeds() {
         nees_sum / seeded_runs().len() as f64
     );
     assert!(median <= 0.010, "Cube median RMSE {median}");
+    let mean_nees = nees_sum / seeded_runs().len() as f64;
+    assert!((0.7..=2.5).contains(&mean_nees), "mean NEES {mean_nees}");
 }
 
 /// The robustness bars over seeds 0–9, per run: a confirmed track within 1 s of the robot becoming
@@ -359,8 +361,9 @@ fn paper_settings_fail_where_the_presets_differ() {
 }
 
 /// Without the preset's minimum candidate length (`target.min_length_m = 0`, the paper's) the D435i
-/// `turn` track follows clutter fragments (measured: 95.1 % found, RMSE 0.28 m, 14 false, against
-/// 0.2 cm and none with the preset).
+/// `turn` run reports clutter fragments as the robot in some frames (measured: 7 false, none with the
+/// preset); the track itself now holds (RMSE 0.10 cm; before the trusted extent prior and the
+/// silhouette bins of `docs/presets.md` it followed the fragments, RMSE 28 cm).
 #[test]
 fn small_clusters_mislead_the_d435i_without_the_length_filter() {
     let mut config = Config::preset(Sensor::D435i);
@@ -369,11 +372,11 @@ fn small_clusters_mislead_the_d435i_without_the_length_filter() {
     let paper = run(Sensor::D435i, Trajectory::turn(), &config).metrics;
     let preset = get(Sensor::D435i, "turn");
     assert!(
-        paper.false_detections.unwrap() >= 10,
+        paper.false_detections.unwrap() >= 3,
         "min_length_m = 0: {paper:?}"
     );
     assert!(
-        paper.position_rmse_m.unwrap() > 0.1,
+        paper.position_rmse_m.unwrap() <= 0.015,
         "min_length_m = 0: {paper:?}"
     );
     assert_eq!(preset.false_detections, Some(0), "preset: {preset:?}");

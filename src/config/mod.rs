@@ -369,6 +369,11 @@ impl Config {
         // τ = 0.5 s, σ_ψ = Δω / √τ ≈ 0.8 rad s^-3/2 (docs/presets.md, "Motion").
         c.tracker.motion = Motion::CoordinatedTurn;
         c.tracker.sigma_psi = 0.8;
+        // The robot description's shape is trusted to 2 mm (σ_f, paper 0.01 m; σ_r 1 mm, paper
+        // 5 mm): with the paper's 1 cm a one-sided view lets the extent absorb transients and the
+        // centre drifts with it (docs/presets.md, "The extent prior").
+        c.tracker.sigma_f_m = 0.002;
+        c.tracker.sigma_r_m = 0.001;
         match sensor {
             Sensor::Cube1 => {
                 // DBSCAN 0.06 m / 8: 0.03 m / 30 finds no core point in the Cube's sparse returns.
@@ -376,10 +381,9 @@ impl Config {
                 c.cluster.min_points = 8;
                 // γ2 0.05 m: floor points of rays grazing the floor (σ 1.5 cm) chain clusters.
                 c.ground.remove_m = 0.05;
-                // σ_m 0.03 m beside the per-point sensor noise below: the Cube's scan smear
-                // (v T / √12 = 1.3 cm at 0.2 m/s over 1/4.4 s) and the extent model's error
-                // (docs/presets.md, "Measurement noise").
-                c.tracker.sigma_m_m = 0.03;
+                // σ_m 0.015 m beside the per-point sensor noise below: the Cube's scan smear,
+                // v T / √12 = 1.3 cm at 0.2 m/s over 1/4.4 s (docs/presets.md, "Measurement noise").
+                c.tracker.sigma_m_m = 0.015;
                 // Per-point noise from the Cube 1's range σ and pulse spacing (docs/sensors.md).
                 c.tracker.noise = SensorNoise::Lidar {
                     range_sigma_m: 0.015,
@@ -389,9 +393,9 @@ impl Config {
             Sensor::D435i => {
                 // RANSAC n = 3: n = 10 rarely draws a clean floor sample in this room.
                 c.ground.sample_size = 3;
-                // σ_m 0.015 m beside the per-point stereo noise below: the extent model's error
-                // (docs/presets.md, "Measurement noise").
-                c.tracker.sigma_m_m = 0.015;
+                // σ_m 5 mm beside the per-point stereo noise below: the extent model's error, the
+                // smallest at which the error stops growing (docs/presets.md, "Measurement noise").
+                c.tracker.sigma_m_m = 0.005;
                 // Per-point noise from the D435i's stereo model at 848×480 (docs/sensors.md).
                 c.tracker.noise = SensorNoise::Stereo {
                     focal_px: 425.0,
@@ -734,6 +738,8 @@ mod tests {
             preset.tracker.noise = SensorNoise::None;
             preset.tracker.motion = Motion::ConstantVelocity;
             preset.tracker.sigma_psi = paper.tracker.sigma_psi;
+            preset.tracker.sigma_f_m = paper.tracker.sigma_f_m;
+            preset.tracker.sigma_r_m = paper.tracker.sigma_r_m;
             assert_eq!(preset, paper);
         }
         assert_eq!(Config::preset(Sensor::D435i).ground.sample_size, 3);

@@ -153,6 +153,10 @@ pub struct ContourConfig {
     pub azimuth_bin_rad: f64,
     /// How a bin's points become its contour point: `surface` (default) or `nearest`.
     pub estimator: ContourEstimator,
+    /// Occupied bins left out at each end of the arc, the robot's silhouette, where a camera's
+    /// flying pixels and a LiDAR's pulses half on the robot lie behind the edge (default 1; kept
+    /// when fewer than 2 × this + 3 bins are occupied).
+    pub silhouette_bins: usize,
     /// At most this many points per frame (evenly subsampled in azimuth order).
     pub max_points: usize,
     /// Radial gate: a point is kept when |‖z − c‖ − r(θ)| ≤ `gate_m` + `gate_std_factor` × position
@@ -170,6 +174,7 @@ impl Default for ContourConfig {
             max_height_m: 0.09,
             azimuth_bin_rad: 0.005,
             estimator: ContourEstimator::Surface,
+            silhouette_bins: 1,
             max_points: 40,
             gate_m: 0.1,
             gate_std_factor: 3.0,

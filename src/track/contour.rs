@@ -13,6 +13,8 @@
 //!   within 3 σ of their median range (an unbiased estimate of the surface under symmetric range
 //!   noise, with variance σ²/n along the ray), with `nearest` the nearest point (biased towards the
 //!   sensor by about 2 σ with tens of points per bin);
+//! - leave out the outermost bin at each end of the arc (the silhouette: flying pixels and pulses half
+//!   on the robot lie behind the edge);
 //! - gate each point on its radial residual against the current estimate when one is given, and cap
 //!   the count by even subsampling in azimuth order.
 //!
@@ -217,6 +219,15 @@ impl ContourExtractor {
             out_noise.push(n);
         }
         let bins = out_points.len();
+        // The silhouette bins mix the robot's edge with what lies behind it (flying pixels, pulses
+        // half on the robot); leave them out while enough bins remain.
+        let trim = config.silhouette_bins;
+        if trim > 0 && out_points.len() >= 2 * trim + 3 {
+            out_points.truncate(out_points.len() - trim);
+            out_points.drain(..trim);
+            out_noise.truncate(out_noise.len() - trim);
+            out_noise.drain(..trim);
+        }
 
         let mut gated_out = 0;
         if let Some((estimate, model)) = gate {
@@ -472,6 +483,7 @@ mod tests {
         pts.push(sensor_point(2.0, 0.0, 0.05));
         let config = tracker_config(ContourConfig {
             azimuth_bin_rad: 0.002,
+            silhouette_bins: 0,
             ..Default::default()
         });
         let c = ContourExtractor::new(&config, &RobotModel::turtlebot4()).extract(

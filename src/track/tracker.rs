@@ -483,8 +483,10 @@ mod tests {
             },
             others: vec![],
         };
-        let mut tracker =
-            Tracker::new(&TrackerConfig::default(), &RobotModel::turtlebot4()).unwrap();
+        // The outlier is the arc's outermost bin: keep the silhouette bins here.
+        let mut config = TrackerConfig::default();
+        config.contour.silhouette_bins = 0;
+        let mut tracker = Tracker::new(&config, &RobotModel::turtlebot4()).unwrap();
         // Without a track: no gate.
         let mut fresh = tracker.clone();
         let prediction = fresh.predict(0, 0.0).unwrap();
