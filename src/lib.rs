@@ -217,8 +217,8 @@ pub mod internals {
     pub mod io {
         pub use crate::io::files::{frames, pcd, ply};
         pub use crate::io::ros::{
-            bag, cdr, compressed, db3_write, mcap_read, mcap_write, msgs, open_bag, pointcloud2,
-            realsense, ros1bag, sqlite3, topic_list,
+            bag, cdr, compressed, db3_write, mcap_read, mcap_records, mcap_write, msgs, open_bag,
+            pointcloud2, realsense, ros1bag, sqlite3, topic_list,
         };
         /// Blickfeld `.bfpc` recordings.
         pub mod bfpc {

@@ -10,6 +10,7 @@ mod io_compressed;
 mod io_cube_csv;
 mod io_pcl;
 mod layers;
+mod mcap_lies;
 mod quality;
 mod robots;
 mod sim;

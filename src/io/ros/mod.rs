@@ -11,6 +11,7 @@ pub mod cdr;
 pub mod compressed;
 pub mod db3_write;
 pub mod mcap_read;
+pub mod mcap_records;
 pub mod mcap_write;
 pub mod msgs;
 mod open;
