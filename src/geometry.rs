@@ -34,7 +34,7 @@ impl Plane {
     pub fn from_coefficients(abcd: [f64; 4]) -> Option<Self> {
         let n = Vector3::new(abcd[0], abcd[1], abcd[2]);
         let norm = n.norm();
-        if norm.is_nan() || norm <= 1e-12 || !abcd[3].is_finite() {
+        if !norm.is_finite() || norm <= 1e-12 || !abcd[3].is_finite() {
             return None;
         }
         Some(Self {

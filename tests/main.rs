@@ -3,6 +3,7 @@
 //! with `cargo test --release --test integration quality::`.
 
 mod cli;
+mod config_table;
 mod detect;
 mod eval;
 mod io_bags;

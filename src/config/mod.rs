@@ -474,17 +474,27 @@ impl Config {
     /// This configuration with the keys of `text` (the file `path`) merged over it, keeping the
     /// file's spans so that an error points at the file's line (not yet validated).
     fn merged_with(&self, text: &str, path: &Path) -> Result<Self, ConfigError> {
-        let parse_error = |e: toml::de::Error| {
-            let line = e
-                .span()
-                .filter(|span| span.start <= text.len())
-                .map(|span| line_at(text, span.start));
+        let error_at = |start: Option<usize>, message: String| {
+            let line = start
+                .filter(|&start| start <= text.len())
+                .map(|start| line_at(text, start));
+            // The key's dotted path, found from the position in the file.
+            let key = start.and_then(|start| {
+                let table = toml::de::DeTable::parse(text).ok()?;
+                key_at(table.get_ref(), start, "")
+            });
             ConfigError::Parse {
                 path: path.to_path_buf(),
                 line: line.map(|(n, _)| n),
                 text: line.map(|(_, t)| t.to_string()).unwrap_or_default(),
-                message: e.message().trim().to_string(),
+                message: match key {
+                    Some(key) => format!("key `{key}`: {message}"),
+                    None => message,
+                },
             }
+        };
+        let parse_error = |e: toml::de::Error| {
+            error_at(e.span().map(|s| s.start), e.message().trim().to_string())
         };
         let overrides = toml::de::DeTable::parse(text).map_err(parse_error)?;
         let base_text = self.to_toml();
@@ -492,7 +502,8 @@ impl Config {
             toml::de::DeTable::parse(&base_text).expect("a Config always parses back from TOML");
         // Spans past the file's end: an error in a base value never names a line of the file.
         respan_table(merged.get_mut(), text.len() + 1);
-        merge_tables(merged.get_mut(), overrides.into_inner());
+        merge_tables(merged.get_mut(), overrides.into_inner())
+            .map_err(|(start, message)| error_at(Some(start), message))?;
         Self::deserialize(toml::de::Deserializer::from(merged)).map_err(parse_error)
     }
 
@@ -555,10 +566,15 @@ impl Config {
         }
         for i in 0..3 {
             let (lo, hi) = (self.area.min_m[i], self.area.max_m[i]);
+            let key = if lo.is_finite() {
+                "area.max_m"
+            } else {
+                "area.min_m"
+            };
             if !(lo.is_finite() && hi.is_finite() && lo < hi) {
                 return Err(invalid(
-                    "area",
-                    format!("min_m[{i}] = {lo} must be below max_m[{i}] = {hi}"),
+                    key,
+                    format!("area.min_m[{i}] = {lo} must be below area.max_m[{i}] = {hi}"),
                 ));
             }
         }
@@ -599,20 +615,51 @@ impl Config {
 }
 
 /// Merges `overrides` into `base`, key by key; tables merge recursively, anything else replaces.
-fn merge_tables<'i>(base: &mut toml::de::DeTable<'i>, overrides: toml::de::DeTable<'i>) {
+/// An array replacing one of another length is refused (serde would drop the extra values): the
+/// error is the offending value's position and what was expected.
+fn merge_tables<'i>(
+    base: &mut toml::de::DeTable<'i>,
+    overrides: toml::de::DeTable<'i>,
+) -> Result<(), (usize, String)> {
     use toml::de::DeValue;
     for (key, value) in overrides {
         match (base.get_mut(&key).map(|b| b.get_mut()), value.get_ref()) {
             (Some(DeValue::Table(b)), DeValue::Table(_)) => {
                 if let DeValue::Table(o) = value.into_inner() {
-                    merge_tables(b, o);
+                    merge_tables(b, o)?;
                 }
+            }
+            (Some(DeValue::Array(b)), DeValue::Array(o)) if b.len() != o.len() => {
+                return Err((
+                    value.span().start,
+                    format!("expected an array of {} values, got {}", b.len(), o.len()),
+                ));
             }
             _ => {
                 base.insert(key, value);
             }
         }
     }
+    Ok(())
+}
+
+/// The dotted path of the key whose name or value holds byte `offset` of the file.
+fn key_at(table: &toml::de::DeTable<'_>, offset: usize, prefix: &str) -> Option<String> {
+    for (key, value) in table.iter() {
+        let path = match prefix {
+            "" => key.get_ref().to_string(),
+            p => format!("{p}.{}", key.get_ref()),
+        };
+        if let toml::de::DeValue::Table(t) = value.get_ref()
+            && let Some(inner) = key_at(t, offset, &path)
+        {
+            return Some(inner);
+        }
+        if key.span().contains(&offset) || value.span().contains(&offset) {
+            return Some(path);
+        }
+    }
+    None
 }
 
 /// Sets every span in `table` to `at..at`.
