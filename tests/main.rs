@@ -16,5 +16,6 @@ mod quality;
 mod robots;
 mod sim;
 mod soak;
+mod soak_pipeline;
 mod track;
 mod truth_odometry;
