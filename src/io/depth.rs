@@ -359,9 +359,34 @@ impl DepthDirSource {
                 ),
             });
         }
+        // The header's size must be the camera's, and what the file can hold, before allocating.
+        if (width, height) != (self.camera.width, self.camera.height) {
+            return Err(ReadError::malformed(
+                &path,
+                "PNG header",
+                format!(
+                    "image is {width}x{height}, the camera info {}x{}",
+                    self.camera.width, self.camera.height
+                ),
+            ));
+        }
+        let file_len = std::fs::metadata(&path)
+            .map_err(|e| ReadError::io(&path, e))?
+            .len();
+        let limit = crate::io::ros::bag::decompressed_limit(file_len);
         let size = reader
             .output_buffer_size()
-            .ok_or_else(|| ReadError::malformed(&path, "PNG header", "image too large"))?;
+            .filter(|&n| n as u64 <= limit)
+            .ok_or_else(|| {
+                ReadError::malformed(
+                    &path,
+                    "PNG header",
+                    format!(
+                        "{width}x{height} pixels of 16 bits exceed what {file_len} bytes can \
+                         decompress to ({limit})"
+                    ),
+                )
+            })?;
         self.buf.resize(size, 0);
         reader.next_frame(&mut self.buf).map_err(png_err)?;
         let img = DepthImage {

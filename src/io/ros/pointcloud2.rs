@@ -211,6 +211,13 @@ impl<'a> PointCloud2<'a> {
                 ),
             });
         }
+        if w == 0 || h == 0 {
+            // No points, whatever row_step says (the rows below would index past the data).
+            cloud.points.clear();
+            cloud.labels = label.map(|_| Vec::new());
+            cloud.organized = None;
+            return Ok(DropCounts::default());
+        }
         let row_stride = if h > 1 { row_step } else { row_bytes } as usize;
         let step = step as usize;
         let drop_zero = h > 1 && !self.is_dense;
