@@ -215,7 +215,7 @@ pub mod internals {
     }
     /// The readers' and writers' parts, by family (see `io`).
     pub mod io {
-        pub use crate::io::files::{frames, pcd, ply};
+        pub use crate::io::files::{frames, lzf, pcd, ply};
         pub use crate::io::ros::{
             bag, cdr, compressed, db3_write, mcap_read, mcap_records, mcap_write, msgs, open_bag,
             pointcloud2, realsense, ros1bag, sqlite3, topic_list,

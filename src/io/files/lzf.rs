@@ -6,11 +6,11 @@
 
 /// The largest decompressed/compressed size ratio LZF can reach: a 3-byte back reference expands to at
 /// most 264 bytes (7 + 255 + 2), so 88 output bytes per input byte.
-pub(crate) const MAX_RATIO: usize = 88;
+pub const MAX_RATIO: usize = 88;
 
 /// Why an LZF stream cannot be decompressed, with the offset in the compressed input.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-pub(crate) enum LzfError {
+pub enum LzfError {
     #[error("compressed byte {at}: {what}")]
     Corrupt { at: usize, what: &'static str },
     #[error("decompressed to {got} bytes, expected {expected}")]
@@ -21,7 +21,7 @@ pub(crate) enum LzfError {
 ///
 /// The caller bounds `expected_len` (e.g. by `input.len() * MAX_RATIO`) before calling: this function
 /// reserves that much.
-pub(crate) fn decompress_into(
+pub fn decompress_into(
     input: &[u8],
     expected_len: usize,
     out: &mut Vec<u8>,

@@ -3,7 +3,7 @@
 
 pub mod cube_csv;
 pub mod frames;
-mod lzf;
+pub mod lzf;
 pub mod pcd;
 pub mod ply;
 
