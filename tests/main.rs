@@ -3,16 +3,20 @@
 //! with `cargo test --release --test integration quality::`.
 
 mod cli;
+mod config_table;
 mod detect;
 mod eval;
+mod fuzz_regressions;
 mod io_bags;
 mod io_compressed;
 mod io_cube_csv;
 mod io_pcl;
 mod layers;
+mod mcap_lies;
 mod quality;
 mod robots;
 mod sim;
 mod soak;
+mod soak_pipeline;
 mod track;
 mod truth_odometry;
