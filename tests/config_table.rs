@@ -46,6 +46,21 @@ const ACCEPTED: &[(&str, &str, &str)] = &[
     ),
     ("ground.seed", "zero", "any u64 seeds the RANSAC sampler"),
     (
+        "tracker.noise.depth_axis",
+        "negative",
+        "a component: the vector must be finite and non-zero",
+    ),
+    (
+        "tracker.noise.depth_axis",
+        "zero",
+        "a component: the vector must be finite and non-zero",
+    ),
+    (
+        "tracker.contour.silhouette_bins",
+        "zero",
+        "0 keeps the silhouette bins",
+    ),
+    (
         "ground.max_height_m",
         "integer",
         "a TOML integer is a number of metres",

@@ -186,7 +186,12 @@ impl Default for ContourConfig {
 /// (`docs/tracker.md`, "Measurement noise"). Written as a table with a `model` key:
 /// `[tracker.noise] model = "stereo"`, `focal_px = 425.0`, ...
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(tag = "model", rename_all = "snake_case", deny_unknown_fields)]
+#[serde(
+    tag = "model",
+    rename_all = "snake_case",
+    deny_unknown_fields,
+    try_from = "NoiseTable"
+)]
 pub enum SensorNoise {
     /// No sensor term: a point's covariance is σ_m² I alone (the paper).
     #[default]
@@ -210,6 +215,76 @@ pub enum SensorNoise {
         /// Angle between neighbouring pulses, in radians (Cube 1: 0.21°).
         angular_step_rad: f64,
     },
+}
+
+/// `[tracker.noise]` as written: a plain table, so that a value of the wrong type is reported at its
+/// key (an internally tagged enum would lose the position), then checked into a [`SensorNoise`].
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct NoiseTable {
+    model: String,
+    focal_px: Option<f64>,
+    baseline_m: Option<f64>,
+    subpixel_px: Option<f64>,
+    depth_axis: Option<[f64; 3]>,
+    range_sigma_m: Option<f64>,
+    angular_step_rad: Option<f64>,
+}
+
+impl TryFrom<NoiseTable> for SensorNoise {
+    type Error = String;
+
+    fn try_from(t: NoiseTable) -> Result<Self, String> {
+        let need = |v: Option<f64>, key: &str| {
+            v.ok_or_else(|| format!("tracker.noise.{key}: model \"{}\" needs it", t.model))
+        };
+        let stereo = [
+            ("focal_px", t.focal_px.is_some()),
+            ("baseline_m", t.baseline_m.is_some()),
+            ("subpixel_px", t.subpixel_px.is_some()),
+            ("depth_axis", t.depth_axis.is_some()),
+        ];
+        let lidar = [
+            ("range_sigma_m", t.range_sigma_m.is_some()),
+            ("angular_step_rad", t.angular_step_rad.is_some()),
+        ];
+        let foreign = |keys: &[(&str, bool)]| {
+            keys.iter().find(|(_, set)| *set).map(|(k, _)| {
+                format!(
+                    "tracker.noise.{k}: not a key of model \"{}\" (stereo: focal_px, baseline_m, \
+                     subpixel_px, depth_axis; lidar: range_sigma_m, angular_step_rad)",
+                    t.model
+                )
+            })
+        };
+        match t.model.as_str() {
+            "none" => match foreign(&stereo).or_else(|| foreign(&lidar)) {
+                Some(e) => Err(e),
+                None => Ok(SensorNoise::None),
+            },
+            "stereo" => match foreign(&lidar) {
+                Some(e) => Err(e),
+                None => Ok(SensorNoise::Stereo {
+                    focal_px: need(t.focal_px, "focal_px")?,
+                    baseline_m: need(t.baseline_m, "baseline_m")?,
+                    subpixel_px: need(t.subpixel_px, "subpixel_px")?,
+                    depth_axis: t
+                        .depth_axis
+                        .ok_or("tracker.noise.depth_axis: model \"stereo\" needs it")?,
+                }),
+            },
+            "lidar" => match foreign(&stereo) {
+                Some(e) => Err(e),
+                None => Ok(SensorNoise::Lidar {
+                    range_sigma_m: need(t.range_sigma_m, "range_sigma_m")?,
+                    angular_step_rad: need(t.angular_step_rad, "angular_step_rad")?,
+                }),
+            },
+            other => Err(format!(
+                "tracker.noise.model: expected \"none\", \"stereo\" or \"lidar\", got \"{other}\""
+            )),
+        }
+    }
 }
 
 /// Tracker parameters; `Default` is the `paper` preset.
@@ -443,7 +518,7 @@ impl TrackerConfig {
             } => {
                 positive("noise.focal_px", focal_px)?;
                 positive("noise.baseline_m", baseline_m)?;
-                non_negative("noise.subpixel_px", subpixel_px)?;
+                positive("noise.subpixel_px", subpixel_px)?;
                 let norm = depth_axis.iter().map(|v| v * v).sum::<f64>().sqrt();
                 if !(norm.is_finite() && norm > 1e-9) {
                     return Err(invalid(
@@ -456,8 +531,8 @@ impl TrackerConfig {
                 range_sigma_m,
                 angular_step_rad,
             } => {
-                non_negative("noise.range_sigma_m", range_sigma_m)?;
-                non_negative("noise.angular_step_rad", angular_step_rad)?;
+                positive("noise.range_sigma_m", range_sigma_m)?;
+                positive("noise.angular_step_rad", angular_step_rad)?;
             }
         }
         let m = &self.manager;
@@ -529,6 +604,35 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("bins"), "{err}");
+        // The sensor noise: a tagged table, each model with its own keys.
+        let stereo = TrackerConfig {
+            noise: SensorNoise::Stereo {
+                focal_px: 425.0,
+                baseline_m: 0.05,
+                subpixel_px: 0.08,
+                depth_axis: [0.0, 0.0, 1.0],
+            },
+            ..TrackerConfig::default()
+        };
+        let text = toml::to_string(&stereo).unwrap();
+        assert!(text.contains("model = \"stereo\""), "{text}");
+        assert_eq!(toml::from_str::<TrackerConfig>(&text).unwrap(), stereo);
+        for (text, key) in [
+            (
+                "[noise]\nmodel = \"stereo\"\nfocal_px = 425.0\n",
+                "baseline_m",
+            ),
+            (
+                "[noise]\nmodel = \"lidar\"\nrange_sigma_m = 0.01\nangular_step_rad = 0.004\nfocal_px = 1.0\n",
+                "focal_px",
+            ),
+            ("[noise]\nmodel = \"sonar\"\n", "model"),
+        ] {
+            let err = toml::from_str::<TrackerConfig>(text)
+                .unwrap_err()
+                .to_string();
+            assert!(err.contains(key), "{err}");
+        }
     }
 
     #[test]
