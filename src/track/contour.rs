@@ -220,7 +220,9 @@ impl ContourExtractor {
         }
         let bins = out_points.len();
         // The silhouette bins mix the robot's edge with what lies behind it (flying pixels, pulses
-        // half on the robot); leave them out while enough bins remain.
+        // half on the robot); leave them out while enough bins remain. The first and last bins are
+        // the arc's ends because bins run from azimuth −π: a robot in front of the sensor (the
+        // floor frame's +x) never straddles ±π.
         let trim = config.silhouette_bins;
         if trim > 0 && out_points.len() >= 2 * trim + 3 {
             out_points.truncate(out_points.len() - trim);
@@ -248,8 +250,8 @@ impl ContourExtractor {
     }
 }
 
-/// [`ContourExtractor::extract`] with an extractor built for this call (the configured band and no
-/// sensor model unless `config` says so); keep a [`ContourExtractor`] for repeated calls.
+/// [`ContourExtractor::extract`] with an extractor built for this call from `config` and `robot`;
+/// keep a [`ContourExtractor`] for repeated calls (building one samples the robot's band).
 pub fn extract_contour(
     points: &[[f32; 3]],
     floor: &FloorFrame,
