@@ -502,3 +502,24 @@ fn no_usable_topic_is_a_summary_line_then_a_short_list() {
         "{err}"
     );
 }
+
+/// `startrack info rec | head`: the reader closes the pipe before the tool writes; the tool ends
+/// quietly with status 0 instead of panicking ("failed printing to stdout: Broken pipe").
+#[test]
+fn a_closed_stdout_pipe_ends_quietly() {
+    let mcap = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/realdata/rosbags-rs/test_bag_mcap/test_bag_mcap.mcap"
+    );
+    let mut child = Command::new(env!("CARGO_BIN_EXE_startrack"))
+        .args(["info", mcap])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("the binary starts");
+    drop(child.stdout.take());
+    let out = child.wait_with_output().expect("the binary ends");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{:?}: {stderr}", out.status);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}

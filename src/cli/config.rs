@@ -10,6 +10,6 @@ pub struct Args {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let config = args.sensor.load()?;
-    print!("{}", config.to_toml());
+    out!("{}", config.to_toml());
     Ok(())
 }

@@ -133,8 +133,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .context("serialising the demo summary")?;
     std::fs::write(&path, text + "\n").with_context(|| format!("writing {}", path.display()))?;
 
-    print!("{table}");
-    println!(
+    out!("{table}");
+    outln!(
         "\nwrote {} (report.md, summary.json, figures) in {:.1} s",
         out.display(),
         started.elapsed().as_secs_f64()

@@ -68,7 +68,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     } else {
         0.0
     };
-    println!(
+    outln!(
         "frames: {frames}, detected: {detected} ({percent:.1} %) -> {}",
         csv_path.display()
     );

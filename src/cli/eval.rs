@@ -215,15 +215,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         poses: args.poses.is_poses().then_some(&args.poses),
     };
     let e = evaluate_files(&files, args.robot.as_deref(), &options)?;
-    println!("robot: {} ({})", e.robot.name, e.robot_source);
+    outln!("robot: {} ({})", e.robot.name, e.robot_source);
     if let Some(a) = &e.alignment {
-        print!("{}", format_alignment(a));
+        out!("{}", format_alignment(a));
     }
-    print!("{}", eval::format_metrics(&e.metrics));
+    out!("{}", eval::format_metrics(&e.metrics));
     if let Some(out) = &args.json {
         let text = metrics_json(&e.metrics, e.alignment.as_ref())?;
         std::fs::write(out, text).with_context(|| format!("writing {}", out.display()))?;
-        println!("wrote {}", out.display());
+        outln!("wrote {}", out.display());
     }
     Ok(())
 }

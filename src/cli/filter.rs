@@ -91,7 +91,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     writer
         .flush()
         .with_context(|| format!("writing {}", tracks_path.display()))?;
-    println!(
+    outln!(
         "{frames} frames, {tracking} tracked, {failures} filter failures -> {}",
         tracks_path.display()
     );

@@ -27,7 +27,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     // The error already names the path.
     let source = startrack::io::open(&args.input, &options).context("startrack info")?;
     for (key, value) in source.describe() {
-        println!("{key}: {value}");
+        outln!("{key}: {value}");
     }
     Ok(())
 }

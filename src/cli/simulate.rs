@@ -188,7 +188,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     write_truth(&args.out.join("truth.csv"), &truth)?;
     let visible = truth.iter().filter(|t| t.visible_points >= 50).count();
-    println!(
+    outln!(
         "{} frames of {} / {} in {} ({} with ≥ 50 robot points)",
         n,
         scenario.sensor.kind,

@@ -70,7 +70,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let result = result?;
     let s = &result.summary;
-    println!(
+    outln!(
         "{} frames, robot detected in {} ({:.1} %), {:.2} ms per frame (median); wrote {}",
         s.frames.unwrap_or(0),
         s.detected_frames.unwrap_or(0),
@@ -95,9 +95,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     )?;
     write_figure(&args, &result.contours, &e.truth, &robot)?;
     if let Some(a) = &e.alignment {
-        print!("{}", format_alignment(a));
+        out!("{}", format_alignment(a));
     }
-    print!("{}", eval::format_metrics(&e.metrics));
+    out!("{}", eval::format_metrics(&e.metrics));
     let path = args.input.out.join("eval.json");
     std::fs::write(&path, metrics_json(&e.metrics, e.alignment.as_ref())?)
         .with_context(|| format!("writing {}", path.display()))?;
