@@ -268,6 +268,21 @@ fn jacobians_match_central_differences() {
     assert!((je.column(PSI) - jr.column(PSI)).amax() > 1e-5);
 }
 
+/// The dense Q: [[T³/3, T²/2], [T²/2, T]] ⊗ diag(σ²) on the kinematics, (1 − a²) K on the extent.
+fn process_noise(model: &Model, n: usize, t: f64, a: f64, sigma: [f64; 3]) -> DMatrix<f64> {
+    let mut q = DMatrix::zeros(n, n);
+    for (d, s) in sigma.iter().enumerate() {
+        let s2 = s * s;
+        q[(d, d)] = t.powi(3) / 3.0 * s2;
+        q[(d, d + 3)] = t * t / 2.0 * s2;
+        q[(d + 3, d)] = t * t / 2.0 * s2;
+        q[(d + 3, d + 3)] = t * s2;
+    }
+    q.view_mut((F0, F0), (n - F0, n - F0))
+        .copy_from(&(model.gp().k_prior() * (1.0 - a * a)));
+    q
+}
+
 #[test]
 fn predict_matches_the_dense_formula() {
     let config = TrackerConfig::default();
@@ -291,16 +306,7 @@ fn predict_matches_the_dense_formula() {
     for i in F0..n {
         f[(i, i)] = a;
     }
-    let mut q = DMatrix::zeros(n, n);
-    let s2 = [0.05f64.powi(2), 0.05f64.powi(2), 0.01f64.powi(2)];
-    for d in 0..3 {
-        q[(d, d)] = t.powi(3) / 3.0 * s2[d];
-        q[(d, d + 3)] = t * t / 2.0 * s2[d];
-        q[(d + 3, d)] = t * t / 2.0 * s2[d];
-        q[(d + 3, d + 3)] = t * s2[d];
-    }
-    q.view_mut((F0, F0), (10, 10))
-        .copy_from(&(model.gp().k_prior() * (1.0 - a * a)));
+    let q = process_noise(&model, n, t, a, [0.05, 0.05, 0.01]);
     let want_p = &f * &rng_p * f.transpose() + q;
     assert!((out.p - want_p).amax() < 1e-15);
     let m = model.gp().mean_theta();
@@ -525,16 +531,7 @@ fn coordinated_turn_predict_is_f_p_ft_plus_q() {
         f.set_column(k, &((mean(&up) - mean(&dn)) / (2.0 * h)));
     }
     let a = (-config.forgetting_per_s * t).exp();
-    let mut q = DMatrix::zeros(n, n);
-    let s2 = [0.05f64.powi(2), 0.05f64.powi(2), 0.8f64.powi(2)];
-    for d in 0..3 {
-        q[(d, d)] = t.powi(3) / 3.0 * s2[d];
-        q[(d, d + 3)] = t * t / 2.0 * s2[d];
-        q[(d + 3, d)] = t * t / 2.0 * s2[d];
-        q[(d + 3, d + 3)] = t * s2[d];
-    }
-    q.view_mut((F0, F0), (10, 10))
-        .copy_from(&(model.gp().k_prior() * (1.0 - a * a)));
+    let q = process_noise(&model, n, t, a, [0.05, 0.05, 0.8]);
     let want = &f * &p0 * f.transpose() + q;
     assert!(
         (&out.p - &want).amax() < 1e-9,

@@ -250,18 +250,6 @@ impl ContourExtractor {
     }
 }
 
-/// [`ContourExtractor::extract`] with an extractor built for this call from `config` and `robot`;
-/// keep a [`ContourExtractor`] for repeated calls (building one samples the robot's band).
-pub fn extract_contour(
-    points: &[[f32; 3]],
-    floor: &FloorFrame,
-    config: &TrackerConfig,
-    robot: &RobotModel,
-    gate: Option<(&Estimate, &Model)>,
-) -> Contour {
-    ContourExtractor::new(config, robot).extract(points, floor, gate)
-}
-
 /// The first-surface points of one bin (sorted by range): split where consecutive ranges are more
 /// than 3 σ apart, take the nearest run that holds at least a quarter of the bin's points, and keep
 /// its points within 3 σ of its median range. σ is the sensor model's (the bin's RMS); with no

@@ -1,6 +1,6 @@
 //! The GP star-convex extended object tracker (paper section 3.2, `docs/tracker.md`).
 //!
-//! Takes contour points in the floor frame (from [`extract_contour`] on a [`crate::detect::Detection`],
+//! Takes contour points in the floor frame (from [`ContourExtractor::extract`] on a [`crate::detect::Detection`],
 //! or from a user's own detector) with their stamps; gives an [`Estimate`] per frame: centre, ψ,
 //! velocity, yaw rate and N contour radii with their covariance. [`model`] holds the state, the motion
 //! model ([`predict`]) and the measurement model, [`gp`] the Gaussian process on the circle, [`iekf`]
@@ -32,7 +32,7 @@ pub mod model;
 mod tracker;
 
 pub use assign::Assigner;
-pub use contour::{Contour, ContourExtractor, extract_contour};
+pub use contour::{Contour, ContourExtractor};
 pub use iekf::{IekfOptions, Updated, update, update_with_noise};
 pub use manager::{ManagedTrack, ManagerOutput, Offer, TrackManager, TrackStage};
 pub use model::{Estimate, Model, predict};
