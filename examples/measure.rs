@@ -6,7 +6,9 @@
 //! MAXPTS, LMIN (target.min_length_m), HCAP (ground.max_height_m), MAXCOST, PPRIOR (paper f_p),
 //! VIEWS (true|false: `target.views`), LIMITS (config|robot: `target.limits`), CUTBAND, CUTR (`ground.cut_band_m`, `ground.cut_radius_m`),
 //! URDF, ROBOT (a URDF driven as the robot: the scenario's robot, `target.urdf` and the tracker's and
-//! evaluator's model), VERBOSE (the frames where the robot was missed). The preset comments in src/config.rs cite its figures; run it with
+//! evaluator's model), SIM_ROBOT (a URDF the simulator drives while the tracker keeps its description),
+//! VERBOSE (the frames where the robot was missed), NEES (the position NEES along and across the
+//! sensor ray, by track phase). The preset comments in src/config.rs cite its figures; run it with
 //! `cargo run --release --example measure` (add e.g. `PAPER=true` or `SEED=1` in front).
 use rayon::prelude::*;
 use startrack::Candidate;
@@ -154,6 +156,10 @@ fn main() {
                 scenario.robot.urdf = Some(p.clone());
                 config.target.urdf = Some(p.clone());
             }
+            // The robot the simulator drives, when it differs from its description.
+            if let Ok(p) = std::env::var("SIM_ROBOT") {
+                scenario.robot.urdf = Some(p.into());
+            }
             let mut log = String::new();
             let run = run_simulated(&scenario, &config, &robot, |out, t| {
                 if verbose {
@@ -162,6 +168,9 @@ fn main() {
             })
             .expect("the scenario runs");
             let m = &run.metrics;
+            if env::<bool>("NEES").unwrap_or(false) {
+                log += &nees_breakdown(&run, *sensor, &traj.name, seed);
+            }
             let tally = Tally {
                 detected: m.detected_visible_frames.unwrap_or(0),
                 visible: m.visible_frames,
@@ -245,6 +254,84 @@ impl Tally {
         self.squared_error_m2 += o.squared_error_m2;
         self.track_frames += o.track_frames;
     }
+}
+
+/// NEES split along and across the sensor ray (each 1-D, consistent ≈ 1), by track status, with
+/// the filter's σ beside the error's RMS on each axis, and the frames of the first 2 s of each run
+/// of track frames apart (`NEES=true`).
+fn nees_breakdown(
+    run: &startrack::experiment::SimulatedRun,
+    sensor: Sensor,
+    traj: &str,
+    seed: u64,
+) -> String {
+    use std::collections::HashMap;
+    let truth: HashMap<usize, &TruthRow> = run.truth.iter().map(|t| (t.frame, t)).collect();
+    // [status tracking settled, tracking first 2 s, coasting] × (n, Σ e_r²/P_rr, Σ e_t²/P_tt,
+    // Σ P_rr, Σ P_tt, Σ e_r², Σ e_t², Σ nees)
+    let mut acc = [[0.0f64; 8]; 3];
+    let mut start: Option<f64> = None;
+    for r in &run.tracks {
+        if !r.status.has_track() {
+            start = None;
+            continue;
+        }
+        let s0 = *start.get_or_insert(r.stamp_s);
+        let (Some(t), Some(x), Some(y), Some(pxx), Some(pxy), Some(pyy)) = (
+            truth.get(&r.frame),
+            r.x_m,
+            r.y_m,
+            r.pxx_m2,
+            r.pxy_m2,
+            r.pyy_m2,
+        ) else {
+            continue;
+        };
+        let range = t.x_m.hypot(t.y_m);
+        let u = [t.x_m / range, t.y_m / range];
+        let e = [x - t.x_m, y - t.y_m];
+        let er = e[0] * u[0] + e[1] * u[1];
+        let et = e[1] * u[0] - e[0] * u[1];
+        let prr = u[0] * u[0] * pxx + 2.0 * u[0] * u[1] * pxy + u[1] * u[1] * pyy;
+        let ptt = u[1] * u[1] * pxx - 2.0 * u[0] * u[1] * pxy + u[0] * u[0] * pyy;
+        let nees = startrack::eval::position_nees(e, pxx, pxy, pyy).unwrap_or(f64::NAN);
+        let k = match (r.status.name(), r.stamp_s - s0 >= 2.0) {
+            ("tracking", true) => 0,
+            ("tracking", false) => 1,
+            _ => 2,
+        };
+        for (i, v) in [
+            1.0,
+            er * er / prr,
+            et * et / ptt,
+            prr,
+            ptt,
+            er * er,
+            et * et,
+            nees,
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            acc[k][i] += v;
+        }
+    }
+    let mut out = format!("{sensor} {traj:8} seed {seed:2} NEES");
+    for (name, a) in ["settled", "first2s", "coast"].iter().zip(acc) {
+        let n = a[0].max(1.0);
+        out += &format!(
+            " | {name} n {:3} nees {:.2} r {:.2} t {:.2} σr {:.2}/{:.2} σt {:.2}/{:.2} mm",
+            a[0],
+            a[7] / n,
+            a[1] / n,
+            a[2] / n,
+            1e3 * (a[3] / n).sqrt(),
+            1e3 * (a[5] / n).sqrt(),
+            1e3 * (a[4] / n).sqrt(),
+            1e3 * (a[6] / n).sqrt(),
+        );
+    }
+    out + "\n"
 }
 
 /// `0-9` (inclusive) or `0,3,5`.
