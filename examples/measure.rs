@@ -7,7 +7,8 @@
 //! VIEWS (true|false: `target.views`), LIMITS (config|robot: `target.limits`), CUTBAND, CUTR (`ground.cut_band_m`, `ground.cut_radius_m`),
 //! URDF, ROBOT (a URDF driven as the robot: the scenario's robot, `target.urdf` and the tracker's and
 //! evaluator's model), SIM_ROBOT (a URDF the simulator drives while the tracker keeps its description),
-//! VERBOSE (the frames where the robot was missed), NEES (the position NEES along and across the
+//! RANDOM (the random scene of each seed instead of the
+//! demo scene's two paths), VERBOSE (the frames where the robot was missed), NEES (the position NEES along and across the
 //! sensor ray, by track phase). The preset comments in src/config.rs cite its figures; run it with
 //! `cargo run --release --example measure` (add e.g. `PAPER=true` or `SEED=1` in front).
 use rayon::prelude::*;
@@ -128,7 +129,12 @@ fn main() {
         Some(s) => vec![s.parse().expect("SENSOR: cube1 or d435i")],
         None => Sensor::ALL.to_vec(),
     };
+    let random: bool = env("RANDOM").unwrap_or(false);
     let trajs: Vec<Trajectory> = match std::env::var("TRAJ").ok() {
+        _ if random => vec![Trajectory {
+            name: "random".into(),
+            ..Trajectory::straight()
+        }],
         Some(t) => vec![Trajectory::preset(&t).expect("TRAJ: straight or turn")],
         None => vec![Trajectory::straight(), Trajectory::turn()],
     };
@@ -151,6 +157,12 @@ fn main() {
                 seed,
                 ..Scenario::preset(*sensor, traj.clone())
             };
+            if random {
+                let scene = startrack::sim::random_scene(*sensor, seed).expect("a random scene");
+                scenario = scene.scenario;
+                config.area = scene.config.area;
+                config.ground.initial_plane = scene.config.ground.initial_plane;
+            }
             if let Some(p) = &robot_urdf {
                 scenario.robot.name = robot.name.clone();
                 scenario.robot.urdf = Some(p.clone());
@@ -168,6 +180,9 @@ fn main() {
             })
             .expect("the scenario runs");
             let m = &run.metrics;
+            if env::<bool>("HEADING").unwrap_or(false) {
+                log += &heading_errors(&run, *sensor, &traj.name, seed);
+            }
             if env::<bool>("NEES").unwrap_or(false) {
                 log += &nees_breakdown(&run, *sensor, &traj.name, seed);
             }
@@ -332,6 +347,41 @@ fn nees_breakdown(
         );
     }
     out + "\n"
+}
+
+/// The frames whose heading error exceeds 0.5 rad, with the true and estimated velocity
+/// (`HEADING=true`).
+fn heading_errors(
+    run: &startrack::experiment::SimulatedRun,
+    sensor: Sensor,
+    traj: &str,
+    seed: u64,
+) -> String {
+    use std::collections::HashMap;
+    let truth: HashMap<usize, &TruthRow> = run.truth.iter().map(|t| (t.frame, t)).collect();
+    let mut out = String::new();
+    for r in &run.tracks {
+        let (Some(t), Some(h), Some(vx), Some(vy)) =
+            (truth.get(&r.frame), r.heading_rad, r.vx_mps, r.vy_mps)
+        else {
+            continue;
+        };
+        let e = {
+            let d = h - t.heading_rad;
+            d.sin().atan2(d.cos())
+        };
+        if e.abs() > 0.5 && vx.hypot(vy) >= 0.05 {
+            out += &format!(
+                "  {sensor} {traj} seed {seed} f{} {} heading err {e:+.2} truth v ({:+.2},{:+.2}) hd {:+.2} est v ({vx:+.2},{vy:+.2}) hd {h:+.2}\n",
+                r.frame,
+                r.status.name(),
+                t.vx_mps,
+                t.vy_mps,
+                t.heading_rad
+            );
+        }
+    }
+    out
 }
 
 /// `0-9` (inclusive) or `0,3,5`.

@@ -21,6 +21,7 @@
 pub(crate) mod lidar;
 pub(crate) mod noise;
 mod pose;
+mod random;
 pub(crate) mod robot;
 mod scenario;
 pub(crate) mod scene;
@@ -32,6 +33,7 @@ use std::path::PathBuf;
 
 pub use lidar::LidarModel;
 pub use pose::SensorPose;
+pub use random::{MIN_VISIBLE_AREA_M2, RandomScene, RangeLimits, random_scene, scene_config};
 pub use scenario::{RobotSpec, Scenario, SensorSetup};
 pub use scene::{Object, Room, Scene, SceneError};
 pub use simulator::Simulator;

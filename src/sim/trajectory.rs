@@ -16,6 +16,8 @@
 //!   { kind = "straight", length_m = 0.8 },
 //!   { kind = "arc", radius_m = 0.35, angle_deg = -180.0 },   # positive = left (counter-clockwise)
 //!   { kind = "straight", length_m = 0.8 },
+//!   { kind = "stop", duration_s = 1.0 },
+//!   { kind = "reverse", length_m = 0.3 },   # backwards, facing the same way
 //! ]
 //! ```
 //! or waypoints, joined by straight lines whose corners are rounded by arcs of `turn_radius_m` (the
@@ -62,6 +64,14 @@ pub enum Segment {
     Arc {
         radius_m: f64,
         angle_deg: f64,
+    },
+    /// Backwards along the current heading (the heading is kept, the velocity points behind).
+    Reverse {
+        length_m: f64,
+    },
+    /// Standing still.
+    Stop {
+        duration_s: f64,
     },
 }
 
@@ -195,30 +205,38 @@ impl Trajectory {
         }
         for (i, s) in self.segments.iter().enumerate() {
             let ok = match *s {
-                Segment::Straight { length_m } => length_m.is_finite() && length_m >= 0.0,
+                Segment::Straight { length_m } | Segment::Reverse { length_m } => {
+                    length_m.is_finite() && length_m >= 0.0
+                }
                 Segment::Arc {
                     radius_m,
                     angle_deg,
                 } => radius_m.is_finite() && radius_m > 0.0 && angle_deg.is_finite(),
+                Segment::Stop { duration_s } => duration_s.is_finite() && duration_s >= 0.0,
             };
             if !ok {
                 return Err(invalid(
                     format!("segments[{i}]"),
-                    format!("needs a finite length ≥ 0, or a radius > 0 and a finite angle: {s:?}"),
+                    format!(
+                        "needs a finite length ≥ 0, a radius > 0 and a finite angle, or a finite duration ≥ 0: {s:?}"
+                    ),
                 ));
             }
         }
         Ok(())
     }
 
-    /// Path length in metres.
+    /// Path length in metres (driven forwards and backwards).
     pub fn length_m(&self) -> f64 {
         self.segments.iter().map(segment_length).sum()
     }
 
-    /// Time to drive the whole path.
+    /// Time to drive the whole path, stops included.
     pub fn duration_s(&self) -> f64 {
-        self.length_m() / self.speed_mps
+        self.segments
+            .iter()
+            .map(|s| segment_duration(s, self.speed_mps))
+            .sum()
     }
 
     /// The state at time `t` (clamped to the start before 0; at rest at the end after the last
@@ -228,26 +246,32 @@ impl Trajectory {
         let mut x = self.start_m[0];
         let mut y = self.start_m[1];
         let mut th = self.heading_deg.to_radians();
-        let mut s_left = t_s.max(0.0) * v;
+        let mut t_left = t_s.max(0.0);
         for seg in &self.segments {
-            let len = segment_length(seg);
+            let duration = segment_duration(seg, v);
+            let tau = t_left.min(duration);
             let kappa = segment_curvature(seg);
-            let ds = s_left.min(len);
-            let (nx, ny, nth) = advance(x, y, th, kappa, ds);
-            if s_left < len {
+            // Signed speed along the heading: backwards on a reverse, none on a stop.
+            let speed = match seg {
+                Segment::Reverse { .. } => -v,
+                Segment::Stop { .. } => 0.0,
+                _ => v,
+            };
+            let (nx, ny, nth) = advance(x, y, th, kappa, speed * tau);
+            if t_left < duration {
                 return RobotState {
                     pose: FloorPose {
                         x_m: nx,
                         y_m: ny,
                         yaw_rad: wrap(nth),
                     },
-                    vx_mps: v * nth.cos(),
-                    vy_mps: v * nth.sin(),
-                    yaw_rate_rps: v * kappa,
+                    vx_mps: speed * nth.cos(),
+                    vy_mps: speed * nth.sin(),
+                    yaw_rate_rps: speed * kappa,
                 };
             }
             (x, y, th) = (nx, ny, nth);
-            s_left -= len;
+            t_left -= duration;
         }
         RobotState {
             pose: FloorPose {
@@ -333,21 +357,29 @@ impl WaypointPath {
 
 fn segment_length(s: &Segment) -> f64 {
     match *s {
-        Segment::Straight { length_m } => length_m,
+        Segment::Straight { length_m } | Segment::Reverse { length_m } => length_m,
         Segment::Arc {
             radius_m,
             angle_deg,
         } => radius_m * angle_deg.to_radians().abs(),
+        Segment::Stop { .. } => 0.0,
+    }
+}
+
+fn segment_duration(s: &Segment, speed_mps: f64) -> f64 {
+    match *s {
+        Segment::Stop { duration_s } => duration_s,
+        _ => segment_length(s) / speed_mps,
     }
 }
 
 fn segment_curvature(s: &Segment) -> f64 {
     match *s {
-        Segment::Straight { .. } => 0.0,
         Segment::Arc {
             radius_m,
             angle_deg,
         } => angle_deg.signum() / radius_m,
+        _ => 0.0,
     }
 }
 
@@ -440,6 +472,44 @@ mod tests {
                 .unwrap_err()
                 .to_string()
                 .contains("waypoints_m[1]")
+        );
+    }
+
+    #[test]
+    fn stops_and_reversals_keep_the_heading_and_take_their_time() {
+        let t = Trajectory {
+            name: "back".into(),
+            speed_mps: 0.2,
+            start_m: [0.0, 0.0],
+            heading_deg: 90.0,
+            segments: vec![
+                Segment::Straight { length_m: 0.4 },
+                Segment::Stop { duration_s: 1.5 },
+                Segment::Reverse { length_m: 0.2 },
+            ],
+        };
+        t.validate().unwrap();
+        assert!((t.duration_s() - (2.0 + 1.5 + 1.0)).abs() < 1e-12);
+        assert!((t.length_m() - 0.6).abs() < 1e-12);
+        // Standing at (0, 0.4) through the stop.
+        let stop = t.state_at(2.7);
+        assert!((stop.pose.y_m - 0.4).abs() < 1e-12 && stop.vy_mps == 0.0);
+        // Half-way back: y 0.3, still facing +y, moving −y at the speed.
+        let back = t.state_at(4.0);
+        assert!((back.pose.y_m - 0.3).abs() < 1e-12, "{back:?}");
+        assert!((back.pose.yaw_rad - PI / 2.0).abs() < 1e-12);
+        assert!((back.vy_mps + 0.2).abs() < 1e-12 && back.vx_mps.abs() < 1e-12);
+        let end = t.state_at(10.0);
+        assert!((end.pose.y_m - 0.2).abs() < 1e-12 && end.vy_mps == 0.0);
+        let bad = Trajectory {
+            segments: vec![Segment::Stop { duration_s: -1.0 }],
+            ..t
+        };
+        assert!(
+            bad.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("segments[0]")
         );
     }
 

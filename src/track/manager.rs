@@ -35,7 +35,7 @@ use super::assign::Assigner;
 use super::contour::{Contour, ContourExtractor};
 use super::iekf::{IekfOptions, update_with_noise};
 use super::model::{Estimate, Model, predict};
-use super::tracker::{TrackOutput, TrackStatus, advance_clock, reported_heading};
+use super::tracker::{Facing, TrackOutput, TrackStatus, advance_clock};
 use crate::config::TrackerConfig;
 use crate::geometry::FloorFrame;
 use crate::robot::RobotModel;
@@ -89,6 +89,7 @@ pub struct ManagedTrack {
     last_hit_s: f64,
     last_hit_m: Vector2<f64>,
     cost_sum: f64,
+    facing: Facing,
 }
 
 /// What the manager gives for one frame.
@@ -200,6 +201,9 @@ impl TrackManager {
             }
         }
         self.confirm_and_delete(stamp_s);
+        for t in &mut self.tracks {
+            t.facing.observe(&t.estimate, &self.config);
+        }
         let robot = self.pick_robot();
         let mut step = steps
             .into_iter()
@@ -413,6 +417,7 @@ impl TrackManager {
             last_hit_s: stamp_s,
             last_hit_m: start_m,
             cost_sum: 0.0,
+            facing: Facing::default(),
         };
         t.record_hit(offer, stamp_s, self.config.manager.moved_m);
         self.tracks.push(t);
@@ -496,7 +501,7 @@ impl TrackManager {
             } else {
                 TrackStatus::Coasting
             };
-            out.heading_rad = Some(reported_heading(&t.estimate, &self.config));
+            out.heading_rad = Some(t.facing.heading(&t.estimate));
             out.estimate = Some(t.estimate.clone());
             out.started = previous != robot || step.started;
             if t.updated {

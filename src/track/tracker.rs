@@ -16,7 +16,7 @@ use super::iekf::{IekfOptions, update_with_noise};
 use super::model::{Estimate, Model, predict};
 use crate::config::TrackerConfig;
 use crate::detect::Detection;
-use crate::geometry::FloorFrame;
+use crate::geometry::{FloorFrame, wrap_angle};
 use crate::robot::RobotModel;
 
 /// The state of the track after a frame (the `status` column of tracks.csv).
@@ -57,8 +57,8 @@ pub struct TrackOutput {
     pub status: TrackStatus,
     /// The estimate at `stamp_s` (`None` when status is `None`).
     pub estimate: Option<Estimate>,
-    /// The reported heading: the velocity direction when the speed reaches
-    /// `heading_min_speed_mps`, else ψ (`None` without a track).
+    /// The reported heading: the robot's facing from its velocity, kept through stops and
+    /// reversals ([`Facing`]'s rule; `None` without a track).
     pub heading_rad: Option<f64>,
     /// Gauss–Newton iterations of this frame's update (0 when coasting).
     pub iterations: usize,
@@ -127,6 +127,7 @@ impl TrackOutput {
 struct Track {
     estimate: Estimate,
     last_detection_s: f64,
+    facing: Facing,
 }
 
 /// The tracker: the model, the current track if any, and the last stamp.
@@ -194,6 +195,7 @@ impl Tracker {
             predict(&t.estimate, stamp_s - t.estimate.stamp_s, &self.model).map(|estimate| Track {
                 estimate,
                 last_detection_s: t.last_detection_s,
+                facing: t.facing,
             })
         });
         Ok(Prediction {
@@ -274,8 +276,9 @@ impl Tracker {
         if self.track.is_none() && detected {
             self.start(stamp_s, &mut out);
         }
-        if let Some(track) = &self.track {
-            out.heading_rad = Some(self.heading(&track.estimate));
+        if let Some(track) = &mut self.track {
+            track.facing.observe(&track.estimate, &self.config);
+            out.heading_rad = Some(track.facing.heading(&track.estimate));
             out.estimate = Some(track.estimate.clone());
         } else {
             out.status = TrackStatus::None;
@@ -334,6 +337,7 @@ impl Tracker {
         Ok(Some(Track {
             estimate,
             last_detection_s,
+            facing: predicted.facing,
         }))
     }
 
@@ -361,6 +365,7 @@ impl Tracker {
                 self.track = Some(Track {
                     estimate: up.estimate,
                     last_detection_s: stamp_s,
+                    facing: Facing::default(),
                 });
             }
             Ok(_) => {
@@ -371,11 +376,6 @@ impl Tracker {
                 out.failure.get_or_insert(e);
             }
         }
-    }
-
-    /// Heading from the velocity when the speed is meaningful, else ψ.
-    fn heading(&self, estimate: &Estimate) -> f64 {
-        reported_heading(estimate, &self.config)
     }
 }
 
@@ -402,20 +402,74 @@ pub(crate) fn advance_clock(
     Ok(())
 }
 
-/// The reported heading: the velocity's direction when the speed reaches
-/// `heading_min_speed_mps`, else ψ.
-pub(crate) fn reported_heading(estimate: &Estimate, config: &TrackerConfig) -> f64 {
-    let v = estimate.velocity();
-    if v.norm() >= config.heading_min_speed_mps && v.norm() > 0.0 {
-        v.y.atan2(v.x)
-    } else {
-        estimate.psi()
+/// A wheeled robot's facing, the heading the tracker reports. A differential drive moves forwards
+/// or backwards along its facing, never sideways, so the velocity gives the facing up to a half
+/// turn: once the speed reaches `heading_min_speed_mps`, the facing is the velocity's direction or
+/// its opposite, whichever is nearer the last facing (a reversal keeps the facing). Below that
+/// speed the last facing stands, or ψ before the track has moved. The first motion is taken to be
+/// forwards: a robot that starts a track by reversing is reported half a turn off until it turns.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(crate) struct Facing(Option<f64>);
+
+impl Facing {
+    /// Takes this frame's estimate into the facing.
+    pub(crate) fn observe(&mut self, estimate: &Estimate, config: &TrackerConfig) {
+        let v = estimate.velocity();
+        let speed = v.norm();
+        if speed >= config.heading_min_speed_mps && speed > 0.0 {
+            let travel = v.y.atan2(v.x);
+            self.0 = Some(match self.0 {
+                Some(last) if wrap_angle(travel - last).abs() > std::f64::consts::FRAC_PI_2 => {
+                    wrap_angle(travel + std::f64::consts::PI)
+                }
+                _ => travel,
+            });
+        }
+    }
+
+    /// The reported heading.
+    pub(crate) fn heading(&self, estimate: &Estimate) -> f64 {
+        self.0.unwrap_or_else(|| estimate.psi())
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The kinematic part of the state is all `Facing` reads.
+    const F0_FOR_TEST: usize = super::super::model::F0;
+
+    #[test]
+    fn the_facing_follows_the_velocity_and_survives_stops_and_reversals() {
+        let config = TrackerConfig::default();
+        let at = |vx: f64, vy: f64, psi: f64| {
+            let mut x = nalgebra::DVector::zeros(F0_FOR_TEST);
+            x[2] = psi;
+            x[3] = vx;
+            x[4] = vy;
+            Estimate {
+                stamp_s: 0.0,
+                x,
+                p: nalgebra::DMatrix::identity(F0_FOR_TEST, F0_FOR_TEST),
+            }
+        };
+        let mut f = Facing::default();
+        // At rest before any motion: ψ.
+        f.observe(&at(0.0, 0.01, 0.3), &config);
+        assert_eq!(f.heading(&at(0.0, 0.01, 0.3)), 0.3);
+        // Driving +y, then turning left through 60°: the facing follows.
+        f.observe(&at(0.0, 0.2, 0.3), &config);
+        assert!((f.heading(&at(0.0, 0.2, 0.3)) - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+        let a = 150_f64.to_radians();
+        f.observe(&at(0.2 * a.cos(), 0.2 * a.sin(), 0.3), &config);
+        assert!((f.heading(&at(0.0, 0.0, 0.3)) - a).abs() < 1e-12);
+        // Stopped: the facing stands. Backing up: it stays, half a turn from the velocity.
+        f.observe(&at(0.01, 0.0, 0.3), &config);
+        assert!((f.heading(&at(0.0, 0.0, 0.3)) - a).abs() < 1e-12);
+        f.observe(&at(-0.2 * a.cos(), -0.2 * a.sin(), 0.3), &config);
+        assert!((f.heading(&at(0.0, 0.0, 0.3)) - a).abs() < 1e-12);
+    }
 
     fn arc(c: Vector2<f64>) -> Vec<Vector2<f64>> {
         (0..20)
