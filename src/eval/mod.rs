@@ -1,10 +1,12 @@
 //! Evaluation against ground truth (docs/tracker.md, "Evaluation"): a run's files, read with
 //! [`crate::runfiles`], measured against the simulator's truth ([`Metrics`]: detection rate, RMSEs,
 //! contour IoU, NEES) and formatted as a table ([`markdown_table`], [`RunReport`]). [`evaluate`] is
-//! the entry point.
+//! the entry point. For several robots and tracks, [`mot_metrics`] gives the multi-object metrics
+//! (CLEAR MOT, fragmentations, IDF1) from per-frame positions ([`mot`]).
 
 pub mod align;
 pub(crate) mod metrics;
+pub mod mot;
 pub mod odometry;
 pub(crate) mod report;
 pub(crate) mod shape;
@@ -12,6 +14,7 @@ pub(crate) mod shape;
 pub use metrics::{
     EvalOptions, FrameError, Metrics, evaluate, evaluate_series, frame_errors, position_nees,
 };
+pub use mot::{MotError, MotFrame, MotMetrics, mot_metrics};
 pub use report::{RunReport, format_metrics, markdown_table, paper_detection_rate};
 pub use shape::ContourInterpolation;
 
