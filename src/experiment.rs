@@ -108,3 +108,166 @@ pub fn run_simulated(
         ground_plane: pipeline.detector().map(|d| d.plane().coefficients()),
     })
 }
+
+/// What every run of the random-scene bank must reach (docs/simulator.md, "The scene bank").
+pub mod bank_bars {
+    /// A confirmed track within this long after the robot first shows 50 points.
+    pub const CONFIRM_S: f64 = 1.0;
+    /// Position RMSE of every run.
+    pub const RUN_RMSE_M: f64 = 0.05;
+    /// False detections, as a fraction of a run's frames.
+    pub const FALSE_FRACTION: f64 = 0.01;
+}
+
+/// One run of the random-scene bank: a sensor in the random scene of a seed.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct SceneRun {
+    pub sensor: crate::config::Sensor,
+    pub seed: u64,
+    /// Room size (x, y) and the number of objects in it.
+    pub room_m: [f64; 2],
+    pub objects: usize,
+    pub metrics: Metrics,
+    /// Seconds from the first frame with ≥ 50 robot points to the first confirmed track.
+    pub confirmed_after_s: Option<f64>,
+    /// The per-run bars ([`bank_bars`]) this run fails, in words; empty when it passes.
+    pub fails: Vec<String>,
+}
+
+/// Runs `sensor` in the random scene of `seed` ([`sim::random_scene`]) with the configuration
+/// drawn for it; `on_frame` sees every frame.
+pub fn run_random_scene(
+    sensor: crate::config::Sensor,
+    seed: u64,
+    on_frame: impl FnMut(&FrameOutput, &TruthRow),
+) -> Result<(sim::RandomScene, SceneRun), ExperimentError> {
+    let scene = sim::random_scene(sensor, seed)?;
+    let robot = scene.scenario.robot.model()?;
+    let run = run_simulated(&scene.scenario, &scene.config, &robot, on_frame)?;
+    let visible_s = run
+        .truth
+        .iter()
+        .find(|t| t.visible_points >= 50)
+        .map(|t| t.stamp_s);
+    let confirmed_s = run
+        .tracks
+        .iter()
+        .find(|t| t.status.has_track())
+        .map(|t| t.stamp_s);
+    let confirmed_after_s = visible_s.zip(confirmed_s).map(|(v, c)| c - v);
+    let m = run.metrics;
+    let mut fails = Vec::new();
+    match confirmed_after_s {
+        Some(s) if s <= bank_bars::CONFIRM_S => {}
+        Some(s) => fails.push(format!("confirmed {s:.2} s after visible")),
+        None if visible_s.is_some() => fails.push("never confirmed".into()),
+        None => fails.push("the robot never shows 50 points".into()),
+    }
+    match m.position_rmse_m {
+        Some(e) if e > bank_bars::RUN_RMSE_M => fails.push(format!("RMSE {:.1} cm", 100.0 * e)),
+        _ => {}
+    }
+    let false_fraction = m.false_detections.unwrap_or(0) as f64 / m.frames.max(1) as f64;
+    if false_fraction > bank_bars::FALSE_FRACTION {
+        fails.push(format!("{:.1} % false detections", 100.0 * false_fraction));
+    }
+    let room = &scene.scenario.scene.room;
+    let out = SceneRun {
+        sensor,
+        seed,
+        room_m: [room.max_m[0] - room.min_m[0], room.max_m[1] - room.min_m[1]],
+        objects: scene.scenario.scene.objects.len(),
+        metrics: m,
+        confirmed_after_s,
+        fails,
+    };
+    Ok((scene, out))
+}
+
+/// The bank's figures for one sensor over its runs.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct BankAggregate {
+    pub sensor: crate::config::Sensor,
+    pub runs: usize,
+    /// Detected visible frames over all visible frames, pooled.
+    pub detection_rate: Option<f64>,
+    /// The bar on `detection_rate` (98 % Cube 1, 97 % D435i).
+    pub detection_bar: f64,
+    pub false_detections: usize,
+    pub frames: usize,
+    /// Median and worst over the runs with a track.
+    pub median_rmse_m: Option<f64>,
+    pub worst_rmse_m: Option<f64>,
+    /// Runs that never report a track.
+    pub untracked_runs: usize,
+    /// The bar on `median_rmse_m` (2 cm Cube 1, 3.5 cm D435i).
+    pub median_rmse_bar_m: f64,
+    pub median_heading_rad: Option<f64>,
+    /// Runs that fail a per-run bar.
+    pub failing_runs: usize,
+}
+
+impl BankAggregate {
+    /// The aggregate of `sensor`'s runs in `runs` (`None` when it has none).
+    pub fn of(sensor: crate::config::Sensor, runs: &[SceneRun]) -> Option<Self> {
+        let mine: Vec<&SceneRun> = runs.iter().filter(|r| r.sensor == sensor).collect();
+        if mine.is_empty() {
+            return None;
+        }
+        let visible: usize = mine.iter().map(|r| r.metrics.visible_frames).sum();
+        let detected: usize = mine
+            .iter()
+            .map(|r| r.metrics.detected_visible_frames.unwrap_or(0))
+            .sum();
+        let median = |mut v: Vec<f64>| -> Option<f64> {
+            if v.is_empty() {
+                return None;
+            }
+            v.sort_by(f64::total_cmp);
+            let n = v.len();
+            Some(if n % 2 == 1 {
+                v[n / 2]
+            } else {
+                (v[n / 2 - 1] + v[n / 2]) / 2.0
+            })
+        };
+        let rmse: Vec<f64> = mine
+            .iter()
+            .filter_map(|r| r.metrics.position_rmse_m)
+            .collect();
+        let (detection_bar, median_rmse_bar_m) = match sensor {
+            crate::config::Sensor::Cube1 => (0.98, 0.02),
+            crate::config::Sensor::D435i => (0.97, 0.035),
+        };
+        Some(Self {
+            sensor,
+            runs: mine.len(),
+            detection_rate: (visible > 0).then(|| detected as f64 / visible as f64),
+            detection_bar,
+            false_detections: mine
+                .iter()
+                .map(|r| r.metrics.false_detections.unwrap_or(0))
+                .sum(),
+            frames: mine.iter().map(|r| r.metrics.frames).sum(),
+            untracked_runs: mine.len() - rmse.len(),
+            median_rmse_m: median(rmse.clone()),
+            worst_rmse_m: rmse.iter().copied().reduce(f64::max),
+            median_rmse_bar_m,
+            median_heading_rad: median(
+                mine.iter()
+                    .filter_map(|r| r.metrics.heading_rmse_rad)
+                    .collect(),
+            ),
+            failing_runs: mine.iter().filter(|r| !r.fails.is_empty()).count(),
+        })
+    }
+
+    /// True when the pooled detection rate and the median RMSE reach their bars and no run fails.
+    pub fn passes(&self) -> bool {
+        self.detection_rate.is_some_and(|d| d >= self.detection_bar)
+            && self
+                .median_rmse_m
+                .is_some_and(|e| e <= self.median_rmse_bar_m)
+            && self.failing_runs == 0
+    }
+}

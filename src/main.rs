@@ -16,6 +16,8 @@ struct Cli {
 enum Command {
     /// The paper's experiment end to end on the built-in simulated scene; prints the comparison table.
     Demo(cli::demo::Args),
+    /// Simulate, track and evaluate on N random scenes with both sensors; prints one table.
+    BenchScenes(cli::bench_scenes::Args),
     /// Simulate a sensor observing the robot drive a trajectory; writes frames and ground truth.
     Simulate(cli::simulate::Args),
     /// Detect the robot in every frame of a recording -> DIR/detections.csv.
@@ -36,6 +38,7 @@ fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Demo(a) => cli::demo::run(a),
+        Command::BenchScenes(a) => cli::bench_scenes::run(a),
         Command::Simulate(a) => cli::simulate::run(a),
         Command::Detect(a) => cli::detect::run(a),
         Command::Track(a) => cli::track::run(a),

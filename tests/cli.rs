@@ -523,3 +523,136 @@ fn a_closed_stdout_pipe_ends_quietly() {
     assert!(out.status.success(), "{:?}: {stderr}", out.status);
     assert!(!stderr.contains("panicked"), "{stderr}");
 }
+
+/// `simulate --scene random` writes a scenario that reruns the same frames and a config that the
+/// tracker reads; the options that make no sense with it are one-line errors.
+#[test]
+fn a_random_scene_reruns_from_its_scenario_and_tracks_with_its_config() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a");
+    let b = dir.path().join("b");
+    let (sa, sb) = (a.to_str().unwrap(), b.to_str().unwrap());
+    ok(&[
+        "simulate", "--scene", "random", "--sensor", "cube1", "--seed", "3", "--out", sa,
+    ]);
+    let scenario = a.join("scenario.toml");
+    ok(&[
+        "simulate",
+        "--scenario",
+        scenario.to_str().unwrap(),
+        "--out",
+        sb,
+    ]);
+    assert_eq!(
+        std::fs::read_to_string(a.join("truth.csv")).unwrap(),
+        std::fs::read_to_string(b.join("truth.csv")).unwrap()
+    );
+    for f in ["000000.pcd", "000005.pcd"] {
+        assert_eq!(
+            std::fs::read(a.join("frames").join(f)).unwrap(),
+            std::fs::read(b.join("frames").join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    let config = a.join("config.toml");
+    let text = std::fs::read_to_string(&config).unwrap();
+    assert!(
+        text.contains("initial_plane") && text.contains("[area]"),
+        "{text}"
+    );
+    let out = dir.path().join("track");
+    let stdout = ok(&[
+        "track",
+        sa,
+        "--sensor",
+        "cube1",
+        "--config",
+        config.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(stdout.contains("robot detected in"), "{stdout}");
+
+    for (args, wanted) in [
+        (
+            vec!["simulate", "--scene", "random", "--seed", "1", "--out", sa],
+            "--sensor",
+        ),
+        (
+            vec![
+                "simulate",
+                "--scene",
+                "random",
+                "--sensor",
+                "d435i",
+                "--trajectory",
+                "turn",
+                "--out",
+                sa,
+            ],
+            "--trajectory",
+        ),
+    ] {
+        let o = startrack(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            !o.status.success() && err.contains(wanted),
+            "{args:?}: {err}"
+        );
+        // A missing argument is clap's usage message; the rest are startrack's one line.
+        if wanted != "--sensor" {
+            assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+        }
+    }
+}
+
+/// `bench-scenes` on two Cube scenes: the table has a row per run and the aggregate line, and
+/// summary.json holds the same runs, with each run's scenario and config beside them.
+#[test]
+fn bench_scenes_prints_the_table_and_writes_the_report() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("bank");
+    let stdout = ok(&[
+        "bench-scenes",
+        "--scenes",
+        "2",
+        "--seed",
+        "5",
+        "--sensor",
+        "cube1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        stdout
+            .lines()
+            .filter(|l| l.starts_with("| 5 ") || l.starts_with("| 6 "))
+            .count(),
+        2,
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("cube1: 2 random scenes, detection"),
+        "{stdout}"
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["runs"].as_array().unwrap().len(), 2);
+    assert_eq!(summary["aggregate"][0]["runs"], 2);
+    assert!(
+        std::fs::read_to_string(out.join("report.md"))
+            .unwrap()
+            .contains("| 6 | cube1 |")
+    );
+    for f in ["scenario.toml", "config.toml", "eval.json"] {
+        assert!(out.join("cube1_6").join(f).is_file(), "{f}");
+    }
+    let o = startrack(&[
+        "bench-scenes",
+        "--scenes",
+        "0",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+}

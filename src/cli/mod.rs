@@ -33,6 +33,7 @@ pub(crate) fn stdout_failed(e: std::io::Error) -> ! {
     std::process::exit(1);
 }
 
+pub mod bench_scenes;
 pub mod common;
 pub mod config;
 pub mod demo;

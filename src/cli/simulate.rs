@@ -3,7 +3,9 @@
 //! Takes the sensor preset, a trajectory (preset name or TOML file), an optional scene file, seed,
 //! duration and resolution; writes `DIR/frames/NNNNNN.pcd` (binary, fields x y z label, label 1 =
 //! robot), `DIR/timestamps.csv`, `DIR/truth.csv` (floor frame) and `DIR/scenario.toml`, which
-//! `--scenario` reads back to rerun the same frames byte for byte.
+//! `--scenario` reads back to rerun the same frames byte for byte. `--scene random --sensor S --seed N`
+//! draws the whole scenario (room, clutter, mount, path) from the seed and also writes
+//! `DIR/config.toml`, the configuration for that room and mount (`startrack track --config`).
 
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -23,7 +25,8 @@ pub struct Args {
     #[arg(long, value_parser = parse_sensor, required_unless_present = "scenario")]
     pub sensor: Option<Sensor>,
     /// `straight`, `turn`, or a trajectory TOML file (segments or waypoints).
-    #[arg(long, required_unless_present = "scenario")]
+    /// `straight`, `turn` or a trajectory file (not with `--scene random`, which draws its own path).
+    #[arg(long, required_unless_present_any = ["scenario", "scene"])]
     pub trajectory: Option<String>,
     /// Output directory.
     #[arg(long)]
@@ -35,7 +38,9 @@ pub struct Args {
     #[arg(long)]
     pub duration_s: Option<f64>,
     /// Scene TOML (default: the built-in room).
-    #[arg(long, value_name = "FILE")]
+    /// A scene file, or `random`: a random room, clutter, mount and path drawn from `--seed`
+    /// (docs/simulator.md, "Random scenes"), written with the `config.toml` for that room and mount.
+    #[arg(long, value_name = "FILE|random")]
     pub scene: Option<PathBuf>,
     /// D435i depth resolution: 848x480 (default) or 640x480.
     #[arg(long)]
@@ -68,7 +73,27 @@ fn sensor_frame_id(sensor: Sensor) -> &'static str {
     }
 }
 
-fn build_scenario(args: &Args) -> anyhow::Result<Scenario> {
+/// `--scene random`.
+fn is_random(args: &Args) -> bool {
+    args.scene.as_deref() == Some(Path::new("random"))
+}
+
+/// The scenario, and for a random scene the configuration drawn with it.
+fn build_scenario(args: &Args) -> anyhow::Result<(Scenario, Option<startrack::Config>)> {
+    if is_random(args) {
+        let sensor = args
+            .sensor
+            .context("--scene random needs --sensor (its mount and range depend on it)")?;
+        anyhow::ensure!(
+            args.trajectory.is_none(),
+            "--scene random draws its own path: leave out --trajectory"
+        );
+        let seed = args.seed.unwrap_or(0);
+        let scene = startrack::sim::random_scene(sensor, seed)?;
+        let mut s = scene.scenario;
+        adjust(&mut s, args)?;
+        return Ok((s, Some(scene.config)));
+    }
     let mut s = match (&args.scenario, args.sensor, &args.trajectory) {
         (Some(path), _, _) => Scenario::load(path)?,
         (None, Some(sensor), Some(t)) => {
@@ -85,11 +110,17 @@ fn build_scenario(args: &Args) -> anyhow::Result<Scenario> {
     if let Some(seed) = args.seed {
         s.seed = seed;
     }
-    if let Some(d) = args.duration_s {
-        s.duration_s = d;
-    }
     if let Some(path) = &args.scene {
         s.scene = Scene::load(path)?;
+    }
+    adjust(&mut s, args)?;
+    Ok((s, None))
+}
+
+/// The options that change any scenario: duration, resolution, organized clouds.
+fn adjust(s: &mut Scenario, args: &Args) -> anyhow::Result<()> {
+    if let Some(d) = args.duration_s {
+        s.duration_s = d;
     }
     if let Some(r) = args.resolution {
         s.stereo = StereoModel {
@@ -101,7 +132,7 @@ fn build_scenario(args: &Args) -> anyhow::Result<Scenario> {
         s.stereo.organized = true;
     }
     s.validate()?;
-    Ok(s)
+    Ok(())
 }
 
 /// The truth as Odometry: pose and twist in the floor frame, no covariance (it is exact).
@@ -119,7 +150,7 @@ fn truth_odometry(t: &TruthRow) -> OdometryData {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let scenario = build_scenario(&args)?;
+    let (scenario, config) = build_scenario(&args)?;
     let sim = Simulator::new(&scenario).context("preparing the simulation")?;
     let frames_dir = args.out.join("frames");
     let dir = if args.format == Format::Pcd {
@@ -136,6 +167,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let scenario_path = args.out.join("scenario.toml");
     std::fs::write(&scenario_path, scenario.to_toml())
         .with_context(|| format!("writing {}", scenario_path.display()))?;
+    if let Some(config) = &config {
+        let path = args.out.join("config.toml");
+        std::fs::write(&path, config.to_toml())
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
 
     let n = sim.frame_count();
     let bar = if std::io::stderr().is_terminal() {

@@ -19,7 +19,8 @@
 //!   walls.
 //! - **Clutter**: boxes, tables, chairs, pillars, shelves, robot-sized boxes and robot-shaped bins
 //!   (static look-alikes); about a third placed 2–10 cm from the robot's swept path, the rest at
-//!   least 10 cm from it, none on the path, none within 0.5 m of the sensor.
+//!   least 10 cm from it, none on the path, none within 0.5 m of the sensor, none hiding the
+//!   robot's centre from the sensor along more than a tenth of the path.
 //!
 //! Not drawn yet: walking people, and several robots.
 
@@ -518,6 +519,29 @@ fn draw_object(centre: [f64; 2], robot: &RobotModel, rng: &mut ChaCha8Rng) -> Ob
     }
 }
 
+/// True when `object` stands in the sight line from the sensor to the point `z_m` above `p`
+/// (sampled every 2 cm): a table only with its top, the rest from the floor to their height.
+fn hides(object: &Object, fp: &Footprint, pose: &SensorPose, p: [f64; 2], z_m: f64) -> bool {
+    let (top, bottom) = match *object {
+        Object::Box { size_m, .. } => (size_m[2], 0.0),
+        Object::Table { size_m, .. } => (size_m[2], size_m[2] - 0.03),
+        Object::Chair { .. } => (0.85, 0.0),
+        Object::Pillar { height_m, .. } => (height_m.unwrap_or(f64::INFINITY), 0.0),
+        Object::Sphere {
+            centre_m, radius_m, ..
+        } => (centre_m[2] + radius_m, centre_m[2] - radius_m),
+    };
+    let s = pose.position_m;
+    let length = (p[0] - s[0]).hypot(p[1] - s[1]);
+    let n = (length / 0.02).ceil().max(1.0) as usize;
+    (0..=n).any(|k| {
+        let t = k as f64 / n as f64;
+        let q = [s[0] + t * (p[0] - s[0]), s[1] + t * (p[1] - s[1])];
+        let z = pose.height_m + t * (z_m - pose.height_m);
+        (bottom..=top).contains(&z) && fp.distance(q) == 0.0
+    })
+}
+
 /// 3–12 objects: about a third 2–10 cm from the robot's swept path, the rest 10 cm or more.
 fn draw_clutter(
     room: &Room,
@@ -567,7 +591,14 @@ fn draw_clutter(
             } else {
                 clearance > NEAR_CLEARANCE_M.1
             };
-            if wanted {
+            // Occlusion is part of a real room, but a scene where the robot is mostly hidden
+            // measures nothing: an object may hide the robot's centre from at most a tenth of the
+            // path.
+            let hidden = path
+                .iter()
+                .filter(|&&p| hides(&object, &fp, pose, p, robot.height_m() / 2.0))
+                .count();
+            if wanted && hidden * 10 <= path.len() {
                 placed.push((object, fp));
                 break;
             }
