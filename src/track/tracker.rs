@@ -58,7 +58,7 @@ pub struct TrackOutput {
     /// The estimate at `stamp_s` (`None` when status is `None`).
     pub estimate: Option<Estimate>,
     /// The reported heading: the robot's facing from its velocity, kept through stops and
-    /// reversals ([`Facing`]'s rule; `None` without a track).
+    /// reversals (the rule in docs/tracker.md, "Heading"; `None` without a track).
     pub heading_rad: Option<f64>,
     /// Gauss–Newton iterations of this frame's update (0 when coasting).
     pub iterations: usize,
