@@ -302,6 +302,19 @@ fn demo_writes_the_report_the_summary_and_the_figures() {
     }
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(report.contains("tracking.svg") && report.contains("detection_d435i.svg"));
+    // The bank's aggregate under the table: one line per sensor, the same in summary.json.
+    for sensor in ["cube1", "d435i"] {
+        let line = format!("- {sensor}: 6 random scenes, detection");
+        assert!(stdout.contains(&line) && report.contains(&line), "{stdout}");
+        assert!(
+            out.join("bank")
+                .join(format!("{sensor}_5"))
+                .join("scenario.toml")
+                .is_file()
+        );
+    }
+    assert_eq!(summary["bank"].as_array().unwrap().len(), 2);
+    assert_eq!(summary["bank"][1]["runs"], 6);
 }
 
 /// The error's one line, from stderr.

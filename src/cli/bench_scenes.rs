@@ -10,7 +10,7 @@
 //! `DIR/report.md` and `DIR/summary.json`.
 
 use std::io::IsTerminal;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use rayon::prelude::*;
@@ -60,17 +60,48 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .context("--seed + --scenes overflows")?;
     let sensors: Vec<Sensor> = args.sensor.map_or(Sensor::ALL.to_vec(), |s| vec![s]);
     let out = &args.out;
+    let (runs, aggregate) = run_bank(args.seed, last, &sensors, out)?;
+    let table = table(&runs, &aggregate);
+    outln!("{table}");
+    let report = out.join("report.md");
+    std::fs::write(&report, report_md(&args, &table))
+        .with_context(|| format!("writing {}", report.display()))?;
+    let summary = Summary {
+        scenes: args.scenes,
+        first_seed: args.seed,
+        bars: Bars {
+            confirm_s: bank_bars::CONFIRM_S,
+            run_rmse_m: bank_bars::RUN_RMSE_M,
+            false_fraction: bank_bars::FALSE_FRACTION,
+        },
+        aggregate,
+        runs: &runs,
+    };
+    let path = out.join("summary.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&summary)? + "\n")
+        .with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}
+
+/// Runs the bank's scenes `first..=last` for `sensors`, writing each run's folder under `out`, with
+/// a progress bar on a terminal; gives the runs (Cube 1 first, by seed) and each sensor's aggregate.
+pub(crate) fn run_bank(
+    first: u64,
+    last: u64,
+    sensors: &[Sensor],
+    out: &Path,
+) -> anyhow::Result<(Vec<SceneRun>, Vec<BankAggregate>)> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     // The camera's runs are the long ones: first, so that both cores stay busy to the end.
     let jobs: Vec<(Sensor, u64)> = sensors
         .iter()
         .rev()
-        .flat_map(|&s| (args.seed..=last).map(move |seed| (s, seed)))
+        .flat_map(|&s| (first..=last).map(move |seed| (s, seed)))
         .collect();
     let bar = if std::io::stderr().is_terminal() {
         let b = indicatif::ProgressBar::new(jobs.len() as u64);
         b.set_style(
-            indicatif::ProgressStyle::with_template("bench-scenes {bar:40} {pos}/{len} runs")
+            indicatif::ProgressStyle::with_template("random scenes {bar:40} {pos}/{len} runs")
                 .context("progress bar template")?,
         );
         b
@@ -103,30 +134,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     bar.finish_and_clear();
     let mut runs = results.into_iter().collect::<anyhow::Result<Vec<_>>>()?;
     runs.sort_by_key(|r| (r.sensor != Sensor::Cube1, r.seed));
-    let aggregate: Vec<BankAggregate> = sensors
+    let aggregate = sensors
         .iter()
         .filter_map(|&s| BankAggregate::of(s, &runs))
         .collect();
-    let table = table(&runs, &aggregate);
-    outln!("{table}");
-    let report = out.join("report.md");
-    std::fs::write(&report, report_md(&args, &table))
-        .with_context(|| format!("writing {}", report.display()))?;
-    let summary = Summary {
-        scenes: args.scenes,
-        first_seed: args.seed,
-        bars: Bars {
-            confirm_s: bank_bars::CONFIRM_S,
-            run_rmse_m: bank_bars::RUN_RMSE_M,
-            false_fraction: bank_bars::FALSE_FRACTION,
-        },
-        aggregate,
-        runs: &runs,
-    };
-    let path = out.join("summary.json");
-    std::fs::write(&path, serde_json::to_string_pretty(&summary)? + "\n")
-        .with_context(|| format!("writing {}", path.display()))?;
-    Ok(())
+    Ok((runs, aggregate))
 }
 
 fn cm(v: Option<f64>) -> String {

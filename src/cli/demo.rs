@@ -4,7 +4,8 @@
 //! detector and tracker exactly as `startrack track` does (in memory: no frame files), evaluates
 //! against the simulator's truth, and writes per run `truth.csv`, `scenario.toml`, `detections.csv`,
 //! `tracks.csv`, `summary.json`, `eval.json` and figures, plus `report.md` and `summary.json` over all
-//! runs. Prints the comparison table.
+//! runs. Prints the comparison table, and under it the aggregate of the first `--bank N` random scenes
+//! (`startrack bench-scenes`, written to `DIR/bank/`).
 
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -18,6 +19,7 @@ use startrack::runfiles;
 use startrack::sim::{self, Scenario, Trajectory};
 use startrack::{Config, Sensor};
 
+use super::bench_scenes;
 use super::run::{self, KeptFrame, RunOptions};
 
 #[derive(clap::Args, Debug)]
@@ -28,6 +30,10 @@ pub struct Args {
     /// Seed of the simulated sensor noise.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Random scenes of the scene bank to run as well (seeds 0 … N−1, both sensors), whose
+    /// aggregate goes under the table; 0 for none. `startrack bench-scenes` runs more.
+    #[arg(long, value_name = "N", default_value_t = 6)]
+    pub bank: u64,
 }
 
 /// One sensor × trajectory run of the demo's `summary.json`.
@@ -124,13 +130,27 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             metrics: &f.metrics,
         })
         .collect();
-    let table = eval::markdown_table(&reports);
+    let mut table = eval::markdown_table(&reports);
+    let mut bank = Vec::new();
+    if args.bank > 0 {
+        let (_, aggregate) =
+            bench_scenes::run_bank(0, args.bank - 1, &Sensor::ALL, &out.join("bank"))?;
+        table += &format!(
+            "\nOn {} random scenes nobody tuned on (`startrack bench-scenes --scenes {}`; runs in bank/):\n\n",
+            args.bank, args.bank
+        );
+        for a in &aggregate {
+            table += &format!("- {}\n", bench_scenes::aggregate_line(a));
+        }
+        bank = aggregate;
+    }
     write_report(out, &finished, &table)?;
     let summary: Vec<RunSummary> = finished.iter().map(run_summary).collect();
     let path = out.join("summary.json");
-    let text =
-        serde_json::to_string_pretty(&serde_json::json!({ "seed": args.seed, "runs": summary }))
-            .context("serialising the demo summary")?;
+    let text = serde_json::to_string_pretty(
+        &serde_json::json!({ "seed": args.seed, "runs": summary, "bank": bank }),
+    )
+    .context("serialising the demo summary")?;
     std::fs::write(&path, text + "\n").with_context(|| format!("writing {}", path.display()))?;
 
     out!("{table}");
