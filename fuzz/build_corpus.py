@@ -57,8 +57,6 @@ for rel in ["rosbag2/talker_mcap/talker.mcap", "rosbags-rs/test_bag_mcap/test_ba
     copy("mcap", rel)
 for rel in ["rosbag2/talker_sqlite3/talker.db3", "rosbags-rs/test_bag_sqlite3/test_bag_sqlite3.db3"]:
     copy("sqlite", rel)
-for rel in ["ros1/example-bz2.bag", "ros1/example-lz4.bag"]:
-    copy("ros1bag", rel)
 with open(os.path.join(ROOT, "assets", "turtlebot4.urdf"), "rb") as f:
     put("urdf", "turtlebot4.urdf", f.read())
 with open(os.path.join(ROOT, "assets", "turtlebot4_payload.urdf"), "rb") as f:
@@ -76,12 +74,67 @@ def varint(b, i):
             return v, i
 
 
+def pb_fields(b):
+    """A protobuf message's fields as (number, the field's bytes with its key)."""
+    i, out = 0, []
+    while i < len(b):
+        key, j = varint(b, i)
+        wire = key & 7
+        if wire == 0:
+            _, j = varint(b, j)
+        elif wire == 1:
+            j += 8
+        elif wire == 2:
+            n, j = varint(b, j)
+            j += n
+        elif wire == 5:
+            j += 4
+        else:
+            raise ValueError(f"wire type {wire} at {i}")
+        out.append((key >> 3, b[i:j]))
+        i = j
+    return out
+
+
+def pb_varint(v):
+    out = bytearray()
+    while True:
+        b = v & 0x7F
+        v >>= 7
+        if v:
+            out.append(b | 0x80)
+        else:
+            out.append(b)
+            return bytes(out)
+
+
+# The real recording: its header, two frames cut to their first two scanlines (of 36; the stated
+# point and return counts left as they were) and its footer. The header and two whole frames (795
+# kB of gzip, 2 MB of protobuf) took 6 s per execution (ASan).
 raw = gzip.decompress(open(os.path.join(DATA, "blickfeld/dump.bfpc"), "rb").read())
-i = 0
-for _ in range(3):  # the header and two frames
+i, msgs = 0, []
+while i < len(raw):
     n, j = varint(raw, i)
+    msgs.append(raw[j:j + n])
     i = j + n
-put("bfpc", "dump_3_messages.bfpc", gzip.compress(raw[:i]))
+cut = [msgs[0]]
+for m in msgs[1:3]:
+    (field, frame), = pb_fields(m)
+    assert field == 1
+    assert frame[0] == 0x0A  # field 1, length-delimited
+    n, j = varint(frame, 1)
+    kept, lines = [], 0
+    for number, f in pb_fields(frame[j:j + n]):
+        if number == 2:
+            lines += 1
+            if lines > 2:
+                continue
+        kept.append(f)
+    body = b"".join(kept)
+    cut.append(b"\x0a" + pb_varint(len(body)) + body)
+footer = [m for m in msgs[3:] if pb_fields(m)[0][0] == 2]
+cut += footer[-1:]
+put("bfpc", "dump_cut_2_lines.bfpc", gzip.compress(b"".join(pb_varint(len(m)) + m for m in cut), mtime=0))
 
 # The table scene, organized 640x480: the header and the first 200 kB (a truncated LZF block).
 scene = open(os.path.join(DATA, "pcl/table_scene_mug_stereo_textured.pcd"), "rb").read()
@@ -480,26 +533,90 @@ def xxh32(data, seed=0):
 assert xxh32(b"") == 0x02CC5D05
 
 
+def lz4_length(n):
+    return b"\xff" * (n // 255) + bytes([n % 255])
+
+
+def lz4_block(src):
+    """A greedy LZ4 block compressor (4-byte hash matches; the last 5 bytes stay literals)."""
+    out, table, anchor, i, n = bytearray(), {}, 0, 0, len(src)
+    while i < n - 12:
+        cand = table.get(src[i:i + 4])
+        table[src[i:i + 4]] = i
+        if cand is None or i - cand > 65535:
+            i += 1
+            continue
+        m = 4
+        while i + m < n - 5 and src[cand + m] == src[i + m]:
+            m += 1
+        lit = i - anchor
+        out.append(min(lit, 15) << 4 | min(m - 4, 15))
+        out += (lz4_length(lit - 15) if lit >= 15 else b"") + src[anchor:i] + struct.pack("<H", i - cand)
+        out += lz4_length(m - 19) if m - 4 >= 15 else b""
+        i += m
+        anchor = i
+    lit = n - anchor
+    out.append(min(lit, 15) << 4)
+    return bytes(out + (lz4_length(lit - 15) if lit >= 15 else b"") + src[anchor:])
+
+
 def lz4_frame(data):
-    """An LZ4 frame in 1 kB blocks: the first stored, the rest LZ4 blocks of literals only."""
+    """An LZ4 frame in 4 kB blocks: the first stored, the rest compressed by lz4_block."""
     desc = bytes([0x60, 0x40])  # version 01, independent blocks, no checksums; 64 KB blocks
     out = struct.pack("<I", 0x184D2204) + desc + bytes([(xxh32(desc) >> 8) & 0xFF])
-    for n, i in enumerate(range(0, len(data), 1024)):
-        block = data[i:i + 1024]
+    for n, i in enumerate(range(0, len(data), 4096)):
+        block = data[i:i + 4096]
         if n == 0:
             out += struct.pack("<I", len(block) | 0x80000000) + block
-            continue
-        lit = len(block)
-        seq = bytes([min(lit, 15) << 4])
-        if lit >= 15:
-            rest = lit - 15
-            seq += b"\xff" * (rest // 255) + bytes([rest % 255])
-        seq += block
-        out += struct.pack("<I", len(seq)) + seq
+        else:
+            packed = lz4_block(block)
+            out += struct.pack("<I", len(packed)) + packed
     return out + struct.pack("<I", 0)
 
 
-def ros1_bag(compression, per_chunk, indexed, with_truth):
+def ros1_bag(compression, per_chunk, indexed, conn_records, conn_count, messages):
+    """A ROS 1 bag of `messages` ((conn, 8-byte time, data)), `per_chunk` to a chunk, each chunk
+    starting with `conn_records`; with index data after each chunk and the index section when
+    `indexed`, else index_pos 0."""
+    chunks = [messages[i:i + per_chunk] for i in range(0, len(messages), per_chunk)]
+    bag = bytearray(b"#ROSBAG V2.0\n")
+    header_at = len(bag)
+    bag += ros1_record([("op", b"\x03"), ("index_pos", struct.pack("<Q", 0)),
+                        ("conn_count", struct.pack("<I", conn_count)),
+                        ("chunk_count", struct.pack("<I", len(chunks)))], b" " * 16)
+    infos = []
+    for chunk in chunks:
+        records = bytearray(conn_records)
+        index = {}
+        for c, t, data in chunk:
+            index.setdefault(c, []).append((t, len(records)))
+            records += ros1_record([("op", b"\x02"), ("conn", struct.pack("<I", c)), ("time", t)], data)
+        body = {"none": bytes(records), "bz2": bz2.compress(bytes(records)),
+                "lz4": lz4_frame(bytes(records))}[compression]
+        pos = len(bag)
+        bag += ros1_record([("op", b"\x05"), ("compression", compression.encode()),
+                            ("size", struct.pack("<I", len(records)))], body)
+        if indexed:
+            for c, entries in sorted(index.items()):
+                bag += ros1_record([("op", b"\x04"), ("ver", struct.pack("<I", 1)), ("conn", struct.pack("<I", c)),
+                                    ("count", struct.pack("<I", len(entries)))],
+                                   b"".join(t + struct.pack("<I", o) for t, o in entries))
+        times = sorted((struct.unpack("<II", t), t) for _, t, _ in chunk)
+        infos.append((pos, times[0][1], times[-1][1],
+                      {c: len(e) for c, e in index.items()}))
+    if indexed:
+        index_pos = len(bag)
+        bag += conn_records
+        for pos, start, end, counts in infos:
+            bag += ros1_record([("op", b"\x06"), ("ver", struct.pack("<I", 1)), ("chunk_pos", struct.pack("<Q", pos)),
+                                ("start_time", start), ("end_time", end), ("count", struct.pack("<I", len(counts)))],
+                               b"".join(struct.pack("<II", c, n) for c, n in sorted(counts.items())))
+        at = bag.index(b"index_pos=", header_at) + len(b"index_pos=")
+        bag[at:at + 8] = struct.pack("<Q", index_pos)
+    return bytes(bag)
+
+
+def sim_bag(compression, per_chunk, indexed, with_truth):
     conns = [("/points", "sensor_msgs/PointCloud2", "1158d486dd51d683ce2f1be655c3c181")]
     if with_truth:
         conns.append(("/truth", "nav_msgs/Odometry", "cd5e73d190d741a2f92e81eda573aca7"))
@@ -512,66 +629,53 @@ def ros1_bag(compression, per_chunk, indexed, with_truth):
                                      ("topic", topic.encode())], fields_[4:-4])
     messages = []
     for i, (t, pts) in enumerate(zip(stamps, small)):
-        messages.append((0, t, sim_cloud(Ros1(), t, pts, i)))
+        messages.append((0, ros1_time(t), sim_cloud(Ros1(), t, pts, i)))
         if with_truth:
-            messages.append((1, t, odometry(Ros1(), truth[i])))
-    chunks = [messages[i:i + per_chunk] for i in range(0, len(messages), per_chunk)]
-    bag = bytearray(b"#ROSBAG V2.0\n")
-    header_at = len(bag)
-    bag += ros1_record([("op", b"\x03"), ("index_pos", struct.pack("<Q", 0)),
-                        ("conn_count", struct.pack("<I", len(conns))),
-                        ("chunk_count", struct.pack("<I", len(chunks)))], b" " * 16)
-    infos = []
-    for chunk in chunks:
-        records = bytearray(conn_records)
-        index = {}
-        for c, t, data in chunk:
-            index.setdefault(c, []).append((t, len(records)))
-            records += ros1_record([("op", b"\x02"), ("conn", struct.pack("<I", c)), ("time", ros1_time(t))],
-                                   data)
-        body = {"none": bytes(records), "bz2": bz2.compress(bytes(records)),
-                "lz4": lz4_frame(bytes(records))}[compression]
-        pos = len(bag)
-        bag += ros1_record([("op", b"\x05"), ("compression", compression.encode()),
-                            ("size", struct.pack("<I", len(records)))], body)
-        if indexed:
-            for c, entries in sorted(index.items()):
-                bag += ros1_record([("op", b"\x04"), ("ver", struct.pack("<I", 1)), ("conn", struct.pack("<I", c)),
-                                    ("count", struct.pack("<I", len(entries)))],
-                                   b"".join(ros1_time(t) + struct.pack("<I", o) for t, o in entries))
-        infos.append((pos, chunk, {c: len(e) for c, e in index.items()}))
-    if indexed:
-        index_pos = len(bag)
-        bag += conn_records
-        for pos, chunk, counts in infos:
-            bag += ros1_record([("op", b"\x06"), ("ver", struct.pack("<I", 1)), ("chunk_pos", struct.pack("<Q", pos)),
-                                ("start_time", ros1_time(chunk[0][1])), ("end_time", ros1_time(chunk[-1][1])),
-                                ("count", struct.pack("<I", len(counts)))],
-                               b"".join(struct.pack("<II", c, n) for c, n in sorted(counts.items())))
-        at = bag.index(b"index_pos=", header_at) + len(b"index_pos=")
-        bag[at:at + 8] = struct.pack("<Q", index_pos)
-    return bytes(bag)
+            messages.append((1, ros1_time(t), odometry(Ros1(), truth[i])))
+    return ros1_bag(compression, per_chunk, indexed, conn_records, len(conns), messages)
 
 
-put("ros1bag", "sim_none_indexed.bag", ros1_bag("none", 2, True, True))
-put("ros1bag", "sim_none_unindexed.bag", ros1_bag("none", 3, False, False))
-put("ros1bag", "sim_bz2_indexed.bag", ros1_bag("bz2", 4, True, True))
-put("ros1bag", "sim_lz4_indexed.bag", ros1_bag("lz4", 2, True, False))
+put("ros1bag", "sim_none_indexed.bag", sim_bag("none", 2, True, True))
+put("ros1bag", "sim_none_unindexed.bag", sim_bag("none", 3, False, False))
+put("ros1bag", "sim_bz2_indexed.bag", sim_bag("bz2", 4, True, True))
+put("ros1bag", "sim_lz4_indexed.bag", sim_bag("lz4", 2, True, False))
+
+
+def ros1_records(b):
+    """A ROS 1 record sequence as (header fields, data) pairs."""
+    out, i = [], 0
+    while i < len(b):
+        hl, = struct.unpack_from("<I", b, i)
+        h, (dl,) = b[i + 4:i + 4 + hl], struct.unpack_from("<I", b, i + 4 + hl)
+        f, j = {}, 0
+        while j < hl:
+            fl, = struct.unpack_from("<I", h, j)
+            k, v = h[j + 4:j + 4 + fl].split(b"=", 1)
+            f[k.decode()], j = v, j + 4 + fl
+        out.append((f, b[i + 8 + hl:i + 8 + hl + dl]))
+        i += 8 + hl + dl
+    return out
+
+
+# The real ROS 1 bag (turtlesim, tf, rosout: 12 connections, 8647 messages in one 748 kB chunk)
+# cut to its first 4 messages per connection (48), rechunked. The real bz2 / lz4 bags, 0.3 MB and
+# 750 kB of messages each, took 5.3 s and 0.8 s per execution (ASan, bz2 decoding instrumented).
+example = ros1_records(open(os.path.join(DATA, "ros1/example.bag"), "rb").read()[13:])
+inner = ros1_records(next(d for f, d in example if f["op"] == b"\x05"))
+conn_records = b"".join(ros1_record([(k, v) for k, v in f.items()], d) for f, d in inner if f["op"] == b"\x07")
+seen = {}
+messages = []
+for f, d in inner:
+    if f["op"] == b"\x02" and seen.get(f["conn"], 0) < 4:
+        seen[f["conn"]] = seen.get(f["conn"], 0) + 1
+        messages.append((struct.unpack("<I", f["conn"])[0], f["time"], d))
+n_conns = conn_records.count(b"op=\x07")
+put("ros1bag", "example_cut_bz2.bag", ros1_bag("bz2", 24, True, conn_records, n_conns, messages))
+put("ros1bag", "example_cut_lz4.bag", ros1_bag("lz4", 48, True, conn_records, n_conns, messages))
+put("ros1bag", "example_cut_none_unindexed.bag", ros1_bag("none", 16, False, conn_records, n_conns, messages))
 
 
 # --- .bfpc recordings of the thinned frames (gzip of varint-delimited protobuf) ----------------
-def pb_varint(v):
-    out = bytearray()
-    while True:
-        b = v & 0x7F
-        v >>= 7
-        if v:
-            out.append(b | 0x80)
-        else:
-            out.append(b)
-            return bytes(out)
-
-
 def pb(field, value):
     """A protobuf field: int -> varint, float -> fixed32, bytes -> length-delimited."""
     if isinstance(value, float):
