@@ -6,6 +6,8 @@
 //!
 //! The short version runs in the normal test run (10⁵ frames, a few seconds); the long one, 10⁶
 //! frames at 30 Hz (over 9 hours of data), with `cargo test --release --test integration soak:: -- --ignored`.
+//! Measured on the shared 2-core machine (release, `nice`, a clean-clone CI run beside it): 137 s
+//! wall for the long one.
 
 use rand::{RngExt, SeedableRng};
 use startrack::{FloorFrame, Offer, Plane, RobotModel, TrackError, TrackManager, TrackerConfig};
