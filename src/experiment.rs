@@ -4,6 +4,10 @@
 //!
 //! What the quality tests, the measurement example and anyone comparing settings on simulated
 //! scenes share: one call per scenario, no files.
+//!
+//! [`run_random_scene`] does the same on a random scene ([`sim::random_scene`]) with the configuration
+//! drawn for it, and scores the run against the scene bank's bars ([`bank_bars`]); [`BankAggregate`]
+//! sums a sensor's runs (`startrack bench-scenes`, docs/simulator.md).
 
 use std::path::Path;
 
