@@ -24,22 +24,22 @@ pub struct Args {
     /// Sensor preset: `cube1` or `d435i`.
     #[arg(long, value_parser = parse_sensor, required_unless_present = "scenario")]
     pub sensor: Option<Sensor>,
-    /// `straight`, `turn`, or a trajectory TOML file (segments or waypoints).
-    /// `straight`, `turn` or a trajectory file (not with `--scene random`, which draws its own path).
+    /// `straight`, `turn`, or a trajectory TOML file (segments or waypoints); not with
+    /// `--scene random`, which draws its own path.
     #[arg(long, required_unless_present_any = ["scenario", "scene"])]
     pub trajectory: Option<String>,
     /// Output directory.
     #[arg(long)]
     pub out: PathBuf,
-    /// Seed of the noise stream.
+    /// Seed of the noise stream, and with `--scene random` of the scene.
     #[arg(long)]
     pub seed: Option<u64>,
     /// Simulated time span (default: the trajectory's duration).
     #[arg(long)]
     pub duration_s: Option<f64>,
-    /// Scene TOML (default: the built-in room).
-    /// A scene file, or `random`: a random room, clutter, mount and path drawn from `--seed`
-    /// (docs/simulator.md, "Random scenes"), written with the `config.toml` for that room and mount.
+    /// Scene TOML (default: the built-in room), or `random`: a random room, clutter, mount and path
+    /// drawn from `--seed` (docs/simulator.md, "Random scenes"), written with the `config.toml` for
+    /// that room and mount.
     #[arg(long, value_name = "FILE|random")]
     pub scene: Option<PathBuf>,
     /// D435i depth resolution: 848x480 (default) or 640x480.

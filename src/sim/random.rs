@@ -357,7 +357,7 @@ fn draw_path(view: &View, cells: &[[f64; 2]], rng: &mut ChaCha8Rng) -> Option<Tr
                 failures += 1;
             }
         }
-        if traj.duration_s() >= 8.0 && view.holds(start) {
+        if traj.duration_s() >= 8.0 {
             return Some(traj);
         }
     }
