@@ -143,7 +143,7 @@ pub fn random_scene(sensor: Sensor, seed: u64) -> Result<RandomScene, SimError> 
             scene: Scene { room, objects },
         };
         scenario.validate()?;
-        let config = scene_config(&scenario, &path, &robot);
+        let config = scene_config(&scenario, &robot);
         return Ok(RandomScene { scenario, config });
     }
     Err(SimError::Invalid {
@@ -158,7 +158,8 @@ pub fn random_scene(sensor: Sensor, seed: u64) -> Result<RandomScene, SimError> 
 /// around the path (the path's bounding box grown by the robot's radius and 0.3 m, from 0.1 m
 /// below the floor to 0.3 m above the robot, as a box in the sensor frame) and the initial ground
 /// plane of the mount.
-pub fn scene_config(scenario: &Scenario, path: &[[f64; 2]], robot: &RobotModel) -> Config {
+pub fn scene_config(scenario: &Scenario, robot: &RobotModel) -> Config {
+    let path = sample_path(&scenario.trajectory, 0.05);
     let kind = scenario.sensor.kind;
     let mut config = Config::preset(kind);
     let pose = &scenario.sensor.pose;
@@ -166,7 +167,7 @@ pub fn scene_config(scenario: &Scenario, path: &[[f64; 2]], robot: &RobotModel) 
     config.ground.initial_plane = [plane.normal.x, plane.normal.y, plane.normal.z, plane.d];
     let grow = robot.footprint_radius_m() + 0.3;
     let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-    for p in path {
+    for p in &path {
         for k in 0..2 {
             lo[k] = lo[k].min(p[k] - grow);
             hi[k] = hi[k].max(p[k] + grow);
