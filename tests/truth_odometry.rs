@@ -261,6 +261,106 @@ fn odometry_in_another_frame_and_clock_is_aligned_and_scored_like_truth_csv() {
     );
 }
 
+/// The camera's tracks lag the robot by a few milliseconds only (the Cube's by ~12 ms: its 4.4 Hz
+/// frames are stamped at the middle of a 0.23 s scan, and the filter follows a 0.2 m/s robot from
+/// those), so against the camera's tracks the alignment recovers the clock and frame the odometry
+/// was written in within the issue's bar: 5 ms, 0.2°, 1 cm. The metrics against the aligned
+/// odometry equal those against the simulator's exact truth under the same alignment within 2 mm.
+/// Same alignment code as `eval --truth REC` (`startrack::eval::odometry::align_truth`), run on the
+/// library's in-memory tracks, since a camera run's frames are ~4 MB each on disk.
+#[test]
+fn camera_tracks_recover_the_written_frame_and_clock() {
+    use startrack::eval::odometry::{AlignOptions, align_truth};
+    use startrack::io::poses::Pose2;
+    use startrack::{Config, RobotModel, Sensor};
+
+    let mut scenario = Scenario::preset(Sensor::D435i, startrack::sim::Trajectory::turn());
+    // A third of the camera's 30 Hz keeps the test short; the filter lag grows with the frame
+    // interval, so 30 Hz only does better.
+    scenario.stereo.rate_hz = 10.0;
+    let robot = RobotModel::turtlebot4();
+    let run = startrack::experiment::run_simulated(
+        &scenario,
+        &Config::preset(Sensor::D435i),
+        &robot,
+        |_, _| {},
+    )
+    .unwrap();
+    let simulator = Simulator::new(&scenario).unwrap();
+    let (s, c) = (-YAW_DEG.to_radians()).sin_cos();
+    let odom_from_floor = |p: [f64; 2]| {
+        let q = [p[0] - SHIFT_M[0], p[1] - SHIFT_M[1]];
+        [c * q[0] - s * q[1], s * q[0] + c * q[1]]
+    };
+    let n = ((scenario.duration_s + 1.0) * ODOM_HZ) as usize;
+    let odometry: Vec<Pose2> = (0..=n)
+        .map(|k| {
+            let stamp_s = k as f64 / ODOM_HZ;
+            let t = simulator.truth(0, stamp_s - OFFSET_S, 0);
+            let o = odom_from_floor([t.x_m, t.y_m]);
+            Pose2 {
+                stamp_s,
+                x_m: o[0],
+                y_m: o[1],
+                heading_rad: Some(t.heading_rad - YAW_DEG.to_radians()),
+            }
+        })
+        .collect();
+    let options = AlignOptions::default();
+    let aligned = align_truth(&odometry, &run.tracks, &options, "odometry", 50).unwrap();
+    let r = &aligned.report;
+    let (yaw_deg, t_m) = (r.yaw_rad.to_degrees(), r.t_m);
+    // The exact truth as poses in the floor frame, under the same alignment.
+    let exact: Vec<Pose2> = run
+        .truth
+        .iter()
+        .map(|t| Pose2 {
+            stamp_s: t.stamp_s,
+            x_m: t.x_m,
+            y_m: t.y_m,
+            heading_rad: Some(t.heading_rad),
+        })
+        .collect();
+    let reference = align_truth(&exact, &run.tracks, &options, "truth", 50).unwrap();
+    // As `eval` does: the track rows the poses cover.
+    let eval = |truth: &[startrack::runfiles::TruthRow]| {
+        let covered: std::collections::HashSet<usize> = truth.iter().map(|t| t.frame).collect();
+        let mut tracks = run.tracks.clone();
+        tracks.retain(|r| covered.contains(&r.frame));
+        startrack::eval::evaluate(truth, &tracks, None, &robot, &Default::default())
+            .unwrap()
+            .position_rmse_m
+            .unwrap()
+    };
+    let (rmse_odom, rmse_exact) = (eval(&aligned.truth), eval(&reference.truth));
+    println!(
+        "camera: offset {:.4} s, yaw {yaw_deg:.3} deg, t ({:.4}, {:.4}) m; written {OFFSET_S} s, \
+         {YAW_DEG} deg, {SHIFT_M:?} m; the exact truth's own alignment: {:+.4} s, {:+.3} deg, \
+         ({:+.4}, {:+.4}) m; position RMSE {rmse_odom:.5} m vs {rmse_exact:.5} m",
+        r.time_offset_s,
+        t_m[0],
+        t_m[1],
+        reference.report.time_offset_s,
+        reference.report.yaw_rad.to_degrees(),
+        reference.report.t_m[0],
+        reference.report.t_m[1],
+    );
+    assert!(
+        (r.time_offset_s - OFFSET_S).abs() < 0.005,
+        "offset {}",
+        r.time_offset_s
+    );
+    assert!((yaw_deg - YAW_DEG).abs() < 0.2, "yaw {yaw_deg}");
+    assert!(
+        (t_m[0] - SHIFT_M[0]).hypot(t_m[1] - SHIFT_M[1]) < 0.01,
+        "{t_m:?}"
+    );
+    assert!(
+        (rmse_odom - rmse_exact).abs() < 0.002,
+        "{rmse_odom} vs {rmse_exact}"
+    );
+}
+
 #[test]
 fn windowed_alignment_reports_a_drift_of_one_percent() {
     let dir = tempfile::tempdir().unwrap();

@@ -311,12 +311,14 @@ pub struct TargetConfig {
     /// noise, each formula in `detect::limits`; a number in `ground.max_height_m`, or a
     /// `min_length_m` above 0, overrides the derived value).
     pub limits: LimitSource,
-    /// Score candidates also against the robot as the sensor sees it (`detect::views`: the box of
-    /// the robot's visible part from a few ranges and headings, at the fitted sensor height); the
-    /// cost is the least over those and the whole-robot prior. Default false (the paper: the whole
-    /// robot's box), also in the presets: it finds robots much taller than wide far more often, but
-    /// admits a robot-like cluster in a scene without one (`docs/presets.md`). Needs the prior from
-    /// the robot description (`features = "urdf"`).
+    /// Score candidates also against the robot as the sensor sees it from where the candidate
+    /// stands (`detect::views`: the cluster the detector would make of the robot's collision
+    /// primitives at the candidate's range and each of 12 headings, sampled at the sensor's
+    /// resolution, with its noise, γ2, the cap and DBSCAN; a candidate's three box edges must match a
+    /// view's within the sensor's noise and sampling); the cost is the lesser of that and the
+    /// whole-robot prior's. Needs the prior from the robot description (`features = "urdf"`);
+    /// default false (the paper: the whole robot's box). The presets' value and its measurements are
+    /// in `docs/presets.md`.
     pub views: bool,
     /// Clusters with fewer points are not candidates (default 1: the paper keeps every cluster).
     pub min_points: usize,

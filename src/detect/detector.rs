@@ -28,6 +28,7 @@ use super::features::{box_features, cost, prior_features};
 use super::ground::{GroundError, fit_ground_plane, height_above};
 use super::limits::Limits;
 use super::obb::fit_box;
+use super::views::{RANGE_STEP_M, ViewSetup, ViewTable};
 use super::{Candidate, Detection};
 use crate::cloud::PointCloud;
 use crate::config::Config;
@@ -135,6 +136,49 @@ pub struct FrameDetection {
     pub stats: DetectStats,
 }
 
+/// The view table of a detector (`target.views`): the robot rendered at the fitted sensor height with
+/// the detector's own steps, for ranges from the sensor's foot out to the operation area's farthest
+/// corner plus the robot's reach.
+fn view_table(
+    config: &Config,
+    robot: &RobotModel,
+    floor: &FloorFrame,
+    limits: &Limits,
+) -> ViewTable {
+    let (lo, hi) = (config.area.min_m, config.area.max_m);
+    let far_m = (0..8)
+        .map(|k| {
+            let corner = Vector3::new(
+                if k & 1 == 0 { lo[0] } else { hi[0] },
+                if k & 2 == 0 { lo[1] } else { hi[1] },
+                if k & 4 == 0 { lo[2] } else { hi[2] },
+            );
+            let q = floor.to_floor(&corner);
+            q.x.hypot(q.y)
+        })
+        .fold(0.0, f64::max);
+    let reach_m = robot.footprint_radius_m();
+    let setup = ViewSetup {
+        sensor: config.sensor.kind,
+        sensor_height_m: floor.sensor_height_m,
+        remove_m: config.ground.remove_m,
+        max_height_m: limits.max_height_m.unwrap_or(f64::INFINITY),
+        eps_m: config.cluster.eps_m,
+        min_points: config.cluster.min_points,
+        min_candidate_points: config.target.min_points,
+    };
+    ViewTable::new(
+        robot,
+        &setup,
+        RANGE_STEP_M,
+        far_m.min(MAX_VIEW_RANGE_M) + reach_m,
+    )
+}
+
+/// The farthest range the view table covers, in metres: beyond both sensors' working ranges
+/// (`src/sim/random.rs`, `RangeLimits`), and a bound on the table's size for a huge area.
+const MAX_VIEW_RANGE_M: f64 = 12.0;
+
 /// The grid cell of a floor-frame point, for cells of `size` metres.
 fn grid_cell(q: &[f64; 2], size: f64) -> [i64; 2] {
     [(q[0] / size).floor() as i64, (q[1] / size).floor() as i64]
@@ -146,8 +190,8 @@ pub struct Detector {
     plane: Plane,
     floor: FloorFrame,
     prior: Prior,
-    /// The features of the robot's visible part (`target.views`), empty without.
-    views: Vec<[f64; 7]>,
+    /// The robot as the sensor sees it at each range (`target.views`).
+    views: Option<ViewTable>,
     area: Area,
     remove_m: f64,
     /// The resolved height cap, cut test and minimum length.
@@ -189,16 +233,8 @@ impl Detector {
         let robot = robot_of(config)?;
         let prior = Prior::of(config, &robot);
         let limits = Limits::from_config(config, &robot);
-        let views = if config.target.views && prior.source != PriorSource::Config {
-            super::views::view_features(
-                &robot,
-                floor.sensor_height_m,
-                config.ground.remove_m,
-                limits.max_height_m.unwrap_or(f64::INFINITY),
-            )
-        } else {
-            Vec::new()
-        };
+        let views = (config.target.views && prior.source != PriorSource::Config)
+            .then(|| view_table(config, &robot, &floor, &limits));
         let dbscan = Dbscan::new(config.cluster.eps_m, config.cluster.min_points)?;
         // Cropped points lie in the area, so DBSCAN accepts every frame when it accepts the area.
         let area = Area::from_config(&config.area);
@@ -325,7 +361,7 @@ impl Detector {
                 obb,
                 points: points.len(),
                 features,
-                cost: self.cost_of(&features),
+                cost: self.cost_of(&features, &center_floor),
                 center_floor,
                 cut: self.is_cut(&center_floor) || self.continues_above_cap(points),
             };
@@ -380,16 +416,23 @@ impl Detector {
         2 * continuing > top
     }
 
-    /// J of a cluster's features: against the whole-robot prior, or the least over it and the
-    /// views of the robot (`target.views`).
-    fn cost_of(&self, features: &[f64; 7]) -> f64 {
+    /// J of a cluster's features: against the whole-robot prior, and with `target.views` the lesser
+    /// of that and the cost against the robot as the sensor sees it from the cluster's range
+    /// ([`ViewTable::cost`]). The whole-robot cost stays for what the views leave out: a robot cut
+    /// by the edge of the field of view or partly hidden shows a part of itself that no view of the
+    /// whole robot has, and the paper's cost often still takes it.
+    fn cost_of(&self, features: &[f64; 7], center_floor: &Vector3<f64>) -> f64 {
+        let whole = cost(features, &self.prior.features, &self.weights);
         self.views
-            .iter()
-            .map(|v| cost(features, v, &self.weights))
-            .fold(
-                cost(features, &self.prior.features, &self.weights),
-                f64::min,
-            )
+            .as_ref()
+            .and_then(|t| {
+                t.cost(
+                    features,
+                    center_floor.x.hypot(center_floor.y),
+                    &self.weights,
+                )
+            })
+            .map_or(whole, |v| v.min(whole))
     }
 
     /// The points (sensor frame) of candidate `i` of the last frame's [`FrameDetection::candidates`];

@@ -1,52 +1,290 @@
-//! The robot as the sensor sees it: the features of the box around the part of the robot a sensor
-//! at the fitted height sees from a few ranges and headings, for the detection cost.
+//! The robot as the sensor sees it from where a candidate stands: the features of the cluster the
+//! detector would make of the robot at that range, for the detection cost (`target.views`).
 //!
-//! The paper compares a candidate's box with the box around the whole robot. A sensor sees one side:
-//! a camera at the robot's height sees its front, so for a robot much taller or longer than it is
-//! wide the visible box differs from the whole one, mostly in the smallest edge, and the variance
-//! term of the cost (weight 100) alone can push the robot above γ3. Here the robot description's
-//! collision primitives are ray cast (`src/raycast.rs`) from a viewpoint at the sensor's height
-//! above the floor, at `RANGES_M` and `HEADINGS`, on an angular grid of `STEP_RAD`; the hits that
-//! survive ground removal (γ2) and the height cap are boxed as the detector boxes a cluster
-//! ([`fit_box`]). With `target.views = true` the cost of a candidate is the least over these views and
-//! the whole-robot prior. Occlusion between the robot's own primitives is exact (nearest hit);
-//! sensor noise is left out (it widens every box by about its σ, the same for the candidate).
+//! The paper compares a candidate's box with the box around the whole robot. A sensor sees one side,
+//! sampled at its own resolution and blurred by its own noise, and the detector clusters what it sees:
+//! a camera at the robot's height sees a tall robot's front only, so the smallest box edge is short
+//! and the variance term of the cost (weight 100) alone lifts J above γ3; a LiDAR at 4 m samples the
+//! TurtleBot 4's thin standoffs so sparsely that its upper deck forms a cluster of its own and the
+//! candidate is the lower body; depth noise at 2.5 m thickens every box along the ray by centimetres.
+//! None of that is the robot's box, and all of it follows from the robot description and the sensor.
+//!
+//! So, once per detector, [`ViewTable::new`] renders the robot alone on a table of ranges (the
+//! horizontal distance from the sensor's foot to the robot's centre, [`RANGE_STEP_M`] apart, over the
+//! ranges the operation area spans) and [`HEADINGS`] headings, each view as the detector would
+//! receive it:
+//!
+//! 1. **Sampling.** Rays from an eye at the fitted sensor height, on the sensor's angular grid
+//!    ([`SensorSampling`]: the Cube 1's 0.21° pulses × its line spacing, the D435i's pixel pitch
+//!    1/f), cast at the robot's collision primitives (`src/raycast.rs`; occlusion between the robot's
+//!    own parts is exact). Where the sensor's spacing on the robot would be finer than
+//!    [`MIN_SPACING_M`] (a camera within ~2 m) the view samples at that spacing and scales DBSCAN's
+//!    `min_points` by the ratio of the point densities, so a core point still means the same surface
+//!    density — the one approximation here, bounded to thin parts finer than 5 mm.
+//! 2. **Noise.** Each hit moves along its ray by N(0, σ(range)), σ the sensor's range noise
+//!    ([`super::limits::sensor_sigma_m`], the figures of `docs/sensors.md` and the simulator), drawn
+//!    from a fixed seed, so the table is the same on every run.
+//! 3. **The detector's own steps.** Points within γ2 of the floor or above the height cap are
+//!    dropped; DBSCAN with the configured ε and (scaled) min_points clusters the rest; the largest
+//!    cluster — the one holding most of the robot, which the tracker follows — is boxed by
+//!    [`fit_box`] and its seven features kept. Views whose largest cluster has fewer than
+//!    `target.min_points` points are left out.
+//!
+//! [`ViewTable::cost`] scores a candidate at horizontal range r against the view of each heading,
+//! its features interpolated linearly between the two table ranges around r, and takes the least:
+//! the robot at an unknown heading. Against a view, the cost is the paper's J plus the **edge
+//! excess** ([`edge_excess`]): each box edge farther from the view's than the sensor's noise and
+//! sampling at r explain ([`edge_tolerance_m`]) adds its excess in tolerances. Without it the paper's
+//! weights (0.5 per metre of edge, 100 per m² of variance) take a flat strip whose edge variance
+//! happens to equal a view's for the robot; with it, a cluster is robot-like only if its three edges
+//! are the robot's as seen from there, and J then ranks the robot-like ones as in the paper. The
+//! detector takes the lesser of this and the whole-robot cost (`Detector`'s `cost_of`), since a
+//! robot cut by the edge of the field of view or partly hidden is in no view of the whole robot.
+//!
+//! What is left out: the Cube's scan smear of a moving robot (the up and down lines that cover it are
+//! ~0.1 s apart: 3 cm at 0.3 m/s, along the motion), the camera's flying pixels and holes, dropouts,
+//! and the sensor's pitch (a uniform azimuth/elevation grid about the line of sight stands for the
+//! image grid). Each changes a box edge by at most a few centimetres.
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 
-use super::features::box_features;
+use super::dbscan::Dbscan;
+use super::features::{box_features, cost};
+use super::limits::{K_SIGMA, sensor_sigma_m};
 use super::obb::fit_box;
+use crate::config::Sensor;
 use crate::raycast::{Primitive, Ray, nearest_hit};
 use crate::robot::{RobotModel, Shape};
 
-/// Ranges of the viewpoint from the robot's centre, in metres (the operation areas' span).
-pub const RANGES_M: [f64; 2] = [1.5, 2.5];
-/// Robot headings relative to the line of sight: 0°, 30°, …, 150° (a robot's views repeat, up to
-/// mirror images the box cannot tell apart, after 180°).
-pub const HEADINGS: usize = 6;
-/// Angular step of the ray grid, in radians (about 1 cm at 2 m: denser than either sensor).
-pub const STEP_RAD: f64 = 0.005;
+/// Robot headings relative to the line of sight: 0°, 15°, …, 165° (a robot's box repeats, up to a
+/// mirror image it cannot tell apart, after 180°).
+pub const HEADINGS: usize = 12;
+/// Spacing of the table's ranges, in metres (the box of a view changes by well under a centimetre
+/// per 0.25 m of range beyond 1 m).
+pub const RANGE_STEP_M: f64 = 0.25;
+/// The finest spacing a view samples the robot at, in metres (see the module docs).
+pub const MIN_SPACING_M: f64 = 0.005;
+/// Seed of the views' noise draws: any fixed value, so the table is the same on every run.
+const NOISE_SEED: u64 = 0x5eed_0f_7ab1e;
 
-/// The features of the robot's visible part from each view, for a sensor `sensor_height_m` above the
-/// floor; points at most `remove_m` above the floor or above `max_height_m` are dropped as the
-/// detector drops them. Views where fewer than 10 points survive are left out.
-pub fn view_features(
-    robot: &RobotModel,
-    sensor_height_m: f64,
-    remove_m: f64,
-    max_height_m: f64,
-) -> Vec<[f64; 7]> {
-    let mut out = Vec::new();
-    let mut primitives = Vec::new();
-    let mut points: Vec<[f32; 3]> = Vec::new();
-    for k in 0..HEADINGS {
-        let yaw = std::f64::consts::PI * k as f64 / HEADINGS as f64;
+/// How a sensor samples its field of view: the angular steps between neighbouring rays.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SensorSampling {
+    /// Between neighbouring rays in azimuth, in radians.
+    pub azimuth_step_rad: f64,
+    /// Between neighbouring rays in elevation, in radians.
+    pub elevation_step_rad: f64,
+}
+
+impl SensorSampling {
+    /// The sampling of a sensor kind (`docs/sensors.md`):
+    /// - Cube 1: pulses 0.21° apart along a line; 295 lines/s at 4.4 Hz are 67 lines per frame over
+    ///   the ±14.8° of the eye's centre, interleaved up and down, so 29.6° / 67 = 0.44° apart.
+    /// - D435i: one pixel, 1/f with f = 425 px at 848 × 480 (2.35 mrad).
+    pub fn of(sensor: Sensor) -> Self {
+        match sensor {
+            Sensor::Cube1 => Self {
+                azimuth_step_rad: 0.21_f64.to_radians(),
+                elevation_step_rad: (29.6_f64 / 67.0).to_radians(),
+            },
+            Sensor::D435i => {
+                let step = 1.0 / super::limits::D435I_FOCAL_PX;
+                Self {
+                    azimuth_step_rad: step,
+                    elevation_step_rad: step,
+                }
+            }
+        }
+    }
+}
+
+/// What a view is rendered with: the sensor, its height above the floor, and the detector's steps.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ViewSetup {
+    pub sensor: Sensor,
+    pub sensor_height_m: f64,
+    /// γ2: points at most this far from the floor are dropped.
+    pub remove_m: f64,
+    /// The height cap (infinite without one).
+    pub max_height_m: f64,
+    pub eps_m: f64,
+    pub min_points: usize,
+    /// `target.min_points`: a view whose largest cluster is smaller is left out.
+    pub min_candidate_points: usize,
+}
+
+/// The features of the robot's views on a table of ranges × [`HEADINGS`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct ViewTable {
+    sensor: Sensor,
+    /// The first range of the table, in metres.
+    first_range_m: f64,
+    /// Per range (`first_range_m + i · RANGE_STEP_M`), per heading: the view's features, if any.
+    views: Vec<[Option<[f64; 7]>; HEADINGS]>,
+}
+
+impl ViewTable {
+    /// Renders the views of `robot` for ranges from `near_m` to `far_m` (horizontal, sensor foot to
+    /// robot centre; widened to whole steps), as the module docs describe.
+    pub fn new(robot: &RobotModel, setup: &ViewSetup, near_m: f64, far_m: f64) -> Self {
+        let first = (near_m.max(RANGE_STEP_M) / RANGE_STEP_M).floor() * RANGE_STEP_M;
+        let count = (((far_m - first) / RANGE_STEP_M).ceil().max(0.0) as usize) + 1;
+        // Ranges render in parallel, each from its own seed, so the table does not depend on the
+        // thread count.
+        let views = (0..count)
+            .into_par_iter()
+            .map(|i| {
+                let range_m = first + i as f64 * RANGE_STEP_M;
+                let mut rng = ChaCha8Rng::seed_from_u64(NOISE_SEED ^ i as u64);
+                let mut renderer = Renderer::new(setup);
+                std::array::from_fn(|k| {
+                    let yaw = std::f64::consts::PI * k as f64 / HEADINGS as f64;
+                    renderer.features(robot, yaw, range_m, &mut rng)
+                })
+            })
+            .collect();
+        Self {
+            sensor: setup.sensor,
+            first_range_m: first,
+            views,
+        }
+    }
+
+    /// The ranges the table covers, in metres.
+    pub fn range_span_m(&self) -> (f64, f64) {
+        let last = self.first_range_m + (self.views.len().max(1) - 1) as f64 * RANGE_STEP_M;
+        (self.first_range_m, last)
+    }
+
+    /// The views' features at table range index `i` (one entry per heading, `None` where the view
+    /// was left out).
+    pub fn at(&self, i: usize) -> Option<&[Option<[f64; 7]>; HEADINGS]> {
+        self.views.get(i)
+    }
+
+    /// The least cost of `features` over the headings' views at horizontal range `range_m`
+    /// (features interpolated between the two table ranges around it), each the paper's J against
+    /// the view plus its edge excess ([`edge_excess`]); `None` outside the table or where no heading
+    /// has a view at both ranges.
+    pub fn cost(&self, features: &[f64; 7], range_m: f64, weights: &[f64; 7]) -> Option<f64> {
+        let x = (range_m - self.first_range_m) / RANGE_STEP_M;
+        if !(x >= 0.0) || x > (self.views.len() - 1) as f64 {
+            return None;
+        }
+        let i = (x.floor() as usize).min(self.views.len().saturating_sub(2));
+        let t = x - i as f64;
+        let far = self.views.get(i + 1).unwrap_or(&self.views[i]);
+        let views: [Option<[f64; 7]>; HEADINGS] = std::array::from_fn(|k| {
+            let (a, b) = (self.views[i][k].as_ref()?, far[k].as_ref()?);
+            Some(std::array::from_fn(|j| a[j] + t * (b[j] - a[j])))
+        });
+        let tol_m = edge_tolerance_m(self.sensor, range_m);
+        (0..HEADINGS)
+            .filter_map(|k| {
+                let view = views[k].as_ref()?;
+                let neighbours = [
+                    views[(k + HEADINGS - 1) % HEADINGS]
+                        .as_ref()
+                        .unwrap_or(view),
+                    views[(k + 1) % HEADINGS].as_ref().unwrap_or(view),
+                ];
+                Some(cost(features, view, weights) + edge_excess(features, view, neighbours, tol_m))
+            })
+            .reduce(f64::min)
+    }
+}
+
+/// How far a box edge of the robot's cluster may lie from the view's, in metres, from the sensor's
+/// noise and sampling at horizontal range `range_m`: k·σ (the extreme noise draws that set a box's
+/// extent differ from the view's by a fraction of σ; k = [`K_SIGMA`] covers them with margin) plus two
+/// ray spacings (a box end can fall anywhere between two rays, at either end).
+pub fn edge_tolerance_m(sensor: Sensor, range_m: f64) -> f64 {
+    let s = SensorSampling::of(sensor);
+    let spacing = s.azimuth_step_rad.max(s.elevation_step_rad) * range_m;
+    K_SIGMA * sensor_sigma_m(sensor, range_m) + 2.0 * spacing
+}
+
+/// The edges' excess over the view: for each box edge l_i of the candidate, how many tolerances
+/// beyond the first it lies outside the span of the view's edge and the midpoints towards the two
+/// neighbouring headings' (the robot's true heading lies between table headings), summed:
+/// Σ_i max(0, dist(l_i, span_i) / tol − 1). Zero for the robot within its noise and sampling; a flat
+/// strip the paper's weights would take for a robot (0.37 × 0.08 × 0.03 m against a 0.58 × 0.33 ×
+/// 0.22 m view: J 0.9, the variances alike) pays ~4 for its second edge alone.
+fn edge_excess(
+    features: &[f64; 7],
+    view: &[f64; 7],
+    neighbours: [&[f64; 7]; 2],
+    tol_m: f64,
+) -> f64 {
+    (0..3)
+        .map(|i| {
+            let mids = neighbours.map(|n| (n[i] + view[i]) / 2.0);
+            let lo = view[i].min(mids[0]).min(mids[1]);
+            let hi = view[i].max(mids[0]).max(mids[1]);
+            let dist = (lo - features[i]).max(features[i] - hi).max(0.0);
+            (dist / tol_m - 1.0).max(0.0)
+        })
+        .sum()
+}
+
+/// The buffers and settings one view is rendered with.
+struct Renderer {
+    setup: ViewSetup,
+    sampling: SensorSampling,
+    primitives: Vec<Primitive>,
+    points: Vec<[f32; 3]>,
+    largest: Vec<[f32; 3]>,
+}
+
+impl Renderer {
+    fn new(setup: &ViewSetup) -> Self {
+        Self {
+            setup: *setup,
+            sampling: SensorSampling::of(setup.sensor),
+            primitives: Vec::new(),
+            points: Vec::new(),
+            largest: Vec::new(),
+        }
+    }
+
+    /// The features of the largest cluster of the robot at heading `yaw` and horizontal range
+    /// `range_m` (steps 1–3 of the module docs), `None` when it is too small.
+    fn features(
+        &mut self,
+        robot: &RobotModel,
+        yaw: f64,
+        range_m: f64,
+        rng: &mut ChaCha8Rng,
+    ) -> Option<[f64; 7]> {
+        let density = self.sample(robot, yaw, range_m, rng);
+        let min_points = ((self.setup.min_points as f64 * density).round() as usize).max(2);
+        let mut dbscan = Dbscan::new(self.setup.eps_m, min_points).ok()?;
+        let clusters = dbscan.cluster(&self.points).ok()?;
+        let largest = (0..clusters).max_by_key(|&k| dbscan.members(k).len())?;
+        self.largest.clear();
+        let points = &self.points;
+        self.largest
+            .extend(dbscan.members(largest).iter().map(|&i| points[i as usize]));
+        let min_candidate = (self.setup.min_candidate_points as f64 * density).round() as usize;
+        if self.largest.len() < min_candidate.max(10) {
+            return None;
+        }
+        fit_box(&self.largest).map(|obb| box_features(obb.edges_m))
+    }
+
+    /// Fills `points` with the noisy, ground-removed and capped hits of the robot at `yaw` seen from
+    /// `range_m`, in a frame with the robot's base at the origin; returns the ratio of the view's
+    /// point density to the sensor's (1 unless the view samples coarser, see [`MIN_SPACING_M`]).
+    fn sample(&mut self, robot: &RobotModel, yaw: f64, range_m: f64, rng: &mut ChaCha8Rng) -> f64 {
         let floor_from_base = Isometry3::from_parts(
             Translation3::identity(),
             UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw),
         );
-        primitives.clear();
-        primitives.extend(robot.collisions.iter().map(|c| {
+        self.primitives.clear();
+        self.primitives.extend(robot.collisions.iter().map(|c| {
             let pose = floor_from_base * c.pose;
             match c.shape {
                 Shape::Box { size_m } => Primitive::oriented_box(&pose, size_m),
@@ -56,54 +294,109 @@ pub fn view_features(
                 Shape::Sphere { radius_m } => Primitive::sphere(&pose, radius_m),
             }
         }));
-        for &range_m in &RANGES_M {
-            points.clear();
-            let eye = Vector3::new(-range_m, 0.0, sensor_height_m);
-            // The robot fits in a sphere of its box diagonal about its centre.
-            let reach_m = robot.box_edges().iter().map(|e| e * e).sum::<f64>().sqrt();
-            let half_angle = (reach_m / range_m).atan().min(1.4);
-            let steps = (half_angle / STEP_RAD).ceil() as i64;
-            // Rays fan out about the line from the eye to the robot's mid-height.
-            let toward = Vector3::new(0.0, 0.0, robot.height_m() / 2.0) - eye;
-            let base_el = toward.z.atan2(toward.x.hypot(toward.y));
-            for i in -steps..=steps {
-                for j in -steps..=steps {
-                    let (az, el) = (i as f64 * STEP_RAD, j as f64 * STEP_RAD);
-                    let dir = Vector3::new(
-                        (base_el + el).cos() * az.cos(),
-                        (base_el + el).cos() * az.sin(),
-                        (base_el + el).sin(),
-                    );
-                    let ray = Ray { origin: eye, dir };
-                    let Some((t, _)) = nearest_hit(&ray, &primitives) else {
-                        continue;
-                    };
-                    let p = ray.at(t);
-                    if p.z > remove_m && p.z <= max_height_m {
-                        points.push([p.x as f32, p.y as f32, p.z as f32]);
-                    }
+        let eye = Vector3::new(-range_m, 0.0, self.setup.sensor_height_m);
+        let (az_lo, az_hi, el_lo, el_hi) = angular_bounds(robot, &floor_from_base, &eye);
+        let coarsest = MIN_SPACING_M / range_m;
+        let az_step = self.sampling.azimuth_step_rad.max(coarsest);
+        let el_step = self.sampling.elevation_step_rad.max(coarsest);
+        let density = (self.sampling.azimuth_step_rad / az_step)
+            * (self.sampling.elevation_step_rad / el_step);
+        self.points.clear();
+        let sigma = sensor_sigma_m(self.setup.sensor, range_m);
+        let (n_az, n_el) = (
+            ((az_hi - az_lo) / az_step).ceil() as i64,
+            ((el_hi - el_lo) / el_step).ceil() as i64,
+        );
+        for j in 0..=n_el {
+            let el = el_lo + j as f64 * el_step;
+            for i in 0..=n_az {
+                let az = az_lo + i as f64 * az_step;
+                let dir = Vector3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin());
+                let ray = Ray { origin: eye, dir };
+                let Some((t, _)) = nearest_hit(&ray, &self.primitives) else {
+                    continue;
+                };
+                let noise = standard_normal(rng);
+                let p = ray.at(t + sigma * noise);
+                if p.z > self.setup.remove_m && p.z <= self.setup.max_height_m {
+                    self.points.push([p.x as f32, p.y as f32, p.z as f32]);
                 }
             }
-            if points.len() >= 10
-                && let Some(obb) = fit_box(&points)
-            {
-                out.push(box_features(obb.edges_m));
-            }
         }
+        density
     }
-    out
+}
+
+/// One N(0, 1) draw (Box–Muller).
+fn standard_normal(rng: &mut ChaCha8Rng) -> f64 {
+    let u: f64 = 1.0 - rng.random::<f64>();
+    let v: f64 = rng.random();
+    (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+}
+
+/// The azimuth and elevation span (radians, about +x from `eye`) of the robot's bounding box posed
+/// by `floor_from_base`: the corners' directions, so every ray that can hit the robot lies inside.
+fn angular_bounds(
+    robot: &RobotModel,
+    floor_from_base: &Isometry3<f64>,
+    eye: &Vector3<f64>,
+) -> (f64, f64, f64, f64) {
+    let (lo, hi) = robot.bounds();
+    let mut b = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
+    for k in 0..8 {
+        let corner = Vector3::new(
+            if k & 1 == 0 { lo.x } else { hi.x },
+            if k & 2 == 0 { lo.y } else { hi.y },
+            if k & 4 == 0 { lo.z } else { hi.z },
+        );
+        let d = floor_from_base.transform_point(&corner.into()).coords - eye;
+        let az = d.y.atan2(d.x);
+        let el = d.z.atan2(d.x.hypot(d.y));
+        b = (b.0.min(az), b.1.max(az), b.2.min(el), b.3.max(el));
+    }
+    b
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
+    fn setup(sensor: Sensor, height_m: f64) -> ViewSetup {
+        ViewSetup {
+            sensor,
+            sensor_height_m: height_m,
+            remove_m: 0.02,
+            max_height_m: 0.42,
+            eps_m: 0.03,
+            min_points: 30,
+            min_candidate_points: 50,
+        }
+    }
+
     #[test]
-    fn a_camera_at_bumper_height_sees_the_front_of_the_turtlebot() {
-        let robot = RobotModel::turtlebot4();
-        let views = view_features(&robot, 0.5, 0.02, 0.42);
-        assert_eq!(views.len(), HEADINGS * RANGES_M.len());
+    fn a_camera_below_a_tall_robots_top_sees_its_front_only() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("assets")
+            .join("turtlebot4_payload.urdf");
+        let robot = RobotModel::from_urdf_file(&path).unwrap();
+        let s = ViewSetup {
+            max_height_m: 0.7,
+            ..setup(Sensor::D435i, 0.5)
+        };
+        // At 1 m the depth noise (σ 3.8 mm) widens a box by a few centimetres only.
+        let table = ViewTable::new(&robot, &s, 1.0, 1.25);
+        assert_eq!(table.range_span_m(), (1.0, 1.25));
         let edges = robot.box_edges();
+        let views: Vec<_> = (0..2)
+            .flat_map(|i| table.at(i).unwrap())
+            .flatten()
+            .collect();
+        assert_eq!(views.len(), 2 * HEADINGS);
         // The far side is hidden: every box is shallower than the whole robot's (its axes follow
         // the visible points, as a cluster's do, so l1 may run diagonally), some by far.
         for f in &views {
@@ -113,8 +406,49 @@ mod tests {
     }
 
     #[test]
+    fn a_view_costs_nothing_against_itself_and_the_table_is_reproducible() {
+        let robot = RobotModel::turtlebot4();
+        let s = setup(Sensor::D435i, 0.5);
+        let table = ViewTable::new(&robot, &s, 1.0, 2.0);
+        assert_eq!(table, ViewTable::new(&robot, &s, 1.0, 2.0));
+        let w = [0.5, 0.5, 0.5, 100.0, 2.0, 1.0, 1.0];
+        let f = table.at(2).unwrap()[3].unwrap();
+        assert!(table.cost(&f, 1.5, &w).unwrap().abs() < 1e-12);
+        // Outside the table there is no view to compare with.
+        assert_eq!(table.cost(&f, 0.9, &w), None);
+        assert_eq!(table.cost(&f, 2.01, &w), None);
+    }
+
+    #[test]
     fn a_robot_above_the_cap_or_out_of_sight_has_no_view() {
         let robot = RobotModel::turtlebot4();
-        assert!(view_features(&robot, 0.5, 0.02, 0.01).is_empty());
+        let s = ViewSetup {
+            max_height_m: 0.01,
+            ..setup(Sensor::D435i, 0.5)
+        };
+        let table = ViewTable::new(&robot, &s, 1.5, 1.5);
+        assert!(table.at(0).unwrap().iter().all(Option::is_none));
+        assert_eq!(table.cost(&[0.0; 7], 1.5, &[1.0; 7]), None);
+    }
+
+    #[test]
+    fn the_cube_at_range_sees_the_turtlebots_lower_body_as_its_own_cluster() {
+        // The standoffs (12 mm across) between the TurtleBot 4's body and its top plate get one
+        // pulse column at best beyond a few metres, so the plate separates and the robot's
+        // largest cluster is the body: lower than the whole robot.
+        let robot = RobotModel::turtlebot4();
+        let s = ViewSetup {
+            eps_m: 0.06,
+            min_points: 8,
+            min_candidate_points: 10,
+            max_height_m: 0.39,
+            remove_m: 0.05,
+            ..setup(Sensor::Cube1, 1.6)
+        };
+        let table = ViewTable::new(&robot, &s, 2.0, 4.5);
+        let near = table.at(0).unwrap().iter().flatten().next().unwrap();
+        let far = table.at(10).unwrap().iter().flatten().next().unwrap();
+        eprintln!("near {near:?}\nfar {far:?}");
+        assert!(far[2] < near[2] - 0.05, "near {near:?} far {far:?}");
     }
 }
