@@ -23,6 +23,7 @@ fn run(frames: usize) -> (Vec<TruthRow>, Vec<TrackRow>, Vec<DetectionRow>) {
                 vx_mps: 0.2,
                 vy_mps: 0.1 * t.cos(),
                 visible_points: 500,
+                robot_id: 0,
             }
         })
         .collect();

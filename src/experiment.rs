@@ -52,7 +52,9 @@ pub struct SimulatedRun {
 }
 
 /// Simulates `scenario` and runs it through a [`Pipeline`] with `config`, the tracker's prior from
-/// `robot`; `on_frame` sees every frame's output with its truth (for logging or figures).
+/// `robot`; `on_frame` sees every frame's output with its truth (robot 0's, with several robots;
+/// for logging or figures). With several robots the truth has a row per robot per frame, the tracks
+/// a row per reported track (`target.max_robots`), and the metrics carry `Metrics::mot`.
 ///
 /// ```
 /// use startrack::{Config, RobotModel, Sensor, experiment, sim};
@@ -82,14 +84,14 @@ pub fn run_simulated(
     {
         let mut tracks = TracksWriter::new(&mut tracks_csv, config.tracker.test_angles)?;
         let mut detections = DetectionsWriter::new(&mut detections_csv, Path::new("memory"))?;
-        for (frame, row) in sim::run(scenario)? {
+        for (frame, rows) in sim::run_all(scenario)? {
             let out = pipeline.step(&frame, &mut ())?;
-            if let Some(track) = &out.track {
+            for track in out.track_rows() {
                 tracks.write(track)?;
             }
             detections.write_row(out.index, out.stamp_s, out.robot_candidate())?;
-            on_frame(&out, &row);
-            truth.push(row);
+            on_frame(&out, &rows[0]);
+            truth.extend(rows);
         }
         tracks.flush()?;
         detections.finish()?;
@@ -145,8 +147,27 @@ pub fn run_random_scene(
     seed: u64,
     on_frame: impl FnMut(&FrameOutput, &TruthRow),
 ) -> Result<(sim::RandomScene, SceneRun), ExperimentError> {
-    let scene = sim::random_scene(sensor, seed)?;
+    run_random_scene_with(sensor, seed, 1, on_frame)
+}
+
+/// [`run_random_scene`] with `robots` robots: with 2 or 3, the scene's path is replaced by crossing
+/// paths ([`sim::with_crossing_robots`], drawn from the same seed), the configuration's area is
+/// drawn around all of them and `target.max_robots` is `robots`; the metrics then carry
+/// `Metrics::mot` (its ID switches are bench-scenes' column). The per-run bars are robot 0's
+/// confirmation and the pooled RMSE and false detections.
+pub fn run_random_scene_with(
+    sensor: crate::config::Sensor,
+    seed: u64,
+    robots: usize,
+    on_frame: impl FnMut(&FrameOutput, &TruthRow),
+) -> Result<(sim::RandomScene, SceneRun), ExperimentError> {
+    let mut scene = sim::random_scene(sensor, seed)?;
     let robot = scene.scenario.robot.model()?;
+    if robots > 1 {
+        scene.scenario = sim::with_crossing_robots(scene.scenario, None, robots, seed)?;
+        scene.config = sim::scene_config(&scene.scenario, &robot);
+        scene.config.target.max_robots = robots;
+    }
     let run = run_simulated(&scene.scenario, &scene.config, &robot, on_frame)?;
     let visible_s = run
         .truth

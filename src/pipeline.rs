@@ -69,6 +69,12 @@ pub struct FrameOutput {
     pub track: Option<TrackOutput>,
     /// The reported robot's track id.
     pub track_id: Option<u64>,
+    /// Every reported track after this frame, in rank order, each with its id (`target.max_robots`
+    /// of them at most; the first is `track`). Empty for a detection-only pipeline or without a
+    /// confirmed track.
+    pub reported: Vec<TrackOutput>,
+    /// Per entry of `reported`: its candidate this frame, if any.
+    pub reported_candidates: Vec<Option<usize>>,
 }
 
 impl FrameOutput {
@@ -77,13 +83,23 @@ impl FrameOutput {
         self.robot.map(|i| &self.detection.candidates[i])
     }
 
+    /// The frame's tracks.csv rows: one per reported track when several are reported, else the
+    /// reported robot's row (its `none` row without a track); empty for a detection-only pipeline.
+    pub fn track_rows(&self) -> Vec<&TrackOutput> {
+        if self.reported.len() > 1 {
+            self.reported.iter().collect()
+        } else {
+            self.track.iter().collect()
+        }
+    }
+
     /// What became of each candidate (for `candidates.csv`).
     pub fn fates(&self, max_cost: f64) -> Vec<CandidateFate> {
         (0..self.detection.candidates.len())
             .map(|i| CandidateFate {
                 offered: self.detection.candidates[i].may_be_robot(max_cost),
                 track_id: self.associations[i],
-                robot: self.robot == Some(i),
+                robot: self.robot == Some(i) || self.reported_candidates.contains(&Some(i)),
             })
             .collect()
     }
@@ -129,7 +145,10 @@ impl Pipeline {
     /// Detection and tracking with `config`; `robot` gives the tracker its prior extent.
     pub fn new(config: &Config, robot: &RobotModel) -> Result<Self, TrackError> {
         Ok(Self {
-            tracker: Some(TrackManager::new(&config.tracker, robot)?),
+            tracker: Some(
+                TrackManager::new(&config.tracker, robot)?
+                    .with_max_robots(config.target.max_robots),
+            ),
             ..Self::detect_only(config)
         })
     }
@@ -197,6 +216,8 @@ impl Pipeline {
             contour: Contour::default(),
             track: None,
             track_id: None,
+            reported: Vec::new(),
+            reported_candidates: Vec::new(),
         };
         if let Some(manager) = &mut self.tracker {
             let max_cost = self.config.target.max_cost;
@@ -227,6 +248,10 @@ impl Pipeline {
             output.contour = managed.contour;
             output.track = Some(managed.track);
             output.track_id = managed.reported_id;
+            for r in managed.reported {
+                output.reported_candidates.push(r.offer.map(|k| offered[k]));
+                output.reported.push(r.track);
+            }
         }
         clock.stage_done(Stage::Track);
         self.frames += 1;

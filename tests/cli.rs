@@ -77,7 +77,8 @@ fn simulate_track_and_evaluate_a_cube_run() {
     assert_eq!(detections.len(), frames + 1);
     let tracks = csv_rows(&out.join("tracks.csv"));
     assert_eq!(&tracks[0][..4], ["frame", "stamp_s", "status", "x_m"]);
-    assert_eq!(tracks[0].last().unwrap(), "r9_m");
+    // The radii, then the track's id (added after them: docs/design.md, "Files the tool writes").
+    assert_eq!(tracks[0][tracks[0].len() - 2..], ["r9_m", "track_id"]);
     assert_eq!(tracks.len(), frames + 1);
 
     let summary: serde_json::Value =

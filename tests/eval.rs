@@ -30,6 +30,7 @@ fn circle_truth(frames: usize) -> Vec<TruthRow> {
                 vx_mps: -0.2 * a.sin(),
                 vy_mps: 0.2 * a.cos(),
                 visible_points: 200,
+                robot_id: 0,
             }
         })
         .collect()
@@ -60,6 +61,7 @@ fn perfect_track(t: &TruthRow, robot: &RobotModel, p: [f64; 3]) -> TrackRow {
         radii_m: (0..N_RADII)
             .map(|i| shape::radius_along(&fp, TAU * i as f64 / N_RADII as f64).unwrap())
             .collect(),
+        track_id: None,
     }
 }
 
@@ -166,6 +168,7 @@ fn iou_of_offset_discs_matches_the_lens_area() {
         vx_mps: 0.0,
         vy_mps: 0.0,
         visible_points: 100,
+        robot_id: 0,
     }];
     let mut track = TrackRow::none(0, 0.0);
     track.status = TrackStatus::Coasting;

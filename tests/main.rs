@@ -13,6 +13,7 @@ mod io_cube_csv;
 mod io_pcl;
 mod layers;
 mod mcap_lies;
+mod multi_robot;
 mod quality;
 mod robots;
 mod sim;

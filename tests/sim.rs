@@ -500,6 +500,81 @@ fn cube_pulses_see_the_robot_at_their_own_time() {
     assert!((0.02..0.05).contains(&smear), "{smear}");
 }
 
+/// Two robots, one partly behind the other as the camera and the LiDAR see them: casting them per
+/// frame gives the points of a full cast of the scene with both in it (each ray sees the nearest),
+/// and each robot's points carry its own label until the simulator counts them.
+#[test]
+fn two_robots_hide_each_other_as_a_full_cast_does() {
+    use startrack::internals::sim::noise::NoiseKey;
+    use startrack::internals::sim::robot::{FloorPose, RobotShape};
+    use startrack::internals::sim::stereo::StereoSim;
+    use startrack::sim::Segment;
+    let shape = RobotShape::new(&startrack::RobotModel::turtlebot4());
+    let key = NoiseKey { seed: 5 };
+    let cam = preset(Sensor::D435i, "straight");
+    let world_from_cam = cam.sensor.pose.world_from_sensor(Sensor::D435i);
+    let scene = cam.scene.primitives();
+    // The camera is at (0, −0.2): robot 1 stands 0.6 m behind robot 0 and 0.15 m aside.
+    let near = FloorPose {
+        x_m: 1.4,
+        y_m: -0.2,
+        yaw_rad: 0.3,
+    };
+    let far = FloorPose {
+        x_m: 2.0,
+        y_m: -0.05,
+        yaw_rad: -1.0,
+    };
+    let robots = [shape.pose(&near), shape.pose(&far)];
+    let mut all = scene.clone();
+    for r in &robots {
+        all.extend_from_slice(&r.primitives);
+    }
+    let fast = StereoSim::new(cam.stereo.clone(), world_from_cam, &scene);
+    let brute = StereoSim::new(cam.stereo.clone(), world_from_cam, &all);
+    let a = fast.frame(4, &robots, &key);
+    let b = brute.frame(4, &[], &key);
+    assert_eq!(a.points, b.points);
+    let count = |cloud: &startrack::PointCloud, label: u8| {
+        cloud
+            .labels
+            .as_ref()
+            .unwrap()
+            .iter()
+            .filter(|&&l| l == label)
+            .count()
+    };
+    let (n0, n1) = (count(&a, 1), count(&a, 2));
+    // Robot 1 is seen beside robot 0, fewer of its points than if it stood alone.
+    let alone = count(&fast.frame(4, &robots[1..], &key), 1);
+    assert!(n0 > 1000 && n1 > 100 && n1 < alone, "{n0} {n1} {alone}");
+
+    // The Cube: two robots standing still, the far one behind the near one as the LiDAR sees it.
+    let mut cube = preset(Sensor::Cube1, "straight");
+    let base = cube.trajectory.clone();
+    let still = |x: f64, y: f64| Trajectory {
+        start_m: [x, y],
+        segments: vec![Segment::Straight { length_m: 0.0 }],
+        ..base.clone()
+    };
+    cube.trajectory = still(2.0, 0.2);
+    let other = still(2.6, 0.35);
+    let world_from_cube = cube.sensor.pose.world_from_sensor(Sensor::Cube1);
+    let mut all = scene.clone();
+    for t in [&cube.trajectory, &other] {
+        all.extend_from_slice(&shape.pose(&t.state_at(0.0).pose).primitives);
+    }
+    let lidar = |prims: &[startrack::internals::raycast::Primitive]| {
+        startrack::internals::sim::lidar::LidarSim::new(cube.lidar.clone(), world_from_cube, prims)
+    };
+    let a = lidar(&scene).frame(1, 0.0, &shape, &[&cube.trajectory, &other], &key);
+    let b = lidar(&all).frame(1, 0.0, &shape, &[], &key);
+    assert_eq!(a.points, b.points);
+    let (n0, n1) = (count(&a, 1), count(&a, 2));
+    let alone = count(&lidar(&scene).frame(1, 0.0, &shape, &[&other], &key), 1);
+    assert!(n0 > 300 && n1 > 20 && n1 < alone, "{n0} {n1} {alone}");
+}
+
 #[test]
 fn culled_robot_recast_equals_a_full_cast_of_scene_and_robot() {
     use startrack::internals::sim::noise::NoiseKey;
@@ -519,8 +594,8 @@ fn culled_robot_recast_equals_a_full_cast_of_scene_and_robot() {
         let mut all = scene.clone();
         all.extend_from_slice(&robot.primitives);
         let brute = StereoSim::new(cam.stereo.clone(), world_from_cam, &all);
-        let a = fast.frame(7, Some(&robot), &key);
-        let b = brute.frame(7, None, &key);
+        let a = fast.frame(7, std::slice::from_ref(&robot), &key);
+        let b = brute.frame(7, &[], &key);
         assert_eq!(a.points, b.points, "t {t}");
         assert!(
             a.labels
@@ -547,8 +622,8 @@ fn culled_robot_recast_equals_a_full_cast_of_scene_and_robot() {
     all.extend_from_slice(&robot.primitives);
     let brute =
         startrack::internals::sim::lidar::LidarSim::new(cube.lidar.clone(), world_from_cube, &all);
-    let a = fast.frame(2, 0.0, Some((&shape, &cube.trajectory)), &key);
-    let b = brute.frame(2, 0.0, None, &key);
+    let a = fast.frame(2, 0.0, &shape, &[&cube.trajectory], &key);
+    let b = brute.frame(2, 0.0, &shape, &[], &key);
     assert_eq!(a.points, b.points);
     assert!(
         a.labels

@@ -847,10 +847,11 @@ fn tracks_csv_round_trip() {
     let header = text.lines().next().unwrap();
     assert_eq!(header, tracks_header(10).join(","));
     assert!(header.starts_with("frame,stamp_s,status,x_m,y_m,heading_rad,psi_rad,vx_mps,vy_mps,yaw_rate_rps,pxx_m2,pxy_m2,pyy_m2,pos_std_m,r0_m,"));
-    assert!(header.ends_with(",r9_m"));
+    // The radii, then the track's id (empty: the single-track filter numbers no tracks).
+    assert!(header.ends_with(",r9_m,track_id"));
     assert_eq!(
         text.lines().nth(1).unwrap(),
-        format!("0,0,none{}", ",".repeat(21))
+        format!("0,0,none{}", ",".repeat(22))
     );
     let rows = read_tracks(&path).unwrap();
     assert_eq!(rows.len(), 4);
@@ -873,6 +874,7 @@ fn tracks_csv_round_trip() {
         );
         assert_eq!(s.pos_std_m, Some(e.pos_std_m()));
         assert_eq!(s.radii_m, e.radii().to_vec());
+        assert_eq!(s.track_id, None);
     }
 }
 

@@ -16,7 +16,7 @@ use anyhow::Context;
 use rayon::prelude::*;
 use serde::Serialize;
 use startrack::Sensor;
-use startrack::experiment::{BankAggregate, SceneRun, bank_bars, run_random_scene};
+use startrack::experiment::{BankAggregate, SceneRun, bank_bars, run_random_scene_with};
 
 use super::common::parse_sensor;
 
@@ -34,6 +34,10 @@ pub struct Args {
     /// Output directory.
     #[arg(long, value_name = "DIR", default_value = "out/bench-scenes")]
     pub out: PathBuf,
+    /// Robots per scene: 1, or 2–3 on crossing paths (docs/simulator.md, "Several robots"), which
+    /// fills the ID switches column.
+    #[arg(long, default_value_t = 1)]
+    pub robots: usize,
 }
 
 #[derive(Serialize)]
@@ -60,7 +64,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .context("--seed + --scenes overflows")?;
     let sensors: Vec<Sensor> = args.sensor.map_or(Sensor::ALL.to_vec(), |s| vec![s]);
     let out = &args.out;
-    let (runs, aggregate) = run_bank(args.seed, last, &sensors, out)?;
+    anyhow::ensure!(
+        (1..=3).contains(&args.robots),
+        "--robots must be 1, 2 or 3, got {}",
+        args.robots
+    );
+    let (runs, aggregate) = run_bank(args.seed, last, &sensors, args.robots, out)?;
     let table = table(&runs, &aggregate);
     outln!("{table}");
     let report = out.join("report.md");
@@ -89,6 +98,7 @@ pub(crate) fn run_bank(
     first: u64,
     last: u64,
     sensors: &[Sensor],
+    robots: usize,
     out: &Path,
 ) -> anyhow::Result<(Vec<SceneRun>, Vec<BankAggregate>)> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
@@ -111,7 +121,7 @@ pub(crate) fn run_bank(
     let results: Vec<anyhow::Result<SceneRun>> = jobs
         .par_iter()
         .map(|&(sensor, seed)| {
-            let (scene, run) = run_random_scene(sensor, seed, |_, _| {})
+            let (scene, run) = run_random_scene_with(sensor, seed, robots, |_, _| {})
                 .with_context(|| format!("random scene {seed}, {sensor}"))?;
             let dir = out.join(format!("{sensor}_{seed}"));
             std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -162,7 +172,7 @@ pub(crate) fn table(runs: &[SceneRun], aggregate: &[BankAggregate]) -> String {
     for r in runs {
         let m = &r.metrics;
         s += &format!(
-            "| {} | {} | {:.1} × {:.1} | {} | {} | {} | {} | {} | {} | {} | {} | {} | – | {} |\n",
+            "| {} | {} | {:.1} × {:.1} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             r.seed,
             r.sensor,
             r.room_m[0],
@@ -176,6 +186,9 @@ pub(crate) fn table(runs: &[SceneRun], aggregate: &[BankAggregate]) -> String {
             fixed(m.mean_iou, 3),
             fixed(m.mean_nees, 2),
             fixed(r.confirmed_after_s, 2),
+            m.mot
+                .as_ref()
+                .map_or("–".to_string(), |mot| mot.id_switches.to_string()),
             if r.fails.is_empty() {
                 "–".to_string()
             } else {
@@ -214,14 +227,19 @@ pub(crate) fn aggregate_line(a: &BankAggregate) -> String {
 
 fn report_md(args: &Args, table: &str) -> String {
     format!(
-        "# Random-scene bank\n\n`startrack bench-scenes --scenes {} --seed {}{}`: the random scenes of seeds {} to {}, \
+        "# Random-scene bank\n\n`startrack bench-scenes --scenes {} --seed {}{}{}`: the random scenes of seeds {} to {}, \
          each sensor with the configuration drawn for its room and mount (docs/simulator.md, \"The scene bank\").\n\n\
          Per-run bars: a confirmed track within {} s of the robot showing 50 points, position RMSE ≤ {} cm, \
-         false detections ≤ {} % of the frames. ID switches need several robots (not simulated yet).\n\n{table}",
+         false detections ≤ {} % of the frames. ID switches are counted with `--robots 2` or `3` (– with one robot).\n\n{table}",
         args.scenes,
         args.seed,
         args.sensor
             .map_or(String::new(), |s| format!(" --sensor {s}")),
+        if args.robots > 1 {
+            format!(" --robots {}", args.robots)
+        } else {
+            String::new()
+        },
         args.seed,
         args.seed + args.scenes - 1,
         bank_bars::CONFIRM_S,

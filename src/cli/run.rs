@@ -161,9 +161,11 @@ impl RunFiles {
         let fates = out.fates(config.target.max_cost);
         self.candidates
             .write_frame(index, stamp_s, &out.detection.candidates, &fates)?;
-        self.tracks
-            .write(track)
-            .with_context(|| format!("writing {}", self.tracks_path.display()))?;
+        for row in out.track_rows() {
+            self.tracks
+                .write(row)
+                .with_context(|| format!("writing {}", self.tracks_path.display()))?;
+        }
         if let Some(m) = &mut self.mcap {
             write_mcap_frame(m, frame, &out.floor, track, config)?;
         }

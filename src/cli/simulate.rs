@@ -6,6 +6,10 @@
 //! `--scenario` reads back to rerun the same frames byte for byte. `--scene random --sensor S --seed N`
 //! draws the whole scenario (room, clutter, mount, path) from the seed and also writes
 //! `DIR/config.toml`, the configuration for that room and mount (`startrack track --config`).
+//! `--robots N` (2 or 3) puts N robots on crossing paths (`sim::with_crossing_robots`), in the
+//! preset's room or a random one; truth.csv then has one row per robot per frame (`robot_id`), and
+//! `DIR/config.toml` is written with `target.max_robots = N` and the operation area and initial
+//! ground plane for the paths and the mount (`sim::scene_config`).
 
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -25,9 +29,15 @@ pub struct Args {
     #[arg(long, value_parser = parse_sensor, required_unless_present = "scenario")]
     pub sensor: Option<Sensor>,
     /// `straight`, `turn`, or a trajectory TOML file (segments or waypoints); not with
-    /// `--scene random`, which draws its own path.
-    #[arg(long, required_unless_present_any = ["scenario", "scene"])]
+    /// `--scene random` or `--robots`, which draw their own paths.
+    #[arg(long, required_unless_present_any = ["scenario", "scene", "robots"])]
     pub trajectory: Option<String>,
+    /// 2 or 3 robots of the same model on straight paths that cross (at 45° or more, never nearer
+    /// than 0.5 m centre to centre), drawn from `--seed` in the scene's room, inside the sensor's
+    /// view and range (docs/simulator.md, "Several robots"); truth.csv then has a row per robot per
+    /// frame, and config.toml the operation area around the paths and `target.max_robots`.
+    #[arg(long, value_name = "N", conflicts_with_all = ["scenario", "trajectory"])]
+    pub robots: Option<usize>,
     /// Output directory.
     #[arg(long)]
     pub out: PathBuf,
@@ -91,11 +101,22 @@ fn build_scenario(args: &Args) -> anyhow::Result<(Scenario, Option<startrack::Co
         let seed = args.seed.unwrap_or(0);
         let scene = startrack::sim::random_scene(sensor, seed)?;
         let mut s = scene.scenario;
+        let mut config = scene.config;
+        if let Some(n) = args.robots {
+            // The area follows the paths here (scene_config), so none constrains them.
+            s = startrack::sim::with_crossing_robots(s, None, n, seed)?;
+            let robot = s.robot.model()?;
+            config = startrack::sim::scene_config(&s, &robot);
+            config.target.max_robots = n;
+        }
         adjust(&mut s, args)?;
-        return Ok((s, Some(scene.config)));
+        return Ok((s, Some(config)));
     }
     let mut s = match (&args.scenario, args.sensor, &args.trajectory) {
         (Some(path), _, _) => Scenario::load(path)?,
+        (None, Some(sensor), None) if args.robots.is_some() => {
+            Scenario::preset(sensor, Trajectory::straight())
+        }
         (None, Some(sensor), Some(t)) => {
             let traj = match Trajectory::preset(t) {
                 Some(traj) => traj,
@@ -113,8 +134,17 @@ fn build_scenario(args: &Args) -> anyhow::Result<(Scenario, Option<startrack::Co
     if let Some(path) = &args.scene {
         s.scene = Scene::load(path)?;
     }
+    let mut config = None;
+    if let Some(n) = args.robots {
+        // The preset's area is the paper's room: the paths are drawn in the whole view, and the
+        // configuration's area around them (as for a random scene).
+        s = startrack::sim::with_crossing_robots(s, None, n, args.seed.unwrap_or(0))?;
+        let mut c = startrack::sim::scene_config(&s, &s.robot.model()?);
+        c.target.max_robots = n;
+        config = Some(c);
+    }
     adjust(&mut s, args)?;
-    Ok((s, None))
+    Ok((s, config))
 }
 
 /// The options that change any scenario: duration, resolution, organized clouds.
@@ -134,6 +164,10 @@ fn adjust(s: &mut Scenario, args: &Args) -> anyhow::Result<()> {
     s.validate()?;
     Ok(())
 }
+
+/// One simulated frame as `run` collects it: its stamp row, every robot's truth, and the cloud
+/// when it goes to the MCAP rather than a file.
+type SimulatedFrame = (StampRow, Vec<TruthRow>, Option<startrack::PointCloud>);
 
 /// The truth as Odometry: pose and twist in the floor frame, no covariance (it is exact).
 fn truth_odometry(t: &TruthRow) -> OdometryData {
@@ -185,11 +219,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut stamps: Vec<StampRow> = Vec::with_capacity(n);
     let batch = 32;
     for start in (0..n).step_by(batch) {
-        let rows: Vec<anyhow::Result<(StampRow, TruthRow, Option<startrack::PointCloud>)>> = (start
-            ..(start + batch).min(n))
+        let rows: Vec<anyhow::Result<SimulatedFrame>> = (start..(start + batch).min(n))
             .into_par_iter()
             .map(|i| {
-                let (frame, row) = sim.frame(i);
+                let (frame, row) = sim.frame_all(i);
                 let file = format!("{i:06}.pcd");
                 let cloud = match args.format {
                     Format::Pcd => {
@@ -209,10 +242,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             let (s, t, cloud) = r?;
             if let (Some(m), Some(cloud)) = (&mut mcap, cloud) {
                 m.write_cloud(topics::POINTS, frame_id, s.stamp_s, &cloud)?;
-                m.write_odometry(topics::TRUTH, "floor", t.stamp_s, &truth_odometry(&t))?;
+                // Robot 0's truth on /truth (the only robot of a single-robot run).
+                m.write_odometry(topics::TRUTH, "floor", t[0].stamp_s, &truth_odometry(&t[0]))?;
             }
             stamps.push(s);
-            truth.push(t);
+            truth.extend(t);
         }
         bar.inc((n - start).min(batch) as u64);
     }
@@ -223,14 +257,36 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         write_timestamps(&args.out.join("timestamps.csv"), &stamps)?;
     }
     write_truth(&args.out.join("truth.csv"), &truth)?;
+    let robots = scenario.robots().len();
     let visible = truth.iter().filter(|t| t.visible_points >= 50).count();
-    outln!(
-        "{} frames of {} / {} in {} ({} with ≥ 50 robot points)",
-        n,
-        scenario.sensor.kind,
-        scenario.trajectory.name,
-        args.out.display(),
-        visible
-    );
+    if robots == 1 {
+        outln!(
+            "{} frames of {} / {} in {} ({} with ≥ 50 robot points)",
+            n,
+            scenario.sensor.kind,
+            scenario.trajectory.name,
+            args.out.display(),
+            visible
+        );
+    } else {
+        outln!(
+            "{} frames of {} with {robots} robots in {} ({} robot frames of {} with ≥ 50 robot points)",
+            n,
+            scenario.sensor.kind,
+            args.out.display(),
+            visible,
+            truth.len()
+        );
+        for c in startrack::sim::crossings(&scenario) {
+            outln!(
+                "robots {} and {} cross at {:.0}°, closest {:.2} m at {:.1} s",
+                c.robots[0],
+                c.robots[1],
+                c.angle_deg,
+                c.closest_m,
+                c.time_s
+            );
+        }
+    }
     Ok(())
 }

@@ -324,6 +324,10 @@ pub struct TargetConfig {
     /// (default 0: the paper keeps every cluster). With `limits = "robot"`, 0 means the length
     /// derived from the robot's footprint and height (`detect::limits`), a positive value overrides it.
     pub min_length_m: f64,
+    /// How many robots the tracker reports per frame (default 1: the paper's one robot). With N > 1
+    /// the N best confirmed tracks are reported, each with its id, one tracks.csv row each
+    /// (docs/tracker.md, "Several robots").
+    pub max_robots: usize,
 }
 
 /// Where the detector's limits come from (`target.limits`).
@@ -349,6 +353,7 @@ impl Default for TargetConfig {
             views: false,
             min_points: 1,
             min_length_m: 0.0,
+            max_robots: 1,
         }
     }
 }
@@ -627,6 +632,9 @@ impl Config {
         }
         if t.min_points == 0 {
             return Err(invalid("target.min_points", "must be at least 1"));
+        }
+        if t.max_robots == 0 {
+            return Err(invalid("target.max_robots", "must be at least 1"));
         }
         self.tracker.validate()?;
         Ok(())

@@ -134,6 +134,11 @@ pub struct Metrics {
     /// Per stage, from summary.json.
     #[serde(skip_serializing_if = "BTreeMap::is_empty")]
     pub latency_ms: BTreeMap<String, LatencyStats>,
+    /// With several robots (or several tracks in a frame): the multi-object metrics (MOTA, MOTP,
+    /// IDF1, ID switches, fragmentations; [`super::mot`]). The fields above are then over robot
+    /// frames (docs/tracker.md, "Several robots").
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mot: Option<super::MotMetrics>,
 }
 
 impl Metrics {
@@ -154,7 +159,7 @@ impl Metrics {
 /// use startrack::TrackStatus;
 /// use startrack::RobotModel;
 /// let truth = [TruthRow { frame: 0, stamp_s: 0.0, x_m: 1.0, y_m: 0.0, heading_rad: 0.0,
-///                         vx_mps: 0.0, vy_mps: 0.0, visible_points: 100 }];
+///                         vx_mps: 0.0, vy_mps: 0.0, visible_points: 100, robot_id: 0 }];
 /// let mut track = TrackRow::none(0, 0.0);
 /// track.status = TrackStatus::Tracking;
 /// (track.x_m, track.y_m) = (Some(1.1), Some(0.0));
@@ -172,7 +177,8 @@ pub fn evaluate(
     evaluate_series(truth, tracks, detections, robot, options).map(|(m, _)| m)
 }
 
-/// [`evaluate`], plus one [`FrameError`] per truth frame, sorted by frame.
+/// [`evaluate`], plus one [`FrameError`] per truth frame, sorted by frame (with several robots, one
+/// per truth row: each robot's frames, robot 0 first; see [`super::is_multi_robot`]).
 pub fn evaluate_series(
     truth: &[TruthRow],
     tracks: &[TrackRow],
@@ -180,6 +186,9 @@ pub fn evaluate_series(
     robot: &RobotModel,
     options: &EvalOptions,
 ) -> Result<(Metrics, Vec<FrameError>), EvalError> {
+    if super::is_multi_robot(truth, tracks) {
+        return super::multi::evaluate_multi(truth, tracks, detections, robot, options);
+    }
     let truth_by_frame = index_by_frame(truth, |t| t.frame, "truth")?;
     let mut metrics = Metrics {
         frames: truth.len(),
@@ -200,6 +209,12 @@ pub fn evaluate_series(
             .filter(|t| by_frame.contains_key(&t.frame))
             .count()
     };
+    tracking_metrics(&series, &mut metrics);
+    Ok((metrics, series))
+}
+
+/// The tracking metrics of a series of frame errors, into `metrics`.
+pub(super) fn tracking_metrics(series: &[FrameError], metrics: &mut Metrics) {
     metrics.track_frames = series.iter().filter(|e| e.status.has_track()).count();
     metrics.position_rmse_m = rms(series.iter().filter_map(|e| e.position_error_m));
     (metrics.radial_bias_m, metrics.radial_std_m) =
@@ -216,7 +231,6 @@ pub fn evaluate_series(
     metrics.radial_rmse_m = rms(series.iter().filter_map(|e| e.radial_rmse_m));
     metrics.mean_nees = mean(series.iter().filter_map(|e| e.nees));
     metrics.nees_frames = series.iter().filter(|e| e.nees.is_some()).count();
-    Ok((metrics, series))
 }
 
 /// One [`FrameError`] per truth frame, sorted by frame.
@@ -351,7 +365,7 @@ fn frame_error(
     e
 }
 
-fn detection_metrics(
+pub(super) fn detection_metrics(
     truth: &[TruthRow],
     truth_by_frame: &HashMap<usize, usize>,
     detections: &[DetectionRow],
@@ -400,7 +414,7 @@ fn detection_metrics(
     Ok(())
 }
 
-fn index_by_frame<T>(
+pub(super) fn index_by_frame<T>(
     rows: &[T],
     frame: impl Fn(&T) -> usize,
     file: &'static str,
@@ -417,7 +431,7 @@ fn index_by_frame<T>(
     Ok(map)
 }
 
-fn check_frames_in_truth(
+pub(super) fn check_frames_in_truth(
     frames: impl Iterator<Item = usize>,
     truth_by_frame: &HashMap<usize, usize>,
     file: &'static str,

@@ -159,6 +159,34 @@ enum Status {
 /// # Ok::<(), startrack::eval::MotError>(())
 /// ```
 pub fn mot_metrics(frames: &[MotFrame], options: &EvalOptions) -> Result<MotMetrics, MotError> {
+    score(frames, options, None)
+}
+
+/// One frame's robot–track pairs, as the per-frame matching made them.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct FrameMatches {
+    pub frame: usize,
+    /// (robot id, track id), in the order of the frame's truth.
+    pub pairs: Vec<(u32, u64)>,
+}
+
+/// [`mot_metrics`], and the pairs of every frame (in frame order): where each ID switch and
+/// fragmentation happened, for an analysis by time (a crossing's switches, say).
+pub fn mot_matches(
+    frames: &[MotFrame],
+    options: &EvalOptions,
+) -> Result<(MotMetrics, Vec<FrameMatches>), MotError> {
+    let mut matches = Vec::with_capacity(frames.len());
+    let m = score(frames, options, Some(&mut matches))?;
+    Ok((m, matches))
+}
+
+/// The metrics; with `record`, each frame's pairs pushed to it.
+fn score(
+    frames: &[MotFrame],
+    options: &EvalOptions,
+    mut record: Option<&mut Vec<FrameMatches>>,
+) -> Result<MotMetrics, MotError> {
     let gate_m = options.gate_m;
     if !(gate_m.is_finite() && gate_m > 0.0) {
         return Err(MotError::InvalidGate { gate_m });
@@ -255,6 +283,12 @@ pub fn mot_metrics(frames: &[MotFrame], options: &EvalOptions) -> Result<MotMetr
             previous.push((robot, track));
         }
         m.false_positives += f.tracks.len() - previous.len();
+        if let Some(r) = record.as_deref_mut() {
+            r.push(FrameMatches {
+                frame: f.frame,
+                pairs: previous.clone(),
+            });
+        }
 
         for (i, &(robot, _)) in f.truth.iter().enumerate() {
             *truth_frames.entry(robot).or_default() += 1;

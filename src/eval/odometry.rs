@@ -382,6 +382,7 @@ pub fn align_truth(
             vx_mps: vx,
             vy_mps: vy,
             visible_points,
+            robot_id: 0,
         });
     }
     report.truth_frames = truth.len();

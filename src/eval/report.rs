@@ -105,6 +105,9 @@ pub fn format_metrics(m: &Metrics) -> String {
         opt(m.detected_frames, |v| v.to_string())
     );
     let _ = writeln!(out, "tracked frames:       {}", m.track_frames);
+    if let Some(mot) = &m.mot {
+        format_mot(&mut out, mot);
+    }
     let _ = writeln!(
         out,
         "position RMSE:        {}",
@@ -163,6 +166,40 @@ pub fn format_metrics(m: &Metrics) -> String {
         );
     }
     out
+}
+
+/// The multi-object lines of [`format_metrics`].
+fn format_mot(out: &mut String, mot: &super::MotMetrics) {
+    let pct = |v: f64| format!("{:.1} %", 100.0 * v);
+    let _ = writeln!(
+        out,
+        "robots, track ids:    {} robots, {} track ids",
+        mot.truth_objects, mot.track_ids
+    );
+    let _ = writeln!(
+        out,
+        "MOTA:                 {} (misses {}, false positives {}, ID switches {}, of {} robot frames)",
+        opt(mot.mota, pct),
+        mot.misses,
+        mot.false_positives,
+        mot.id_switches,
+        mot.truth_count
+    );
+    let _ = writeln!(
+        out,
+        "MOTP:                 {} ({} matches)",
+        opt(mot.motp_m, |v| format!("{:.2} cm", 100.0 * v)),
+        mot.matches
+    );
+    let _ = writeln!(
+        out,
+        "IDF1:                 {} (IDP {}, IDR {})",
+        opt(mot.idf1, pct),
+        opt(mot.idp, pct),
+        opt(mot.idr, pct)
+    );
+    let _ = writeln!(out, "ID switches:          {}", mot.id_switches);
+    let _ = writeln!(out, "fragmentations:       {}", mot.fragmentations);
 }
 
 fn opt<T>(v: Option<T>, f: impl FnOnce(T) -> String) -> String {

@@ -3,6 +3,7 @@
 //! centre (blue dot) at four representative frames with that frame's contour measurements (black
 //! circles); beyond the paper, the true path (grey) and the true footprint at those frames (green).
 
+use std::collections::BTreeMap;
 use std::path::Path;
 
 use plotters::coord::Shift;
@@ -92,9 +93,11 @@ type FloorChart<'a, 'b> =
 
 /// What the figure draws, in floor-frame metres, each shape closed for drawing.
 struct Layers {
-    true_path: Vec<(f64, f64)>,
+    /// One path per robot (by robot id).
+    true_paths: Vec<Vec<(f64, f64)>>,
     true_shapes: Vec<Vec<(f64, f64)>>,
-    est_path: Vec<(f64, f64)>,
+    /// One path per track (by track id).
+    est_paths: Vec<Vec<(f64, f64)>>,
     shapes: Vec<Vec<(f64, f64)>>,
     points: Vec<(f64, f64)>,
     centres: Vec<(f64, f64)>,
@@ -113,12 +116,27 @@ impl Layers {
         } else {
             fig.show_frames.to_vec()
         };
+        let mut true_paths: BTreeMap<u32, Vec<(f64, f64)>> = BTreeMap::new();
+        for t in fig.truth {
+            true_paths
+                .entry(t.robot_id)
+                .or_default()
+                .push((t.x_m, t.y_m));
+        }
+        // With several tracks in a frame, one path per track; else one path, whichever track.
+        let mut frames = std::collections::HashSet::new();
+        let several = !fig.tracks.iter().all(|t| frames.insert(t.frame));
+        let mut est_paths: BTreeMap<Option<u64>, Vec<(f64, f64)>> = BTreeMap::new();
+        for t in fig.tracks {
+            if let Some(p) = track_centre(t) {
+                let key = if several { t.track_id } else { None };
+                est_paths.entry(key).or_default().push((p[0], p[1]));
+            }
+        }
         let mut layers = Self {
-            true_path: fig.truth.iter().map(|t| (t.x_m, t.y_m)).collect(),
+            true_paths: true_paths.into_values().collect(),
             true_shapes: Vec::new(),
-            est_path: (fig.tracks.iter().filter_map(track_centre))
-                .map(|p| (p[0], p[1]))
-                .collect(),
+            est_paths: est_paths.into_values().collect(),
             shapes: Vec::new(),
             points: Vec::new(),
             centres: Vec::new(),
@@ -130,11 +148,10 @@ impl Layers {
         layers
     }
 
-    /// Adds one shown frame's estimated centre and shape, true footprint and measurements.
+    /// Adds one shown frame's estimated centres and shapes, true footprints and measurements.
     fn add_frame(&mut self, fig: &TrackingFigure, frame: usize, footprint: &[[f64; 2]]) {
-        if let Some(t) = fig.tracks.iter().find(|t| t.frame == frame)
-            && let Some(c) = track_centre(t)
-        {
+        for t in fig.tracks.iter().filter(|t| t.frame == frame) {
+            let Some(c) = track_centre(t) else { continue };
             self.centres.push((c[0], c[1]));
             if let Some(psi) = t.psi_rad
                 && let Some(poly) = shape::contour_polygon(c, psi, &t.radii_m, fig.contour, 180)
@@ -142,7 +159,7 @@ impl Layers {
                 self.shapes.push(closed(&poly));
             }
         }
-        if let Some(t) = fig.truth.iter().find(|t| t.frame == frame) {
+        for t in fig.truth.iter().filter(|t| t.frame == frame) {
             let posed = shape::posed_polygon(footprint, [t.x_m, t.y_m], t.heading_rad);
             self.true_shapes.push(closed(&posed));
         }
@@ -154,8 +171,8 @@ impl Layers {
     /// The bounds of everything drawn but the centre dots (which lie inside the paths).
     fn bounds(&self) -> Bounds {
         let mut bounds = Bounds::new();
-        for &(x, y) in (self.est_path.iter())
-            .chain(&self.true_path)
+        for &(x, y) in (self.est_paths.iter().flatten())
+            .chain(self.true_paths.iter().flatten())
             .chain(&self.points)
             .chain(self.shapes.iter().flatten())
             .chain(self.true_shapes.iter().flatten())
@@ -167,11 +184,13 @@ impl Layers {
 
     /// Draws the layers back to front, each with its legend entry (one entry for all shapes of a kind).
     fn draw(self, chart: &mut FloorChart) -> Result<(), DrawingAreaErrorKind<std::io::Error>> {
-        if !self.true_path.is_empty() {
-            chart
-                .draw_series(LineSeries::new(self.true_path, GREY.stroke_width(2)))?
-                .label("true path")
-                .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], GREY.stroke_width(2)));
+        for (i, p) in self.true_paths.into_iter().enumerate() {
+            let series = chart.draw_series(LineSeries::new(p, GREY.stroke_width(2)))?;
+            if i == 0 {
+                series
+                    .label("true path")
+                    .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], GREY.stroke_width(2)));
+            }
         }
         for (i, s) in self.true_shapes.into_iter().enumerate() {
             let series = chart.draw_series(LineSeries::new(s, GREEN.stroke_width(1)))?;
@@ -181,13 +200,13 @@ impl Layers {
                 });
             }
         }
-        if !self.est_path.is_empty() {
-            chart
-                .draw_series(LineSeries::new(self.est_path, LIGHT_BLUE.stroke_width(2)))?
-                .label("estimated centre path")
-                .legend(|(x, y)| {
+        for (i, p) in self.est_paths.into_iter().enumerate() {
+            let series = chart.draw_series(LineSeries::new(p, LIGHT_BLUE.stroke_width(2)))?;
+            if i == 0 {
+                series.label("estimated centre path").legend(|(x, y)| {
                     PathElement::new([(x, y), (x + 20, y)], LIGHT_BLUE.stroke_width(2))
                 });
+            }
         }
         for (i, s) in self.shapes.into_iter().enumerate() {
             let series = chart.draw_series(DashedLineSeries::new(s, 6, 4, BLUE.stroke_width(2)))?;

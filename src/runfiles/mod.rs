@@ -41,7 +41,8 @@ pub use detections::{
 pub use measurements::{MeasurementFrame, MeasurementReader};
 pub use summary::{LatencyStats, Summary, parse_summary, read_summary};
 pub use tracks::{
-    TRACKS_COLUMNS, TrackRow, TracksWriter, read_tracks, read_tracks_from, tracks_header,
+    TRACK_ID_COLUMN, TRACKS_COLUMNS, TrackRow, TracksWriter, read_tracks, read_tracks_from,
+    tracks_header,
 };
 pub use truth::{TRUTH_COLUMNS, TruthRow, read_truth, read_truth_from, write_truth};
 

@@ -52,6 +52,12 @@ impl<R: Read> Table<R> {
             })
     }
 
+    /// The column `name` when the header has it (a column added to the format later, which older
+    /// files lack).
+    pub(super) fn optional_column(&self, name: &'static str) -> Option<Column> {
+        self.column(name).ok()
+    }
+
     /// `r0_m` … `r{N-1}_m`, in index order; an error when the indices have a gap.
     pub(super) fn radius_columns(&self) -> Result<Vec<Column>, FileError> {
         let mut found: Vec<(usize, usize)> = self
@@ -179,6 +185,20 @@ impl Finite for f64 {
 
 impl Finite for usize {
     const EXPECTED: &'static str = "not a non-negative integer";
+    fn finite(&self) -> bool {
+        true
+    }
+}
+
+impl Finite for u64 {
+    const EXPECTED: &'static str = "not a non-negative integer";
+    fn finite(&self) -> bool {
+        true
+    }
+}
+
+impl Finite for u32 {
+    const EXPECTED: &'static str = "not a non-negative integer below 2^32";
     fn finite(&self) -> bool {
         true
     }

@@ -1,6 +1,8 @@
-//! `tracks.csv` (docs/design.md, "Files the tool writes"): [`TracksWriter`] streams one row per input
-//! frame from [`TrackOutput`]s, with exactly the columns [`TRACKS_COLUMNS`] and `r0_m..r{N-1}_m`
-//! (empty fields when the status is `none`); [`read_tracks`] reads it back as [`TrackRow`]s.
+//! `tracks.csv` (docs/design.md, "Files the tool writes"): [`TracksWriter`] streams rows from
+//! [`TrackOutput`]s, with exactly the columns [`TRACKS_COLUMNS`], `r0_m..r{N-1}_m` and `track_id`
+//! (empty fields when the status is `none`); [`read_tracks`] reads it back as [`TrackRow`]s. A
+//! single-robot run has one row per input frame; with `target.max_robots` > 1 a frame has one row per
+//! reported track (a `none` row when there is none), told apart by `track_id`.
 
 use std::io::Read;
 use std::io::Write;
@@ -30,10 +32,15 @@ pub const TRACKS_COLUMNS: [&str; 14] = [
     "pos_std_m",
 ];
 
+/// The column after the radii: the track's id (added after the radii, so older files without it
+/// still read; they read as no id).
+pub const TRACK_ID_COLUMN: &str = "track_id";
+
 /// The full header of tracks.csv for N radii.
 pub fn tracks_header(radii: usize) -> Vec<String> {
     let mut h: Vec<String> = TRACKS_COLUMNS.iter().map(|s| s.to_string()).collect();
     h.extend((0..radii).map(|i| format!("r{i}_m")));
+    h.push(TRACK_ID_COLUMN.to_string());
     h
 }
 
@@ -60,11 +67,11 @@ impl<W: Write> TracksWriter<W> {
         Ok(Self {
             out,
             radii,
-            record: Vec::with_capacity(TRACKS_COLUMNS.len() + radii),
+            record: Vec::with_capacity(TRACKS_COLUMNS.len() + radii + 1),
         })
     }
 
-    /// Writes the row of one frame.
+    /// Writes one row: a frame's (reported) track, or its `none` row.
     pub fn write(&mut self, output: &TrackOutput) -> std::io::Result<()> {
         self.record.clear();
         self.record.push(output.frame.to_string());
@@ -101,6 +108,12 @@ impl<W: Write> TracksWriter<W> {
                     .extend(std::iter::repeat_n(String::new(), 11 + self.radii));
             }
         }
+        let id = match output.status {
+            TrackStatus::None => None,
+            _ => output.track_id,
+        };
+        self.record
+            .push(id.map(|id| id.to_string()).unwrap_or_default());
         self.out
             .write_record(&self.record)
             .map_err(std::io::Error::other)
@@ -133,6 +146,9 @@ pub struct TrackRow {
     pub pos_std_m: Option<f64>,
     /// `r{i}_m`: the extent radius at body angle 2πi/N; empty when the row has no shape.
     pub radii_m: Vec<f64>,
+    /// The track's id (never reused within a run); `None` without a track, for `filter`'s single
+    /// track, and in files written before the column existed.
+    pub track_id: Option<u64>,
 }
 
 impl TrackRow {
@@ -154,6 +170,7 @@ impl TrackRow {
             pyy_m2: None,
             pos_std_m: None,
             radii_m: Vec::new(),
+            track_id: None,
         }
     }
 }
@@ -170,6 +187,7 @@ pub fn read_tracks_from<R: Read>(reader: R, path: &Path) -> Result<Vec<TrackRow>
     let c = TRACKS_COLUMNS.map(|name| table.column(name));
     let c = transpose(c)?;
     let radius_columns = table.radius_columns()?;
+    let id_column = table.optional_column(TRACK_ID_COLUMN);
     let mut rows = Vec::new();
     while let Some(rec) = table.next_record()? {
         let status_text = rec.text(c[2]);
@@ -217,6 +235,10 @@ pub fn read_tracks_from<R: Read>(reader: R, path: &Path) -> Result<Vec<TrackRow>
             pyy_m2: rec.optional(c[12])?,
             pos_std_m: rec.optional(c[13])?,
             radii_m,
+            track_id: match id_column {
+                Some(col) => rec.optional(col)?,
+                None => None,
+            },
         });
     }
     Ok(rows)
@@ -237,6 +259,23 @@ mod tests {
         assert!(rows[0].radii_m.is_empty() && rows[0].x_m.is_none());
         assert_eq!(rows[1].radii_m, vec![0.17, 0.18, 0.19]);
         assert_eq!(rows[1].psi_rad, Some(0.4));
+        assert_eq!(rows[1].track_id, None, "a file without the column");
+    }
+
+    #[test]
+    fn several_tracks_in_a_frame_keep_their_ids() {
+        let text = "frame,stamp_s,status,x_m,y_m,heading_rad,psi_rad,vx_mps,vy_mps,yaw_rate_rps,pxx_m2,pxy_m2,pyy_m2,pos_std_m,r0_m,track_id\n\
+                    0,0.0,none,,,,,,,,,,,,,\n\
+                    1,0.1,tracking,1,2,0,0,0,0,0,0.01,0,0.01,0.1,0.17,3\n\
+                    1,0.1,coasting,2,1,0,0,0,0,0,0.01,0,0.01,0.1,0.17,5\n";
+        let rows = read_tracks_from(text.as_bytes(), Path::new("tracks.csv")).unwrap();
+        let ids: Vec<_> = rows.iter().map(|r| (r.frame, r.track_id)).collect();
+        assert_eq!(ids, [(0, None), (1, Some(3)), (1, Some(5))]);
+        let bad = text.replace(",0.17,5", ",0.17,x");
+        let e = read_tracks_from(bad.as_bytes(), Path::new("tracks.csv"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("tracks.csv:4") && e.contains("track_id"), "{e}");
     }
 
     #[test]

@@ -20,7 +20,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::noise::{Channel, NoiseKey};
-use super::robot::{FloorPose, RobotShape, ray_meets_box};
+use super::robot::{FloorPose, RobotShape, ray_meets_box, robot_label};
 use super::trajectory::Trajectory;
 use crate::cloud::PointCloud;
 use crate::raycast::{Primitive, Ray, nearest_hit};
@@ -187,31 +187,23 @@ impl LidarSim {
         self.pulses.len()
     }
 
-    /// The Cube frame `frame` starting at `start_s`, the robot driving `trajectory`.
+    /// The Cube frame `frame` starting at `start_s`, robot k (of `shape`) driving `robots[k]`. Robot
+    /// k's points carry label 1 + k (each pulse sees the nearest robot, so robots hide one another);
+    /// the simulator counts them per robot and then labels every robot point 1.
     pub fn frame(
         &self,
         frame: u64,
         start_s: f64,
-        robot: Option<(&RobotShape, &Trajectory)>,
+        shape: &RobotShape,
+        robots: &[&Trajectory],
         key: &NoiseKey,
     ) -> PointCloud {
         let m = &self.model;
-        // The box swept by the robot during the scan, to skip pulses that cannot reach it.
-        let swept = robot.map(|(shape, traj)| {
-            let scan = m.scan_s();
-            let steps = 16;
-            let mut lo = Vector3::repeat(f64::INFINITY);
-            let mut hi = Vector3::repeat(f64::NEG_INFINITY);
-            for k in 0..=steps {
-                let pose = traj.state_at(start_s + scan * k as f64 / steps as f64).pose;
-                let (l, h) = shape.world_bounds(&pose);
-                lo = lo.inf(&l);
-                hi = hi.sup(&h);
-            }
-            // Between samples the robot moves at most speed · step.
-            let margin = traj.speed_mps * scan / steps as f64;
-            (lo - Vector3::repeat(margin), hi + Vector3::repeat(margin))
-        });
+        // The box each robot sweeps during the scan, to skip pulses that cannot reach it.
+        let swept: Vec<(Vector3<f64>, Vector3<f64>)> = robots
+            .iter()
+            .map(|traj| swept_box(m, shape, traj, start_s))
+            .collect();
         let mut prims: Vec<Primitive> = Vec::new();
         let noise = key.frame(frame);
         let mut cloud = PointCloud {
@@ -226,16 +218,17 @@ impl LidarSim {
             };
             let mut range = p.static_range_m;
             let mut label = 0u8;
-            if let (Some((shape, traj)), Some((lo, hi))) = (robot, swept)
-                && ray_meets_box(&ray, &lo, &hi)
-            {
+            for (k, (traj, (lo, hi))) in robots.iter().zip(&swept).enumerate() {
+                if !ray_meets_box(&ray, lo, hi) {
+                    continue;
+                }
                 let pose: FloorPose = traj.state_at(start_s + p.offset_s).pose;
                 shape.pose_into(&pose, &mut prims);
                 if let Some((t, _)) = nearest_hit(&ray, &prims)
                     && t < range
                 {
                     range = t;
-                    label = 1;
+                    label = robot_label(k);
                 }
             }
             if !(range >= m.min_range_m && range <= m.max_range_m) {
@@ -254,6 +247,28 @@ impl LidarSim {
         }
         cloud
     }
+}
+
+/// The box a robot of `shape` driving `traj` sweeps during the scan that starts at `start_s`.
+fn swept_box(
+    m: &LidarModel,
+    shape: &RobotShape,
+    traj: &Trajectory,
+    start_s: f64,
+) -> (Vector3<f64>, Vector3<f64>) {
+    let scan = m.scan_s();
+    let steps = 16;
+    let mut lo = Vector3::repeat(f64::INFINITY);
+    let mut hi = Vector3::repeat(f64::NEG_INFINITY);
+    for k in 0..=steps {
+        let pose = traj.state_at(start_s + scan * k as f64 / steps as f64).pose;
+        let (l, h) = shape.world_bounds(&pose);
+        lo = lo.inf(&l);
+        hi = hi.sup(&h);
+    }
+    // Between samples the robot moves at most speed · step.
+    let margin = traj.speed_mps * scan / steps as f64;
+    (lo - Vector3::repeat(margin), hi + Vector3::repeat(margin))
 }
 
 /// The scan pattern of one frame, in firing order.

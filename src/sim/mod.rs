@@ -18,6 +18,7 @@
 //! assert!(frames[0].1.visible_points > 50);
 //! ```
 
+mod crossing;
 pub(crate) mod lidar;
 pub(crate) mod noise;
 mod pose;
@@ -31,6 +32,10 @@ pub(crate) mod trajectory;
 
 use std::path::PathBuf;
 
+pub use crossing::{
+    Crossing, MAX_APPROACH_M, MIN_APPROACH_M, MIN_CROSSING_ANGLE_DEG, closest_approach,
+    crossing_paths, crossings, whole_robot_range_m, with_crossing_robots,
+};
 pub use lidar::LidarModel;
 pub use pose::SensorPose;
 pub use random::{MIN_VISIBLE_AREA_M2, RandomScene, RangeLimits, random_scene, scene_config};
@@ -63,10 +68,19 @@ pub enum SimError {
     Robot(#[from] crate::robot::RobotError),
 }
 
-/// Simulates `scenario`: every frame with its ground truth, in order.
+/// Simulates `scenario`: every frame with its ground truth (robot 0's, the only one of a
+/// single-robot scenario), in order.
 ///
 /// The static scene is cast before this returns; each `next()` makes one frame.
 pub fn run(scenario: &Scenario) -> Result<impl Iterator<Item = (Frame, TruthRow)>, SimError> {
     let sim = Simulator::new(scenario)?;
     Ok((0..sim.frame_count()).map(move |i| sim.frame(i)))
+}
+
+/// [`run`] with every robot's truth: per frame one [`TruthRow`] per robot, by robot id.
+pub fn run_all(
+    scenario: &Scenario,
+) -> Result<impl Iterator<Item = (Frame, Vec<TruthRow>)>, SimError> {
+    let sim = Simulator::new(scenario)?;
+    Ok((0..sim.frame_count()).map(move |i| sim.frame_all(i)))
 }

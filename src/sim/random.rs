@@ -141,6 +141,7 @@ pub fn random_scene(sensor: Sensor, seed: u64) -> Result<RandomScene, SimError> 
             stereo: stereo.clone(),
             lidar: lidar.clone(),
             scene: Scene { room, objects },
+            other_robots: Vec::new(),
         };
         scenario.validate()?;
         let config = scene_config(&scenario, &robot);
@@ -155,11 +156,15 @@ pub fn random_scene(sensor: Sensor, seed: u64) -> Result<RandomScene, SimError> 
 }
 
 /// The configuration a user would write for this room and mount: the preset, the operation area
-/// around the path (the path's bounding box grown by the robot's radius and 0.3 m, from 0.1 m
+/// around the path (every robot's path, with several; their bounding box grown by the robot's radius and 0.3 m, from 0.1 m
 /// below the floor to 0.3 m above the robot, as a box in the sensor frame) and the initial ground
 /// plane of the mount.
 pub fn scene_config(scenario: &Scenario, robot: &RobotModel) -> Config {
-    let path = sample_path(&scenario.trajectory, 0.05);
+    let path: Vec<[f64; 2]> = scenario
+        .robots()
+        .into_iter()
+        .flat_map(|t| sample_path(t, 0.05))
+        .collect();
     let kind = scenario.sensor.kind;
     let mut config = Config::preset(kind);
     let pose = &scenario.sensor.pose;
@@ -211,22 +216,22 @@ fn draw_mount(kind: Sensor, room: &Room, rng: &mut ChaCha8Rng) -> SensorPose {
 }
 
 /// What one mount sees of the floor.
-struct View<'a> {
-    kind: Sensor,
-    sensor_from_world: Isometry3<f64>,
-    stereo: &'a StereoModel,
-    lidar: &'a LidarModel,
-    limits: RangeLimits,
-    room: &'a Room,
-    radius_m: f64,
-    height_m: f64,
+pub(super) struct View<'a> {
+    pub(super) kind: Sensor,
+    pub(super) sensor_from_world: Isometry3<f64>,
+    pub(super) stereo: &'a StereoModel,
+    pub(super) lidar: &'a LidarModel,
+    pub(super) limits: RangeLimits,
+    pub(super) room: &'a Room,
+    pub(super) radius_m: f64,
+    pub(super) height_m: f64,
 }
 
 impl View<'_> {
     /// True when the robot standing at `p` is 0.15 m or more from the walls and wholly in view:
     /// its outline at the floor and at its top (eight points each) and its centre inside the field of
     /// view with a margin, its centre within the range limits.
-    fn holds(&self, p: [f64; 2]) -> bool {
+    pub(super) fn holds(&self, p: [f64; 2]) -> bool {
         let (r, room) = (self.radius_m, self.room);
         let wall = r + 0.15;
         if p[0] < room.min_m[0] + wall
@@ -280,7 +285,7 @@ impl View<'_> {
     }
 
     /// The centres of the `cell`-sized floor cells where the robot is wholly in view.
-    fn visible_cells(&self, cell: f64) -> Vec<[f64; 2]> {
+    pub(super) fn visible_cells(&self, cell: f64) -> Vec<[f64; 2]> {
         let (nx, ny) = (
             ((self.room.max_m[0] - self.room.min_m[0]) / cell) as usize,
             ((self.room.max_m[1] - self.room.min_m[1]) / cell) as usize,
@@ -366,7 +371,7 @@ fn draw_path(view: &View, cells: &[[f64; 2]], rng: &mut ChaCha8Rng) -> Option<Tr
 }
 
 /// The robot's centre every `step_m` of path (and at each end).
-fn sample_path(traj: &Trajectory, step_m: f64) -> Vec<[f64; 2]> {
+pub(super) fn sample_path(traj: &Trajectory, step_m: f64) -> Vec<[f64; 2]> {
     let dt = step_m / traj.speed_mps;
     let n = (traj.duration_s() / dt).ceil() as usize;
     (0..=n)
@@ -379,7 +384,7 @@ fn sample_path(traj: &Trajectory, step_m: f64) -> Vec<[f64; 2]> {
 
 /// An object's footprint: a rotated rectangle or a circle.
 #[derive(Debug, Clone, Copy)]
-enum Footprint {
+pub(super) enum Footprint {
     Rect {
         centre: [f64; 2],
         half: [f64; 2],
@@ -392,7 +397,7 @@ enum Footprint {
 }
 
 impl Footprint {
-    fn of(o: &Object) -> Self {
+    pub(super) fn of(o: &Object) -> Self {
         match *o {
             Object::Box {
                 centre_m,
@@ -427,7 +432,7 @@ impl Footprint {
     }
 
     /// Distance from `p` to the footprint (0 inside).
-    fn distance(&self, p: [f64; 2]) -> f64 {
+    pub(super) fn distance(&self, p: [f64; 2]) -> f64 {
         match *self {
             Self::Rect {
                 centre,

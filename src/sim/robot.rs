@@ -117,6 +117,12 @@ impl PosedRobot {
     }
 }
 
+/// The label of robot `k`'s points while a frame is made: 1 + k (saturating at 255). The simulator
+/// counts each robot's points by it, then labels every robot point 1.
+pub fn robot_label(k: usize) -> u8 {
+    u8::try_from(k + 1).unwrap_or(u8::MAX)
+}
+
 /// Whether `ray` passes through the box `[lo, hi]` at some `t > 0`.
 #[inline]
 pub fn ray_meets_box(ray: &Ray, lo: &Vector3<f64>, hi: &Vector3<f64>) -> bool {

@@ -37,6 +37,10 @@ pub struct Scenario {
     pub lidar: LidarModel,
     #[serde(default)]
     pub scene: Scene,
+    /// Robots 1 … N − 1 of a run with several (robot 0 drives `trajectory`): the same model, each
+    /// driving its own path (`sim::crossing_paths` draws crossing ones). Empty: one robot.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub other_robots: Vec<Trajectory>,
 }
 
 /// The sensor: which preset, and where it stands.
@@ -92,7 +96,15 @@ impl Scenario {
             stereo: StereoModel::default(),
             lidar: LidarModel::default(),
             scene: Scene::default(),
+            other_robots: Vec::new(),
         }
+    }
+
+    /// Every robot's trajectory, robot 0 (`trajectory`) first.
+    pub fn robots(&self) -> Vec<&Trajectory> {
+        std::iter::once(&self.trajectory)
+            .chain(&self.other_robots)
+            .collect()
     }
 
     /// Checks every part once; the error names the key.
@@ -118,6 +130,16 @@ impl Scenario {
             Sensor::Cube1 => self.lidar.check().map_err(|m| bad("lidar", m))?,
         }
         self.trajectory.validate()?;
+        for (i, t) in self.other_robots.iter().enumerate() {
+            t.validate()
+                .map_err(|e| bad(&format!("other_robots[{i}]"), e.to_string()))?;
+        }
+        if self.other_robots.len() >= usize::from(u8::MAX) {
+            return Err(bad(
+                "other_robots",
+                format!("at most {} robots, got {}", u8::MAX, self.robots().len()),
+            ));
+        }
         self.scene.validate()?;
         Ok(())
     }

@@ -54,6 +54,7 @@ impl Simulator {
                 }
             })?;
         let model = scenario.robot.model()?;
+        check_apart(scenario, &model)?;
         let scene = scenario.scene.primitives();
         let sensor = match kind {
             Sensor::D435i => SensorSim::Stereo(Box::new(StereoSim::new(
@@ -113,36 +114,60 @@ impl Simulator {
         i as f64 * period + offset
     }
 
-    /// Frame `i` and its ground truth.
+    /// Frame `i` and robot 0's ground truth (the only robot of a single-robot scenario).
     pub fn frame(&self, i: usize) -> (Frame, TruthRow) {
+        let (frame, mut truth) = self.frame_all(i);
+        (frame, truth.swap_remove(0))
+    }
+
+    /// Frame `i` and every robot's ground truth, by robot id. All robots are cast into the one
+    /// frame, so they hide one another; each robot's `visible_points` counts its own points.
+    pub fn frame_all(&self, i: usize) -> (Frame, Vec<TruthRow>) {
         let stamp_s = self.stamp_s(i);
-        let traj = &self.scenario.trajectory;
-        let cloud = match &self.sensor {
+        let robots = self.scenario.robots();
+        let mut cloud = match &self.sensor {
             SensorSim::Stereo(s) => {
-                let robot = self.shape.pose(&traj.state_at(stamp_s).pose);
-                s.frame(i as u64, Some(&robot), &self.key)
+                let posed: Vec<_> = robots
+                    .iter()
+                    .map(|traj| self.shape.pose(&traj.state_at(stamp_s).pose))
+                    .collect();
+                s.frame(i as u64, &posed, &self.key)
             }
             SensorSim::Lidar(l) => {
                 let (period, _) = self.timing();
-                l.frame(
-                    i as u64,
-                    i as f64 * period,
-                    Some((&self.shape, traj)),
-                    &self.key,
-                )
+                l.frame(i as u64, i as f64 * period, &self.shape, &robots, &self.key)
             }
         };
-        let visible_points = cloud
-            .labels
-            .as_ref()
-            .map_or(0, |l| l.iter().filter(|&&x| x == 1).count());
-        let truth = self.truth(i, stamp_s, visible_points);
+        // Robot k's points were labelled 1 + k: count them, then label every robot point 1.
+        let mut visible = vec![0usize; robots.len()];
+        if let Some(labels) = &mut cloud.labels {
+            for l in labels.iter_mut().filter(|l| **l > 0) {
+                if let Some(v) = visible.get_mut(usize::from(*l) - 1) {
+                    *v += 1;
+                }
+                *l = 1;
+            }
+        }
+        let truth = (0..robots.len())
+            .map(|k| self.truth_of(k, i, stamp_s, visible[k]))
+            .collect();
         (Frame { stamp_s, cloud }, truth)
     }
 
-    /// The robot's state at `stamp_s` in the floor frame.
+    /// Robot 0's state at `stamp_s` in the floor frame.
     pub fn truth(&self, frame: usize, stamp_s: f64, visible_points: usize) -> TruthRow {
-        let s = self.scenario.trajectory.state_at(stamp_s);
+        self.truth_of(0, frame, stamp_s, visible_points)
+    }
+
+    /// Robot `k`'s state at `stamp_s` in the floor frame (`k` below the number of robots).
+    pub fn truth_of(
+        &self,
+        k: usize,
+        frame: usize,
+        stamp_s: f64,
+        visible_points: usize,
+    ) -> TruthRow {
+        let s = self.scenario.robots()[k].state_at(stamp_s);
         let p = self.floor_from_world * Point3::new(s.pose.x_m, s.pose.y_m, 0.0);
         let r = self.floor_from_world.rotation;
         let h = r * Vector3::new(s.pose.yaw_rad.cos(), s.pose.yaw_rad.sin(), 0.0);
@@ -156,6 +181,28 @@ impl Simulator {
             vx_mps: v.x,
             vy_mps: v.y,
             visible_points,
+            robot_id: k as u32,
         }
     }
+}
+
+/// Robots must never overlap: their centres stay more than twice the footprint radius apart
+/// (sampled every 10 ms over the run).
+fn check_apart(scenario: &Scenario, model: &crate::robot::RobotModel) -> Result<(), SimError> {
+    let robots = scenario.robots();
+    let apart_m = 2.0 * model.footprint_radius_m();
+    for i in 0..robots.len() {
+        for j in i + 1..robots.len() {
+            let (d, t) = super::closest_approach(robots[i], robots[j], scenario.duration_s);
+            if d <= apart_m {
+                return Err(SimError::Invalid {
+                    key: "other_robots".into(),
+                    message: format!(
+                        "robots {i} and {j} overlap at {t:.2} s: centres {d:.3} m apart, the footprints need more than {apart_m:.3} m"
+                    ),
+                });
+            }
+        }
+    }
+    Ok(())
 }

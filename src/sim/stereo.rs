@@ -24,7 +24,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::noise::{Channel, FrameNoise, NoiseKey};
-use super::robot::{PosedRobot, corners, transform_point};
+use super::robot::{PosedRobot, corners, robot_label, transform_point};
 use crate::cloud::PointCloud;
 use crate::raycast::{Primitive, Ray, nearest_hit};
 
@@ -233,17 +233,22 @@ impl StereoSim {
         &self.model
     }
 
-    /// The frame with index `frame` with the robot (if any) posed as given.
-    pub fn frame(&self, frame: u64, robot: Option<&PosedRobot>, key: &NoiseKey) -> PointCloud {
+    /// The frame with index `frame` with the robots (none, one or several) posed as given. Robot k's
+    /// points carry label 1 + k (each ray sees the nearest robot, so robots hide one another);
+    /// the simulator counts them per robot and then labels every robot point 1.
+    pub fn frame(&self, frame: u64, robots: &[PosedRobot], key: &NoiseKey) -> PointCloud {
         let m = &self.model;
         let (w, h) = (m.width_px as usize, m.height_px as usize);
-        // Rows/columns the robot can cover: its world box projected into the image.
-        let rect = robot.and_then(|r| self.robot_rect(r));
+        // Rows/columns the robots can cover: their world boxes projected into the image.
+        let rect = robots
+            .iter()
+            .filter_map(|r| self.robot_rect(r))
+            .reduce(|a, b| (a.0.min(b.0), a.1.max(b.1), a.2.min(b.2), a.3.max(b.3)));
         let (v0, v1) = rect.map_or((0, 0), |r| (r.2, r.3));
         let mut depth: Vec<f32> = Vec::new();
         let mut label: Vec<u8> = Vec::new();
-        if let (Some(robot), Some(rect)) = (robot, rect) {
-            self.cast_robot(robot, rect, &mut depth, &mut label);
+        if let Some(rect) = rect {
+            self.cast_robots(robots, rect, &mut depth, &mut label);
         }
         let row = |v: usize| -> (&[f32], Option<&[u8]>) {
             if v >= v0 && v < v1 {
@@ -293,11 +298,11 @@ impl StereoSim {
         cloud
     }
 
-    /// Casts the robot over the rows and columns of `rect`: `depth` and `label` become the static
-    /// rows `v0..v1` with the robot's nearer hits written in (label 1).
-    fn cast_robot(
+    /// Casts the robots over the rows and columns of `rect`: `depth` and `label` become the static
+    /// rows `v0..v1` with the robots' nearer hits written in (label 1 + the robot's index).
+    fn cast_robots(
         &self,
-        robot: &PosedRobot,
+        robots: &[PosedRobot],
         (u0, u1, v0, v1): (usize, usize, usize, usize),
         depth: &mut Vec<f32>,
         label: &mut Vec<u8>,
@@ -312,11 +317,13 @@ impl StereoSim {
                     dir: self.world_from_sensor_rot * pixel_dir(m, u, v),
                 };
                 let i = (v - v0) * w + u;
-                if let Some(t) = robot.intersect(&ray)
-                    && (t as f32) < depth[i]
-                {
-                    depth[i] = t as f32;
-                    label[i] = 1;
+                for (k, robot) in robots.iter().enumerate() {
+                    if let Some(t) = robot.intersect(&ray)
+                        && (t as f32) < depth[i]
+                    {
+                        depth[i] = t as f32;
+                        label[i] = robot_label(k);
+                    }
                 }
             }
         }
@@ -541,7 +548,7 @@ mod tests {
             block_hole_probability: 0.0,
             ..StereoModel::default()
         });
-        let cloud = sim.frame(0, None, &NoiseKey { seed: 1 });
+        let cloud = sim.frame(0, &[], &NoiseKey { seed: 1 });
         let n = cloud.len() as f64;
         let mean = cloud.points.iter().map(|p| p[2] as f64).sum::<f64>() / n;
         let var = cloud
@@ -598,7 +605,7 @@ mod tests {
             pose.world_from_sensor(crate::config::Sensor::D435i),
             &[wall, b],
         );
-        let cloud = sim.frame(0, None, &NoiseKey { seed: 2 });
+        let cloud = sim.frame(0, &[], &NoiseKey { seed: 2 });
         assert_eq!(cloud.len(), 848 * 480);
         assert_eq!(cloud.organized, Some((848, 480)));
         let row = 239 * 848;

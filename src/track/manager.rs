@@ -26,6 +26,16 @@
 //!    robot that never moves cannot be told from a static look-alike by shape alone: until it moves,
 //!    the better-scoring of the two is reported.
 //!
+//! With several robots (`target.max_robots` = N > 1, [`TrackManager::with_max_robots`]) the
+//! confirmed tracks are ranked by the same rule and the first N are reported, each with its id
+//! ([`ManagerOutput::reported`]); the first is the one a single-robot run would report. Two rules
+//! of the single-robot manager are generalised so that one robot cannot end another's track: a
+//! confirmed track unseen for `replace_after_s` is deleted only while N other confirmed tracks are
+//! being seen (N = 1: "another"), and a candidate inside a track's gate is a fragment or double of
+//! that track only when its centre is nearer the track's than two robots can stand (twice the
+//! footprint radius, `robot::RobotModel::footprint_radius_m`: closer, their bodies would overlap);
+//! with N = 1 every candidate in the gate is one, as before.
+//!
 //! Track ids count up from 1 and are never reused.
 
 use nalgebra::{Matrix2, Vector2};
@@ -92,6 +102,15 @@ pub struct ManagedTrack {
     facing: Facing,
 }
 
+/// One reported track of a frame.
+#[derive(Debug)]
+pub struct ReportedTrack {
+    /// Its output, as tracks.csv writes it (with its id).
+    pub track: TrackOutput,
+    /// The offer associated with it this frame.
+    pub offer: Option<usize>,
+}
+
 /// What the manager gives for one frame.
 #[derive(Debug)]
 pub struct ManagerOutput {
@@ -106,6 +125,9 @@ pub struct ManagerOutput {
     pub contour: Contour,
     /// Per offer: the id of the track it was associated with or started.
     pub associations: Vec<Option<u64>>,
+    /// Every reported track, in rank order (at most `max_robots`; the first is `track`, when there
+    /// is one).
+    pub reported: Vec<ReportedTrack>,
 }
 
 /// The track manager: the model, the tracks, the next id and the last stamp.
@@ -117,7 +139,12 @@ pub struct TrackManager {
     tracks: Vec<ManagedTrack>,
     next_id: u64,
     last_stamp_s: Option<f64>,
-    reported: Option<u64>,
+    /// The ids reported last frame, in rank order.
+    reported: Vec<u64>,
+    /// How many confirmed tracks are reported (`target.max_robots`).
+    max_robots: usize,
+    /// Two robots' centres are never closer than this (twice the footprint radius).
+    min_separation_m: f64,
     assigner: Assigner,
     costs: Vec<Option<f64>>,
     assigned: Vec<Option<usize>>,
@@ -145,12 +172,25 @@ impl TrackManager {
             tracks: Vec::new(),
             next_id: 1,
             last_stamp_s: None,
-            reported: None,
+            reported: Vec::new(),
+            max_robots: 1,
+            min_separation_m: 2.0 * robot.footprint_radius_m(),
             assigner: Assigner::default(),
             costs: Vec::new(),
             assigned: Vec::new(),
             contour: ContourExtractor::new(config, robot),
         })
+    }
+
+    /// Reports up to `n` confirmed tracks per frame (`target.max_robots`; at least 1, the default).
+    pub fn with_max_robots(mut self, n: usize) -> Self {
+        self.max_robots = n.max(1);
+        self
+    }
+
+    /// How many confirmed tracks are reported per frame.
+    pub fn max_robots(&self) -> usize {
+        self.max_robots
     }
 
     /// The filter's model.
@@ -204,22 +244,26 @@ impl TrackManager {
         for t in &mut self.tracks {
             t.facing.observe(&t.estimate, &self.config);
         }
-        let robot = self.pick_robot();
-        let mut step = steps
-            .into_iter()
-            .find(|(id, _)| Some(*id) == robot)
-            .map(|(_, s)| s)
-            .unwrap_or_default();
-        if robot.is_some() && robot == self.reported {
+        let robots = self.pick_robots();
+        let robot = robots.first().copied();
+        let mut step = take_step(&mut steps, robot);
+        if robot.is_some() && robot == self.reported.first().copied() {
             failure = failure.or(step.failure.take());
         }
-        Ok(self.report(frame, stamp_s, robot, step, failure, &associations))
+        let mut out = self.report(frame, stamp_s, robot, step, failure, &associations);
+        for &id in robots.iter().skip(1) {
+            let step = take_step(&mut steps, Some(id));
+            out.reported
+                .push(self.reported_track(frame, stamp_s, id, &step, &associations));
+        }
+        self.reported = robots;
+        Ok(out)
     }
 
     /// Predicts every track to `stamp_s` and deletes the lost ones; returns the reported robot's
     /// filter failure, if its prediction failed.
     fn predict_all(&mut self, stamp_s: f64) -> Option<TrackError> {
-        let (model, config, reported) = (&self.model, &self.config, self.reported);
+        let (model, config, reported) = (&self.model, &self.config, self.reported.first().copied());
         let mut failure = None;
         self.tracks.retain_mut(|t| {
             let lost = stamp_s - t.last_hit_s > config.max_coast_s;
@@ -281,14 +325,17 @@ impl TrackManager {
     }
 
     /// Does `offer` lie in the gate of a live track (a fragment or a double of what it tracks)?
+    /// With several robots, only when it is also nearer that track than two robots can stand.
     fn in_a_gate(&self, offer: &Offer) -> bool {
         let m = &self.config.manager;
         let z = Vector2::new(offer.centre_m[0], offer.centre_m[1]);
         self.tracks.iter().any(|t| {
             let s = t.estimate.pos_cov() + Matrix2::identity() * m.centre_std_m.powi(2);
             let e = z - t.estimate.position();
-            s.try_inverse()
-                .is_some_and(|si| (e.transpose() * si * e)[(0, 0)] <= m.gate_chi2)
+            let another_robot_fits = self.max_robots > 1 && e.norm() >= self.min_separation_m;
+            !another_robot_fits
+                && s.try_inverse()
+                    .is_some_and(|si| (e.transpose() * si * e)[(0, 0)] <= m.gate_chi2)
         })
     }
 
@@ -440,10 +487,14 @@ impl TrackManager {
                 t.stage = TrackStage::Confirmed;
             }
         }
+        // Replaced: as many other confirmed tracks are being seen as there are robots.
+        let max_robots = self.max_robots;
         let another_seen = |id: u64, tracks: &[ManagedTrack]| {
             tracks
                 .iter()
-                .any(|o| o.id != id && o.stage == TrackStage::Confirmed && o.associated)
+                .filter(|o| o.id != id && o.stage == TrackStage::Confirmed && o.associated)
+                .count()
+                >= max_robots
         };
         let keep: Vec<bool> = self
             .tracks
@@ -462,20 +513,73 @@ impl TrackManager {
             .retain(|_| *k.next().expect("one flag per track"));
     }
 
-    /// The reported robot: the confirmed track with the most associated frames since it moved;
-    /// before any has moved, the one with the lowest mean cost.
-    fn pick_robot(&self) -> Option<u64> {
-        let confirmed = self
+    /// The reported robots, best first, at most `max_robots`: the confirmed tracks that have moved,
+    /// most associated frames since they moved first, then those that have not, lowest mean cost
+    /// first. The first is the single-robot rule's robot: the confirmed track with the most
+    /// associated frames since it moved; before any has moved, the one with the lowest mean cost.
+    fn pick_robots(&self) -> Vec<u64> {
+        let mut confirmed: Vec<&ManagedTrack> = self
             .tracks
             .iter()
-            .filter(|t| t.stage == TrackStage::Confirmed);
-        let cheaper = |a: &&ManagedTrack, b: &&ManagedTrack| b.mean_cost.total_cmp(&a.mean_cost);
-        let moved = confirmed.clone().filter(|t| t.moved).max_by(|a, b| {
-            a.hits_since_moved
-                .cmp(&b.hits_since_moved)
-                .then_with(|| cheaper(a, b))
+            .filter(|t| t.stage == TrackStage::Confirmed)
+            .collect();
+        // Ties keep the order of `max_by` in the single-robot rule: the later track wins.
+        confirmed.reverse();
+        confirmed.sort_by(|a, b| {
+            b.moved
+                .cmp(&a.moved)
+                .then_with(|| {
+                    if a.moved && b.moved {
+                        b.hits_since_moved.cmp(&a.hits_since_moved)
+                    } else {
+                        std::cmp::Ordering::Equal
+                    }
+                })
+                .then_with(|| a.mean_cost.total_cmp(&b.mean_cost))
         });
-        moved.or_else(|| confirmed.max_by(cheaper)).map(|t| t.id)
+        confirmed
+            .iter()
+            .take(self.max_robots)
+            .map(|t| t.id)
+            .collect()
+    }
+
+    /// The output of reported track `id` (not the first) with its update `step` of this frame.
+    fn reported_track(
+        &self,
+        frame: usize,
+        stamp_s: f64,
+        id: u64,
+        step: &Step,
+        associations: &[Option<u64>],
+    ) -> ReportedTrack {
+        let mut out = TrackOutput::none(frame, stamp_s);
+        let mut offer = None;
+        if let Some(t) = self.tracks.iter().find(|t| t.id == id) {
+            self.fill(&mut out, t, step);
+            out.started = !self.reported.contains(&id) || step.started;
+            if t.associated {
+                offer = associations.iter().position(|a| *a == Some(id));
+            }
+        }
+        ReportedTrack { track: out, offer }
+    }
+
+    /// Fills `out` with track `t`'s status, estimate and heading, and its update `step`.
+    fn fill(&self, out: &mut TrackOutput, t: &ManagedTrack, step: &Step) {
+        out.status = if t.updated {
+            TrackStatus::Tracking
+        } else {
+            TrackStatus::Coasting
+        };
+        out.heading_rad = Some(t.facing.heading(&t.estimate));
+        out.estimate = Some(t.estimate.clone());
+        out.track_id = Some(t.id);
+        if t.updated {
+            out.iterations = step.iterations;
+            out.converged = step.converged;
+            out.points_used = step.points_used;
+        }
     }
 
     /// The frame's output for the reported `robot`, with its update `step` of this frame.
@@ -488,31 +592,35 @@ impl TrackManager {
         failure: Option<TrackError>,
         associations: &[Option<u64>],
     ) -> ManagerOutput {
-        let previous = std::mem::replace(&mut self.reported, robot);
+        let previous = self.reported.first().copied();
         let mut out = TrackOutput {
             failure,
             ..TrackOutput::none(frame, stamp_s)
         };
         let mut contour = Contour::default();
         let mut reported_offer = None;
+        let mut reported = Vec::new();
         if let Some(t) = self.tracks.iter().find(|t| Some(t.id) == robot) {
-            out.status = if t.updated {
-                TrackStatus::Tracking
-            } else {
-                TrackStatus::Coasting
-            };
-            out.heading_rad = Some(t.facing.heading(&t.estimate));
-            out.estimate = Some(t.estimate.clone());
+            self.fill(&mut out, t, &step);
             out.started = previous != robot || step.started;
             if t.updated {
-                out.iterations = step.iterations;
-                out.converged = step.converged;
-                out.points_used = step.points_used;
                 contour = step.contour;
             }
             if t.associated {
                 reported_offer = associations.iter().position(|a| *a == robot);
             }
+            let mut first = TrackOutput::none(frame, stamp_s);
+            self.fill(&mut first, t, &Step::default());
+            (
+                first.iterations,
+                first.converged,
+                first.points_used,
+                first.started,
+            ) = (out.iterations, out.converged, out.points_used, out.started);
+            reported.push(ReportedTrack {
+                track: first,
+                offer: reported_offer,
+            });
         }
         ManagerOutput {
             track: out,
@@ -520,7 +628,16 @@ impl TrackManager {
             reported_offer,
             contour,
             associations: associations.to_vec(),
+            reported,
         }
+    }
+}
+
+/// Takes the update of track `id` out of this frame's `steps` (a default step when it had none).
+fn take_step(steps: &mut Vec<(u64, Step)>, id: Option<u64>) -> Step {
+    match steps.iter().position(|(i, _)| Some(*i) == id) {
+        Some(k) => steps.swap_remove(k).1,
+        None => Step::default(),
     }
 }
 
@@ -724,6 +841,96 @@ mod tests {
             }
             let p = out.unwrap().track.estimate.unwrap().position();
             assert!((p - Vector2::new(2.5, -0.5)).norm() < 0.15, "{p}");
+        }
+    }
+
+    #[test]
+    fn with_two_robots_both_are_reported_with_ids_that_stay() {
+        let mut m = manager().with_max_robots(2);
+        let mut ids = Vec::new();
+        for k in 0..30usize {
+            let t = k as f64 * 0.1;
+            // Two robots driving towards each other along y = ±0.3 at 0.2 m/s.
+            let scene = Scene::at(&[([1.5 + 0.2 * t, 0.3], 0.2), ([2.5 - 0.2 * t, -0.3], 0.3)]);
+            let out = m.step(k, t, &scene.offers(), &floor()).unwrap();
+            assert!(out.reported.len() <= 2);
+            if k >= 2 {
+                assert_eq!(out.reported.len(), 2, "frame {k}");
+                let mut here: Vec<(u64, f64)> = out
+                    .reported
+                    .iter()
+                    .map(|r| {
+                        (
+                            r.track.track_id.unwrap(),
+                            r.track.estimate.as_ref().unwrap().x[1],
+                        )
+                    })
+                    .collect();
+                here.sort_by_key(|h| h.0);
+                // Track 1 follows the robot at y = 0.3, track 2 the one at y = −0.3.
+                assert!(
+                    (here[0].1 - 0.3).abs() < 0.1 && (here[1].1 + 0.3).abs() < 0.1,
+                    "{here:?}"
+                );
+                ids.push(here.iter().map(|h| h.0).collect::<Vec<_>>());
+                assert_eq!(out.reported[0].track.track_id, out.reported_id);
+            }
+        }
+        assert!(ids.iter().all(|i| i == &[1, 2]), "{ids:?}");
+    }
+
+    #[test]
+    fn a_hidden_robot_keeps_its_track_while_the_other_is_seen_only_with_two_robots() {
+        for (max_robots, survives) in [(1, false), (2, true)] {
+            let mut m = manager().with_max_robots(max_robots);
+            let both = Scene::at(&[([2.0, 0.5], 0.2), ([2.0, -0.5], 0.2)]);
+            let one = Scene::at(&[([2.0, 0.5], 0.2)]);
+            for k in 0..5 {
+                m.step(k, k as f64 * 0.1, &both.offers(), &floor()).unwrap();
+            }
+            // The second robot is hidden for longer than replace_after_s, shorter than max_coast_s.
+            let hidden_s: f64 = 0.5 * (m.config.manager.replace_after_s + m.config.max_coast_s);
+            let frames = (hidden_s / 0.1).ceil() as usize;
+            for k in 5..5 + frames {
+                m.step(k, k as f64 * 0.1, &one.offers(), &floor()).unwrap();
+            }
+            let alive = m.tracks().iter().any(|t| t.id == 2);
+            assert_eq!(alive, survives, "max_robots {max_robots}");
+        }
+    }
+
+    #[test]
+    fn a_candidate_inside_a_gate_is_a_fragment_only_when_no_other_robot_fits() {
+        for (max_robots, fragment) in [(1, true), (2, false)] {
+            let mut m = manager().with_max_robots(max_robots);
+            let one = Scene::at(&[([2.0, 0.0], 0.2)]);
+            for k in 0..4 {
+                m.step(k, k as f64 * 0.1, &one.offers(), &floor()).unwrap();
+            }
+            // Coasting grows the gate until a point 0.4 m away is inside it: more than two
+            // footprint radii (0.342 m) from the track, so another robot could stand there.
+            for k in 4..12 {
+                m.step(k, k as f64 * 0.1, &[], &floor()).unwrap();
+            }
+            let t = &m.tracks()[0];
+            let s =
+                t.estimate.pos_cov() + Matrix2::identity() * m.config.manager.centre_std_m.powi(2);
+            let e = Vector2::new(0.4, 0.0);
+            let d2 = (e.transpose() * s.try_inverse().unwrap() * e)[(0, 0)];
+            assert!(
+                d2 <= m.config.manager.gate_chi2,
+                "{d2}: the test needs it in the gate"
+            );
+            let p = t.estimate.position();
+            let near = Scene::at(&[([p.x + 0.4, p.y], 0.2)]);
+            assert_eq!(
+                m.in_a_gate(&near.offers()[0]),
+                fragment,
+                "max_robots {max_robots}"
+            );
+            // Nearer than two robots can stand it is a fragment whatever the robot count.
+            let closer = Scene::at(&[([p.x + 0.3, p.y], 0.2)]);
+            assert!(m.in_a_gate(&closer.offers()[0]), "max_robots {max_robots}");
         }
     }
 }

@@ -34,7 +34,7 @@ mod tracker;
 pub use assign::Assigner;
 pub use contour::{Contour, ContourExtractor};
 pub use iekf::{IekfOptions, Updated, update, update_with_noise};
-pub use manager::{ManagedTrack, ManagerOutput, Offer, TrackManager, TrackStage};
+pub use manager::{ManagedTrack, ManagerOutput, Offer, ReportedTrack, TrackManager, TrackStage};
 pub use model::{Estimate, Model, predict};
 pub use tracker::{TrackOutput, TrackStatus, Tracker};
 

@@ -72,6 +72,9 @@ pub struct TrackOutput {
     pub started: bool,
     /// The filter failure that ended the previous track at this frame, if any.
     pub failure: Option<TrackError>,
+    /// The track's id from the track manager (never reused in a run); `None` without a track and
+    /// for the single-track [`Tracker`].
+    pub track_id: Option<u64>,
 }
 
 /// The tracker predicted to one frame's stamp ([`Tracker::predict`]): what the detector is hinted
@@ -119,6 +122,7 @@ impl TrackOutput {
             points_skipped: 0,
             started: false,
             failure: None,
+            track_id: None,
         }
     }
 }
