@@ -944,7 +944,8 @@ fn filter_cli_end_to_end() {
         .unwrap();
     assert!(ok.success());
     let header = std::fs::read_to_string(out_dir.join("tracks.csv")).unwrap();
-    assert!(header.lines().next().unwrap().ends_with(",r11_m"));
+    // The radii, then the track's id (docs/design.md, "Files the tool writes").
+    assert!(header.lines().next().unwrap().ends_with(",r11_m,track_id"));
     std::fs::write(&cfg, "[tracker]\ntest_angels = 12\n").unwrap();
     let bad = std::process::Command::new(env!("CARGO_BIN_EXE_startrack"))
         .args([
