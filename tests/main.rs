@@ -18,5 +18,6 @@ mod robots;
 mod sim;
 mod soak;
 mod soak_pipeline;
+mod threads;
 mod track;
 mod truth_odometry;

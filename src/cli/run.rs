@@ -65,16 +65,25 @@ where
     let mut kept: Option<KeptFrame> = None;
 
     let result = (|| -> anyhow::Result<()> {
-        for (index, frame) in frames.enumerate() {
+        let mut frames = frames.enumerate();
+        loop {
+            // Reading: decoding the frame, or with a `Prefetch` source the wait for its reader.
+            let read = Instant::now();
+            let Some((index, frame)) = frames.next() else {
+                break;
+            };
             let frame = frame.with_context(|| format!("reading frame {index}"))?;
             let mut clock = Laps::new();
+            clock.read = read.elapsed();
             let out = pipeline.step(&frame, &mut clock)?;
             if index == 0
                 && let Some(d) = pipeline.detector()
             {
                 warn_about_meshes(d);
             }
+            let write = Instant::now();
             files.write(&frame, &out, config)?;
+            clock.write = write.elapsed();
             state.record(&out, &clock);
             if let (Some(from), Some(robot), Some(detector)) =
                 (options.keep_cloud_from, out.robot, pipeline.detector())
@@ -105,8 +114,10 @@ where
         detected_frames: Some(state.detected),
         detected_fraction: Some(state.detected as f64 / state.frames as f64),
         latency_ms: [
+            ("read", &mut state.read_ms),
             ("detect", &mut state.detect_ms),
             ("track", &mut state.track_ms),
+            ("write", &mut state.write_ms),
             ("total", &mut state.total_ms),
         ]
         .into_iter()
@@ -190,19 +201,24 @@ impl RunFiles {
     }
 }
 
-/// The stage times of one frame, from the pipeline's [`StageClock`] calls.
+/// The stage times of one frame: detect and track from the pipeline's [`StageClock`] calls, read
+/// and write measured around them by the loop.
 struct Laps {
     start: Instant,
+    read: Duration,
     detect: Duration,
     track: Duration,
+    write: Duration,
 }
 
 impl Laps {
     fn new() -> Self {
         Self {
             start: Instant::now(),
+            read: Duration::ZERO,
             detect: Duration::ZERO,
             track: Duration::ZERO,
+            write: Duration::ZERO,
         }
     }
 }
@@ -221,8 +237,11 @@ impl StageClock for Laps {
 struct RunState {
     frames: usize,
     detected: usize,
+    read_ms: Vec<f64>,
     detect_ms: Vec<f64>,
     track_ms: Vec<f64>,
+    write_ms: Vec<f64>,
+    /// Detect + track: the per-frame latency of the method.
     total_ms: Vec<f64>,
     contours: Vec<Vec<[f64; 2]>>,
 }
@@ -235,8 +254,10 @@ impl RunState {
             laps.detect.as_secs_f64() * 1e3,
             laps.track.as_secs_f64() * 1e3,
         );
+        self.read_ms.push(laps.read.as_secs_f64() * 1e3);
         self.detect_ms.push(d);
         self.track_ms.push(t);
+        self.write_ms.push(laps.write.as_secs_f64() * 1e3);
         self.total_ms.push(d + t);
         self.contours
             .push(out.contour.points.iter().map(|p| [p.x, p.y]).collect());

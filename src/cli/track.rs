@@ -30,10 +30,19 @@ pub struct Args {
     /// /startrack/track) and its contour (`geometry_msgs/msg/PolygonStamped` on /startrack/contour).
     #[arg(long, value_name = "OUT.mcap")]
     pub mcap: Option<PathBuf>,
+    /// 1: read, detect and track on one thread; 2: read the next frames on a second thread while
+    /// the current one is detected and tracked (the same results).
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(1..=2))]
+    pub threads: u8,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let (config, source) = args.input.open()?;
+    // Two frames ahead at most: enough to hide a slow read, and bounded memory.
+    let source: Box<dyn startrack::io::FrameSource> = match args.threads {
+        1 => source,
+        _ => Box::new(startrack::io::Prefetch::new(source, 2)),
+    };
     let truth = match &args.truth {
         None if args.poses.is_poses() => {
             anyhow::bail!("--truth-topic/--align need --truth=REC (the recording or CSV of poses)")

@@ -16,10 +16,12 @@ pub(crate) mod blickfeld;
 pub(crate) mod depth;
 pub(crate) mod files;
 pub mod poses;
+mod prefetch;
 pub(crate) mod ros;
 
 pub use files::pcd::write_file as write_pcd;
 pub use files::{StampRow, write_timestamps};
+pub use prefetch::Prefetch;
 pub use ros::db3_write::{Db3Recorder, Db3WriteError};
 pub use ros::mcap_write::{McapRecorder, McapWriteError};
 pub use ros::msgs::{OdometryData, topics};
@@ -104,8 +106,9 @@ impl Default for OpenOptions {
     }
 }
 
-/// A stream of frames read one at a time.
-pub trait FrameSource: Iterator<Item = Result<Frame, ReadError>> {
+/// A stream of frames read one at a time; `Send`, so that it can be read ahead on another thread
+/// ([`Prefetch`]).
+pub trait FrameSource: Iterator<Item = Result<Frame, ReadError>> + Send {
     /// What the input holds, as `key: value` lines for `startrack info` (format, frames, topics,
     /// fields, time span, where stamps come from).
     fn describe(&self) -> Vec<(String, String)>;

@@ -43,7 +43,8 @@ pub struct Summary {
     pub detected_frames: Option<usize>,
     /// Detected frames / frames: how the paper counts its 98 % / 91 % (no truth needed).
     pub detected_fraction: Option<f64>,
-    /// `latency_ms`: per stage (`detect`, `track`) and `total`, sorted by stage name.
+    /// `latency_ms`: per stage (`read`, `detect`, `track`, `write`) and `total` (detect + track),
+    /// sorted by stage name.
     pub latency_ms: BTreeMap<String, LatencyStats>,
     /// The fitted ground plane `[a, b, c, d]` in the sensor frame.
     pub ground_plane: Option<[f64; 4]>,

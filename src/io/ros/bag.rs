@@ -51,8 +51,8 @@ pub struct RawMessage {
     pub data: Vec<u8>,
 }
 
-/// A bag storage read in file order.
-pub trait MessageStore {
+/// A bag storage read in file order; `Send`, as the frame sources built on it are.
+pub trait MessageStore: Send {
     /// The file being read.
     fn path(&self) -> &Path;
     /// `rosbag2 (MCAP)`, `ROS 1 bag v2.0`, ...

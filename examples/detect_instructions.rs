@@ -1,0 +1,138 @@
+//! Counts the instructions of the detector's hot paths on the frames of `cargo bench --bench detect`,
+//! for `valgrind --tool=callgrind` (instruction counts repeat on a noisy machine; wall time does not):
+//!
+//! ```sh
+//! cargo build --release --example detect_instructions
+//! valgrind --tool=callgrind --callgrind-out-file=/dev/null --toggle-collect='*measured*' \
+//!     target/release/examples/detect_instructions detect
+//! ```
+//!
+//! Modes: `detect` (the whole detection of the 848×480 D435i-like frame), `kept` (DBSCAN on its
+//! 15k points left after ground removal), `cropped` (DBSCAN on its cropped points, floor included),
+//! `wall` (DBSCAN on the 407k-point frame with the wall inside the area), `cube` (the whole detection
+//! of the 20k Cube-like frame). Each builds its frame, then runs its workload `ROUNDS` times inside
+//! `measured`, so callgrind's count with `--toggle-collect='*measured*'` over `ROUNDS` is the
+//! per-call count.
+
+#[path = "../tests/support/detect_scene.rs"]
+mod scene;
+
+use scene::{D435I_848, Pose, Scene, Solid, camera_frame, lidar_frame};
+use startrack::internals::detect::Dbscan;
+use startrack::internals::detect::crop::Area;
+use startrack::internals::detect::ground::is_ground;
+use startrack::{Config, Detector, Sensor};
+
+const DEG: f64 = std::f64::consts::PI / 180.0;
+const ROUNDS: usize = 10;
+
+/// Runs `work` `ROUNDS` times: the only function callgrind counts with `--toggle-collect`.
+#[inline(never)]
+fn measured(mut work: impl FnMut() -> usize) -> usize {
+    (0..ROUNDS).map(|_| std::hint::black_box(work())).sum()
+}
+
+fn camera_scene(wall_x_m: f64) -> Scene {
+    Scene {
+        solids: vec![
+            Solid::Cylinder {
+                center: [1.5, 0.0],
+                radius_m: 0.17,
+                height_m: 0.35,
+            },
+            Solid::Box {
+                center: [2.0, 0.8],
+                yaw_rad: 0.4,
+                size_m: [0.39, 0.33, 0.21],
+            },
+            Solid::WallX { x_m: wall_x_m },
+        ],
+        robot: Some(0),
+    }
+}
+
+fn main() {
+    let mode = std::env::args().nth(1).unwrap_or_else(|| "detect".into());
+    let config = Config::preset(Sensor::D435i);
+    let (eps, min_points) = (config.cluster.eps_m, config.cluster.min_points);
+    let area = Area::from_config(&config.area);
+    let mut sink = 0usize;
+    match mode.as_str() {
+        "detect" | "kept" | "cropped" => {
+            let cloud = camera_frame(
+                &camera_scene(3.5),
+                &Pose::camera(0.5, 0.0),
+                &D435I_848,
+                0.01,
+                10.0,
+                1,
+            );
+            let mut detector = Detector::new(&config, &cloud).expect("the synthetic floor fits");
+            let plane = *detector.plane();
+            let cropped: Vec<[f32; 3]> = cloud
+                .points
+                .iter()
+                .filter(|p| area.contains(p))
+                .copied()
+                .collect();
+            let kept: Vec<[f32; 3]> = cropped
+                .iter()
+                .filter(|p| !is_ground(&plane, config.ground.remove_m, p))
+                .copied()
+                .collect();
+            let mut dbscan = Dbscan::new(eps, min_points).expect("valid");
+            sink += match mode.as_str() {
+                "detect" => measured(|| detector.detect(&cloud).candidates.len()),
+                "kept" => measured(|| dbscan.cluster(&kept).expect("in range")),
+                _ => measured(|| dbscan.cluster(&cropped).expect("in range")),
+            };
+        }
+        "wall" => {
+            let cloud = camera_frame(
+                &camera_scene(2.45),
+                &Pose::camera(0.5, 0.0),
+                &D435I_848,
+                0.01,
+                10.0,
+                2,
+            );
+            let cropped: Vec<[f32; 3]> = cloud
+                .points
+                .iter()
+                .filter(|p| area.contains(p))
+                .copied()
+                .collect();
+            let mut dbscan = Dbscan::new(eps, min_points).expect("valid");
+            sink += measured(|| dbscan.cluster(&cropped).expect("in range"));
+        }
+        "cube" => {
+            let cube_config = Config::preset(Sensor::Cube1);
+            let mut scene = camera_scene(3.5);
+            scene.solids[0] = Solid::Cylinder {
+                center: [1.5, -0.2],
+                radius_m: 0.17,
+                height_m: 0.35,
+            };
+            scene.solids[1] = Solid::Box {
+                center: [2.0, 0.6],
+                yaw_rad: 0.4,
+                size_m: [0.39, 0.33, 0.21],
+            };
+            let cloud = lidar_frame(
+                &scene,
+                &Pose::cube(1.0, 28.0 * DEG),
+                36.0 * DEG,
+                0.21 * DEG,
+                15.0 * DEG,
+                60,
+                1.3,
+                0.005,
+                7,
+            );
+            let mut detector = Detector::new(&cube_config, &cloud).expect("the floor fits");
+            sink += measured(|| detector.detect(&cloud).candidates.len());
+        }
+        other => panic!("unknown mode {other}: detect, kept, cropped, wall or cube"),
+    }
+    println!("{mode}: {sink}");
+}
