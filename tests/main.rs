@@ -13,6 +13,7 @@ mod io_cube_csv;
 mod io_pcl;
 mod layers;
 mod mcap_lies;
+mod memory;
 mod quality;
 mod robots;
 mod sim;

@@ -339,6 +339,47 @@ impl Dbscan {
         &self.members[self.member_start[k] as usize..self.member_start[k + 1] as usize]
     }
 
+    /// The bytes reserved by all scratch buffers: constant from frame to frame once they have grown
+    /// to the largest frame (what the bounded-memory tests check).
+    pub fn reserved_bytes(&self) -> usize {
+        fn bytes<T>(v: &Vec<T>) -> usize {
+            v.capacity() * std::mem::size_of::<T>()
+        }
+        bytes(&self.cell_of)
+            + bytes(&self.labels)
+            + bytes(&self.core)
+            + bytes(&self.table.slots)
+            + bytes(&self.columns.slots)
+            + bytes(&self.unsorted_keys)
+            + bytes(&self.unsorted_counts)
+            + bytes(&self.order)
+            + bytes(&self.rank)
+            + bytes(&self.keys)
+            + bytes(&self.start)
+            + bytes(&self.cursor)
+            + bytes(&self.column_range)
+            + bytes(&self.cell_lo)
+            + bytes(&self.nbr_start)
+            + bytes(&self.nbrs)
+            + bytes(&self.nbr_scratch)
+            + bytes(&self.stencil_ranges)
+            + bytes(&self.nbr_scratch_cells)
+            + bytes(&self.has_core)
+            + bytes(&self.core_bounds)
+            + bytes(&self.parent)
+            + bytes(&self.cell_cluster)
+            + bytes(&self.sorted)
+            + bytes(&self.sx)
+            + bytes(&self.sy)
+            + bytes(&self.sz)
+            + bytes(&self.sorted_index)
+            + bytes(&self.sorted_core)
+            + bytes(&self.stencil)
+            + bytes(&self.point_parent)
+            + bytes(&self.member_start)
+            + bytes(&self.members)
+    }
+
     fn assign_cells(&mut self, points: &[[f32; 3]]) -> Result<(), DbscanError> {
         let mut lo = [f64::INFINITY; 3];
         let mut hi = [f64::NEG_INFINITY; 3];

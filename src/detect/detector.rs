@@ -392,6 +392,20 @@ impl Detector {
             )
     }
 
+    /// The bytes reserved by the per-frame buffers (DBSCAN's included): constant from frame to frame
+    /// once they have grown to the largest frame, so a long recording runs in bounded memory.
+    pub fn reserved_bytes(&self) -> usize {
+        fn bytes<T>(v: &Vec<T>) -> usize {
+            v.capacity() * std::mem::size_of::<T>()
+        }
+        self.dbscan.reserved_bytes()
+            + bytes(&self.kept)
+            + bytes(&self.cut_xy)
+            + bytes(&self.cut_cells)
+            + bytes(&self.cluster_points)
+            + bytes(&self.candidate_ranges)
+    }
+
     /// The points (sensor frame) of candidate `i` of the last frame's [`FrameDetection::candidates`];
     /// valid until the next frame.
     ///
