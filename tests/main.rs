@@ -14,6 +14,7 @@ mod io_pcl;
 mod layers;
 mod mcap_lies;
 mod memory;
+mod peers;
 mod quality;
 mod robots;
 mod sim;
