@@ -3,7 +3,7 @@
 //! "Found" means the box centre lies within 0.25 m of the true centre, horizontally in the floor frame.
 
 #[path = "support/detect_scene.rs"]
-mod scene;
+pub(crate) mod scene;
 
 use std::path::PathBuf;
 

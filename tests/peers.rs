@@ -4,8 +4,8 @@
 
 #[path = "support/peer_clouds.rs"]
 mod peer_clouds;
-#[path = "support/detect_scene.rs"]
-mod scene;
+// The ray caster the clouds are made with (`super::scene` in `peer_clouds`).
+use super::detect::scene;
 
 use std::collections::HashMap;
 
