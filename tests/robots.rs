@@ -82,9 +82,10 @@ fn run(sensor: Sensor, trajectory: &Trajectory, seed: u64, urdf: Option<&PathBuf
 /// 97.9 %, turn 100 vs 99.2 %; D435i straight 41.8 vs 97.4 %, turn 43.8 vs 95.1 %. The camera sees
 /// a 0.60 × 0.34 × 0.24 m box of the 0.60 × 0.34 × 0.34 m robot, and the variance term of the cost
 /// (weight 100) alone puts J at about 1.0–1.3 > γ3. With `target.views = true` (an option, off in
-/// the presets: it admits a robot in PCL's table scene, `docs/presets.md`) the D435i finds it in
-/// 93.3 % / 91.7 % (7 false detections on `turn`, where it merges with the chair-like object whose
-/// seat is below the tall robot's cap, and a part of that object scores like a view of the robot).
+/// the presets: `docs/presets.md`, "The robot as the sensor sees it", says why) the D435i finds it in
+/// 98.7 % / 94.3 % with no false detection and the Cube in 92.2 % / 100 % (seeds 0–3 at the demo's
+/// rates: `ROBOT=$PWD/assets/turtlebot4_payload.urdf SEEDS=0-3 VIEWS=true cargo run --release
+/// --example measure`).
 #[test]
 fn a_tall_robot_is_not_cut_by_the_height_cap() {
     let tall = tall_urdf();

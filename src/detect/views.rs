@@ -33,7 +33,7 @@
 //! [`ViewTable::cost`] scores a candidate at horizontal range r against the view of each heading,
 //! its features interpolated linearly between the two table ranges around r, and takes the least:
 //! the robot at an unknown heading. Against a view, the cost is the paper's J plus the **edge
-//! excess** ([`edge_excess`]): each box edge farther from the view's than the sensor's noise and
+//! excess** (`edge_excess`): each box edge farther from the view's than the sensor's noise and
 //! sampling at r explain ([`edge_tolerance_m`]) adds its excess in tolerances. Without it the paper's
 //! weights (0.5 per metre of edge, 100 per m² of variance) take a flat strip whose edge variance
 //! happens to equal a view's for the robot; with it, a cluster is robot-like only if its three edges
@@ -68,7 +68,7 @@ pub const RANGE_STEP_M: f64 = 0.25;
 /// The finest spacing a view samples the robot at, in metres (see the module docs).
 pub const MIN_SPACING_M: f64 = 0.005;
 /// Seed of the views' noise draws: any fixed value, so the table is the same on every run.
-const NOISE_SEED: u64 = 0x5eed_0f_7ab1e;
+const NOISE_SEED: u64 = 0x05ee_d0f7_ab1e;
 
 /// How a sensor samples its field of view: the angular steps between neighbouring rays.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -167,11 +167,11 @@ impl ViewTable {
 
     /// The least cost of `features` over the headings' views at horizontal range `range_m`
     /// (features interpolated between the two table ranges around it), each the paper's J against
-    /// the view plus its edge excess ([`edge_excess`]); `None` outside the table or where no heading
+    /// the view plus its edge excess (`edge_excess`); `None` outside the table or where no heading
     /// has a view at both ranges.
     pub fn cost(&self, features: &[f64; 7], range_m: f64, weights: &[f64; 7]) -> Option<f64> {
         let x = (range_m - self.first_range_m) / RANGE_STEP_M;
-        if !(x >= 0.0) || x > (self.views.len() - 1) as f64 {
+        if x.is_nan() || x < 0.0 || x > (self.views.len() - 1) as f64 {
             return None;
         }
         let i = (x.floor() as usize).min(self.views.len().saturating_sub(2));
@@ -448,7 +448,6 @@ mod tests {
         let table = ViewTable::new(&robot, &s, 2.0, 4.5);
         let near = table.at(0).unwrap().iter().flatten().next().unwrap();
         let far = table.at(10).unwrap().iter().flatten().next().unwrap();
-        eprintln!("near {near:?}\nfar {far:?}");
         assert!(far[2] < near[2] - 0.05, "near {near:?} far {far:?}");
     }
 }
