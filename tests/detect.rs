@@ -401,7 +401,7 @@ fn target_urdf_in_a_config_file_is_used() {
 /// PCL's stereo table scene (a table with a mug and clutter, no robot; `tests/data/README.md`):
 /// nothing in it is the TurtleBot. Its most robot-like cluster (0.35 × 0.22 × 0.14 m) costs
 /// J ≈ 1.17 against the URDF prior: above the paper's γ3 = 1.0 the preset uses, so neither the
-/// library nor `startrack detect` reports a robot.
+/// library (with or without `target.views`) nor `startrack detect` reports a robot.
 #[test]
 fn the_pcl_table_scene_holds_no_robot() {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -410,17 +410,27 @@ fn the_pcl_table_scene_holds_no_robot() {
     let cloud = startrack::internals::io::pcd::read_pcd_file(&path)
         .unwrap()
         .cloud;
-    let mut detector = Detector::new(&config, &cloud).unwrap();
-    let result = detector.detect(&cloud);
-    assert!(result.detection.is_none(), "{:?}", result.detection);
-    assert!(
-        result
-            .candidates
-            .iter()
-            .all(|c| c.cut || c.cost > config.target.max_cost),
-        "{:?}",
-        result.candidates
-    );
+    // The preset, and the preset with the robot as the sensor sees it (`target.views`, whose first
+    // version took a 0.35 × 0.22 × 0.14 m cluster here for the robot at J 0.995).
+    for views in [false, true] {
+        let mut config = config.clone();
+        config.target.views = views;
+        let mut detector = Detector::new(&config, &cloud).unwrap();
+        let result = detector.detect(&cloud);
+        assert!(
+            result.detection.is_none(),
+            "views {views}: {:?}",
+            result.detection
+        );
+        assert!(
+            result
+                .candidates
+                .iter()
+                .all(|c| c.cut || c.cost > config.target.max_cost),
+            "views {views}: {:?}",
+            result.candidates
+        );
+    }
     let out = tempfile::tempdir().unwrap();
     let status = std::process::Command::new(env!("CARGO_BIN_EXE_startrack"))
         .arg("detect")
