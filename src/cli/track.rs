@@ -41,7 +41,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     // Two frames ahead at most: enough to hide a slow read, and bounded memory.
     let source: Box<dyn startrack::io::FrameSource> = match args.threads {
         1 => source,
-        _ => Box::new(startrack::io::Prefetch::new(source, 2)),
+        _ => Box::new(
+            startrack::io::Prefetch::new(source, 2)
+                .context("starting the reader thread (`--threads 1` reads on one thread)")?,
+        ),
     };
     let truth = match &args.truth {
         None if args.poses.is_poses() => {

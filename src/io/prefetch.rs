@@ -21,22 +21,18 @@ pub struct Prefetch {
 
 impl Prefetch {
     /// Starts reading `source` on a new thread, at most `depth` (at least 1) frames ahead of the
-    /// consumer.
-    ///
-    /// # Panics
-    /// When the operating system cannot start a thread.
-    pub fn new(source: Box<dyn FrameSource>, depth: usize) -> Self {
+    /// consumer; the error is the operating system's when it cannot start a thread.
+    pub fn new(source: Box<dyn FrameSource>, depth: usize) -> std::io::Result<Self> {
         let describe = source.describe();
         let (tx, rx) = sync_channel(depth.max(1));
         let reader = std::thread::Builder::new()
             .name("startrack-read".into())
-            .spawn(move || forward(source, &tx))
-            .expect("starting the reader thread");
-        Self {
+            .spawn(move || forward(source, &tx))?;
+        Ok(Self {
             describe,
             frames: Some(rx),
             reader: Some(reader),
-        }
+        })
     }
 }
 
@@ -142,7 +138,7 @@ mod tests {
     fn yields_the_sources_items_in_order() {
         for depth in [1, 2, 8] {
             let direct = items(source(50, 17));
-            let ahead = Prefetch::new(source(50, 17), depth);
+            let ahead = Prefetch::new(source(50, 17), depth).unwrap();
             assert_eq!(ahead.describe(), source(50, 17).describe());
             assert_eq!(items(ahead), direct);
             assert_eq!(direct.len(), 50);
@@ -152,7 +148,7 @@ mod tests {
 
     #[test]
     fn dropping_it_early_stops_the_reader() {
-        let mut ahead = Prefetch::new(source(1000, usize::MAX), 2);
+        let mut ahead = Prefetch::new(source(1000, usize::MAX), 2).unwrap();
         assert!(ahead.next().is_some_and(|r| r.is_ok()));
         // Drop joins the reader: this returns only once it has stopped.
         drop(ahead);
