@@ -145,15 +145,10 @@ fn view_table(
     floor: &FloorFrame,
     limits: &Limits,
 ) -> ViewTable {
-    let (lo, hi) = (config.area.min_m, config.area.max_m);
-    let far_m = (0..8)
-        .map(|k| {
-            let corner = Vector3::new(
-                if k & 1 == 0 { lo[0] } else { hi[0] },
-                if k & 2 == 0 { lo[1] } else { hi[1] },
-                if k & 4 == 0 { lo[2] } else { hi[2] },
-            );
-            let q = floor.to_floor(&corner);
+    let far_m = super::limits::area_corners(config)
+        .iter()
+        .map(|c| {
+            let q = floor.to_floor(c);
             q.x.hypot(q.y)
         })
         .fold(0.0, f64::max);

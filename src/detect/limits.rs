@@ -11,6 +11,8 @@
 //!
 //! [`Detector`]: super::Detector
 
+use nalgebra::Vector3;
+
 use crate::config::{Config, LimitSource, Sensor};
 use crate::robot::RobotModel;
 
@@ -47,19 +49,18 @@ pub fn sensor_sigma_m(sensor: Sensor, range_m: f64) -> f64 {
 /// (the largest `corner · forward` over the area's corners), in metres. The robot is detected only
 /// inside the area, so the noise there is at most the noise at r_w.
 pub fn working_range_m(config: &Config) -> f64 {
-    let f = config.sensor.forward_axis;
-    let norm = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
-    let (lo, hi) = (config.area.min_m, config.area.max_m);
-    (0..8)
-        .map(|k| {
-            (0..3)
-                .map(|i| {
-                    let v = if k & (1 << i) == 0 { lo[i] } else { hi[i] };
-                    v * f[i] / norm
-                })
-                .sum::<f64>()
-        })
+    let f = Vector3::from(config.sensor.forward_axis);
+    let forward = f / f.norm();
+    area_corners(config)
+        .iter()
+        .map(|c| c.dot(&forward))
         .fold(0.0, f64::max)
+}
+
+/// The eight corners of the operation area (`area.min_m`, `area.max_m`), in the sensor frame.
+pub(crate) fn area_corners(config: &Config) -> [Vector3<f64>; 8] {
+    let (lo, hi) = (config.area.min_m, config.area.max_m);
+    std::array::from_fn(|k| Vector3::from_fn(|i, _| if k & (1 << i) == 0 { lo[i] } else { hi[i] }))
 }
 
 /// The limits the detector applies.
