@@ -175,7 +175,7 @@ fn main() {
             let mut log = String::new();
             let run = run_simulated(&scenario, &config, &robot, |out, t| {
                 if verbose {
-                    log += &missed_frame(out, t, *sensor, &traj.name);
+                    log += &missed_frame(out, t, *sensor, &traj.name, config.target.max_cost);
                 }
             })
             .expect("the scenario runs");
@@ -402,8 +402,14 @@ fn parse_seeds(s: &str) -> Vec<u64> {
 }
 
 /// A line for a frame whose robot (≥ 50 visible points) was not found within 0.25 m: the chosen
-/// cluster and the candidates near the truth.
-fn missed_frame(out: &FrameOutput, t: &TruthRow, sensor: Sensor, trajectory: &str) -> String {
+/// cluster, the candidates near the truth, and the others offered to the tracker (cost ≤ `max_cost`).
+fn missed_frame(
+    out: &FrameOutput,
+    t: &TruthRow,
+    sensor: Sensor,
+    trajectory: &str,
+    max_cost: f64,
+) -> String {
     let dist = |c: &Candidate| (c.center_floor.x - t.x_m).hypot(c.center_floor.y - t.y_m);
     let found = out.robot_candidate();
     if t.visible_points < 50 || found.is_some_and(|x| dist(x) < 0.25) {
@@ -430,13 +436,21 @@ fn missed_frame(out: &FrameOutput, t: &TruthRow, sensor: Sensor, trajectory: &st
         .filter(|c| dist(c) < 0.4)
         .map(describe)
         .collect();
+    let offered: Vec<String> = out
+        .detection
+        .candidates
+        .iter()
+        .filter(|c| dist(c) >= 0.4 && c.may_be_robot(max_cost))
+        .map(describe)
+        .collect();
     format!(
-        "  {sensor} {trajectory} f{} truth ({:.2},{:.2}) visible {} chosen {:?} near {:?}\n",
+        "  {sensor} {trajectory} f{} truth ({:.2},{:.2}) visible {} chosen {:?} near {:?} also offered {:?}\n",
         t.frame,
         t.x_m,
         t.y_m,
         t.visible_points,
         found.map(describe),
-        near
+        near,
+        offered
     )
 }

@@ -289,22 +289,38 @@ fn a_static_look_alike_does_not_keep_the_track() {
             "the floor frame is the world frame shifted"
         );
         let bin_floor = [bin_m[0] - pose.position_m[0], bin_m[1] - pose.position_m[1]];
-        // The first frame a candidate on the robot is offered, and the frames the bin is.
-        let (mut first_offered, mut bin_offered) = (None, 0);
+        // The first frame a candidate on the robot is offered, the first a track takes one (a
+        // track starts on the robot's outline in its outer height band, `docs/tracker.md`: while
+        // the wall hides the bumper the top of the robot can be offered but not tracked), and the
+        // frames the bin is offered.
+        let (mut first_offered, mut first_tracked, mut bin_offered) = (None, None, 0);
         let run = run_simulated(&scenario, &config, &RobotModel::turtlebot4(), |out, t| {
-            let offered_near = |x: f64, y: f64| {
-                out.detection.candidates.iter().any(|c| {
-                    c.may_be_robot(config.target.max_cost)
-                        && (c.center_floor.x - x).hypot(c.center_floor.y - y) < 0.25
-                })
+            let near = |c: &startrack::Candidate, x: f64, y: f64| {
+                c.may_be_robot(config.target.max_cost)
+                    && (c.center_floor.x - x).hypot(c.center_floor.y - y) < 0.25
             };
-            if offered_near(t.x_m, t.y_m) && first_offered.is_none() {
+            let candidates = &out.detection.candidates;
+            if first_offered.is_none() && candidates.iter().any(|c| near(c, t.x_m, t.y_m)) {
                 first_offered = Some(t.frame);
             }
-            bin_offered += usize::from(offered_near(bin_floor[0], bin_floor[1]));
+            let tracked = candidates
+                .iter()
+                .zip(&out.associations)
+                .any(|(c, a)| a.is_some() && near(c, t.x_m, t.y_m));
+            if first_tracked.is_none() && tracked {
+                first_tracked = Some(t.frame);
+            }
+            bin_offered += usize::from(candidates.iter().any(|c| near(c, bin_floor[0], bin_floor[1])));
         })
         .expect("the scenario runs");
-        let first = first_offered.expect("the robot is offered");
+        let offered = first_offered.expect("the robot is offered");
+        let first = first_tracked.expect("a track takes the robot");
+        let late_s = run.truth[first].stamp_s - run.truth[offered].stamp_s;
+        assert!(
+            late_s <= 1.0,
+            "{sensor} seed {seed}: the robot was offered at frame {offered} but tracked only at {first}"
+        );
+        // The robot has moved 0.2 m from where a track could first see it.
         let (x0, y0) = (run.truth[first].x_m, run.truth[first].y_m);
         let moved = first
             + run.truth[first..]
@@ -333,8 +349,9 @@ fn a_static_look_alike_does_not_keep_the_track() {
             );
         }
         eprintln!(
-            "{sensor} seed {seed}: robot first offered at frame {first}, moved 0.2 m at {moved}, \
-             the bin offered in {bin_offered} frames and reported in {bin_before} before"
+            "{sensor} seed {seed}: robot first offered at frame {offered}, tracked at {first}, moved \
+             0.2 m at {moved}, the bin offered in {bin_offered} frames and reported in {bin_before} \
+             before"
         );
         assert!(
             wrong.is_empty(),

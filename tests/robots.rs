@@ -1,7 +1,7 @@
 //! Robots other than the TurtleBot 4: the detector's limits follow the robot description
 //! (`target.urdf`): a 0.6 m tall robot (`assets/turtlebot4_payload.urdf`, the TurtleBot 4 with a
 //! payload box) driving the demo paths with no other config change is not cut by the height cap more
-//! than the TurtleBot. (It is not yet found as often as the TurtleBot: see the test.)
+//! than the TurtleBot, and is found about as often except on the Cube's `straight` (see the test).
 //!
 //! Each run is simulated in memory and scored against the simulator's truth
 //! (`startrack::experiment::run_simulated`), the runs in parallel. Release mode: `cargo test --release
@@ -77,15 +77,16 @@ fn run(sensor: Sensor, trajectory: &Trajectory, seed: u64, urdf: Option<&PathBuf
 /// URDF cuts it no more often than the TurtleBot 4's cuts the TurtleBot (with the old fixed
 /// 0.38 / 0.40 m cap it was thrown away as a cut object).
 ///
-/// Not asserted, because not met: "found as often as the TurtleBot". Measured (seeds 0–3, the D435i
-/// at 6 Hz; the rates are printed), tall vs TurtleBot 4 with the presets: Cube straight 91.7 vs
-/// 97.9 %, turn 100 vs 99.2 %; D435i straight 41.8 vs 97.4 %, turn 43.8 vs 95.1 %. The camera sees
-/// a 0.60 × 0.34 × 0.24 m box of the 0.60 × 0.34 × 0.34 m robot, and the variance term of the cost
-/// (weight 100) alone puts J at about 1.0–1.3 > γ3. With `target.views = true` (an option, off in
-/// the presets: `docs/presets.md`, "The robot as the sensor sees it", says why) the D435i finds it in
-/// 98.7 % / 94.3 % with no false detection and the Cube in 92.2 % / 100 % (seeds 0–3 at the demo's
-/// rates: `ROBOT=$PWD/assets/turtlebot4_payload.urdf SEEDS=0-3 VIEWS=true cargo run --release
-/// --example measure`).
+/// Not asserted, because not met on the Cube's `straight`: "found as often as the TurtleBot".
+/// Measured (seeds 0–3, the D435i at 6 Hz; the rates are printed), TurtleBot 4 vs tall robot with
+/// the presets (`target.views` on): Cube straight 97.9 vs 92.2 %, turn 99.2 vs 100 %; D435i
+/// straight 99.3 vs 97.8 %, turn 95.1 vs 93.2 %; no false detection. With views off the D435i found
+/// the tall robot in about 42 % of its frames: it sees a 0.60 × 0.34 × 0.24 m box of the
+/// 0.60 × 0.34 × 0.34 m robot, and the variance term of the cost (weight 100) alone puts J at about
+/// 1.0–1.3 > γ3. The Cube's `straight` misses are frames 0–1 (the chair-like object's far seat
+/// edge and legs cost J 0.5–0.6 against the tall robot, so two candidates are offered before any
+/// track is confirmed and none is reported) and 46–47 (the robot cut by the field of view, J
+/// 1.2–2.0): `docs/presets.md`, "The robot as the sensor sees it".
 #[test]
 fn a_tall_robot_is_not_cut_by_the_height_cap() {
     let tall = tall_urdf();
@@ -131,6 +132,9 @@ fn a_tall_robot_is_not_cut_by_the_height_cap() {
             // Both robots are cut where they touch the chair (its seat is just above the caps);
             // with the old fixed cap the tall robot was cut in every frame.
             assert!(tall.cut <= turtlebot.cut, "{what}");
+            // The views let the tall robot be found: without them the D435i found it in 42 %.
+            assert!(rate(&tall) >= 0.9, "{what}");
+            assert_eq!(tall.false_detections, 0, "{what}");
         }
     }
 }

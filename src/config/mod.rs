@@ -317,7 +317,7 @@ pub struct TargetConfig {
     /// resolution, with its noise, γ2, the cap and DBSCAN; a candidate's three box edges must match a
     /// view's within the sensor's noise and sampling); the cost is the lesser of that and the
     /// whole-robot prior's. Needs the prior from the robot description (`features = "urdf"`);
-    /// default false (the paper: the whole robot's box). The presets' value and its measurements are
+    /// default false (the paper: the whole robot's box), true in the presets; the measurements are
     /// in `docs/presets.md`.
     pub views: bool,
     /// Clusters with fewer points are not candidates (default 1: the paper keeps every cluster).
@@ -371,6 +371,10 @@ impl Config {
         c.target.features = None;
         // Height cap, minimum length and cut test from the robot and the sensor (`detect::limits`).
         c.target.limits = LimitSource::Robot;
+        // Candidates are also scored against the robot as this sensor sees it from their range
+        // (`detect::views`): a camera sees a 0.6 m robot's front only, which the whole-robot box
+        // scores above γ3 (docs/presets.md, "The robot as the sensor sees it").
+        c.target.views = true;
         // The velocity turns with the yaw rate (a wheeled robot drives where it faces), and the
         // yaw rate may change as fast as a turn starts: from 0 to v / r = 0.2 / 0.35 rad/s within
         // τ = 0.5 s, σ_ψ = Δω / √τ ≈ 0.8 rad s^-3/2 (docs/presets.md, "Motion").
@@ -779,8 +783,9 @@ mod tests {
             assert_eq!(preset.ground.max_height_m, None);
             assert_eq!(preset.target.min_length_m, 0.0);
             assert_eq!(preset.target.max_cost, 1.0);
-            // The views of the robot are an option, off in the presets (`docs/presets.md`).
-            assert!(!preset.target.views);
+            // The robot as the sensor sees it (`docs/presets.md`).
+            assert!(preset.target.views);
+            preset.target.views = false;
             // Undoing the documented changes gives the paper's configuration back.
             preset.target.features = paper.target.features;
             preset.target.limits = LimitSource::Config;
