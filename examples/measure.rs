@@ -9,7 +9,7 @@
 //! evaluator's model), SIM_ROBOT (a URDF the simulator drives while the tracker keeps its description),
 //! RANDOM (the random scene of each seed instead of the
 //! demo scene's two paths), VERBOSE (the frames where the robot was missed), NEES (the position NEES along and across the
-//! sensor ray, by track phase). The preset comments in src/config.rs cite its figures; run it with
+//! sensor ray, by track phase), FILLS (every measured candidate's fill, `src/detect/silhouette.rs`). The preset comments in src/config.rs cite its figures; run it with
 //! `cargo run --release --example measure` (add e.g. `PAPER=true` or `SEED=1` in front).
 use rayon::prelude::*;
 use startrack::Candidate;
@@ -139,6 +139,7 @@ fn main() {
         None => vec![Trajectory::straight(), Trajectory::turn()],
     };
     let verbose: bool = env("VERBOSE").unwrap_or(false);
+    let fills: bool = env("FILLS").unwrap_or(false);
     let seeds: Vec<u64> = match std::env::var("SEEDS").ok() {
         Some(s) => parse_seeds(&s),
         None => vec![env("SEED").unwrap_or(0)],
@@ -176,6 +177,23 @@ fn main() {
             let run = run_simulated(&scenario, &config, &robot, |out, t| {
                 if verbose {
                     log += &missed_frame(out, t, *sensor, &traj.name, config.target.max_cost);
+                }
+                if fills {
+                    for c in &out.detection.candidates {
+                        if let Some(f) = c.fill {
+                            let d = (c.center_floor.x - t.x_m).hypot(c.center_floor.y - t.y_m);
+                            let r = c.center_floor.x.hypot(c.center_floor.y);
+                            log += &format!(
+                                "  FILL {} {:.2} r {r:.2} n {} J {:.2} at {:.4} {:.4}\n",
+                                if d < 0.25 { "robot" } else { "other" },
+                                f,
+                                c.points,
+                                c.cost,
+                                c.center_floor.x,
+                                c.center_floor.y
+                            );
+                        }
+                    }
                 }
             })
             .expect("the scenario runs");
@@ -417,12 +435,13 @@ fn missed_frame(
     }
     let describe = |c: &Candidate| {
         format!(
-            "[{} pts {:.2}x{:.2}x{:.2} J {:.2} d {:.2} at ({:.2},{:.2},{:.2})]",
+            "[{} pts {:.2}x{:.2}x{:.2} J {:.2} fill {} d {:.2} at ({:.2},{:.2},{:.2})]",
             c.points,
             c.obb.edges_m[0],
             c.obb.edges_m[1],
             c.obb.edges_m[2],
             c.cost,
+            c.fill.map_or("-".into(), |f| format!("{f:.2}")),
             dist(c),
             c.center_floor.x,
             c.center_floor.y,

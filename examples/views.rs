@@ -1,5 +1,5 @@
-//! Prints the detector's view table (`src/detect/views.rs`): the box edges of the cluster the
-//! detector would make of the robot at each range and heading. Env: URDF (default the shipped
+//! Prints the detector's view table (`src/detect/views.rs`): the box edges and the fill of the
+//! cluster the detector would make of the robot at each range and heading. Env: URDF (default the shipped
 //! TurtleBot 4), SENSOR (cube1|d435i, default d435i), HEIGHT (sensor height above the floor, m;
 //! default 0.5), NEAR, FAR (m; default 0.5 and 3.0). Uses the sensor's preset for γ2, ε, min_points
 //! and the limits. Run: `cargo run --release --example views`.
@@ -41,13 +41,16 @@ fn main() {
     );
     let (first, _) = table.range_span_m();
     for i in 0.. {
-        let Some(row) = table.at(i) else { break };
+        let (Some(row), Some(fills)) = (table.at(i), table.fills_at(i)) else {
+            break;
+        };
         let r = first + i as f64 * RANGE_STEP_M;
-        for (k, v) in row.iter().enumerate() {
+        for (k, (v, fill)) in row.iter().zip(fills).enumerate() {
             let yaw = 180.0 * k as f64 / HEADINGS as f64;
+            let fill = fill.map_or("-".into(), |f| format!("{f:.2}"));
             match v {
                 Some(f) => println!(
-                    "r {r:.2} yaw {yaw:5.1}  {:.3} x {:.3} x {:.3}  var {:.4}",
+                    "r {r:.2} yaw {yaw:5.1}  {:.3} x {:.3} x {:.3}  var {:.4}  fill {fill}",
                     f[0], f[1], f[2], f[3]
                 ),
                 None => println!("r {r:.2} yaw {yaw:5.1}  none"),

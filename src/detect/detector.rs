@@ -28,10 +28,13 @@ use super::features::{box_features, cost, prior_features};
 use super::ground::{GroundError, fit_ground_plane, height_above};
 use super::limits::Limits;
 use super::obb::fit_box;
-use super::views::{RANGE_STEP_M, ViewSetup, ViewTable};
+use super::silhouette::Silhouette;
+use super::views::{
+    RANGE_STEP_M, ViewSetup, ViewTable, edge_tolerance_m, fill_cell_rad, fill_excess,
+};
 use super::{Candidate, Detection};
 use crate::cloud::PointCloud;
-use crate::config::Config;
+use crate::config::{Config, Sensor};
 use crate::geometry::{FloorFrame, Plane};
 use crate::robot::{RobotError, RobotModel};
 
@@ -170,6 +173,29 @@ fn view_table(
     )
 }
 
+/// The fill excess and fill ratio of a candidate's `points` at horizontal range `range_m` against
+/// the returns of the whole `frame` (`super::silhouette`, [`fill_excess`]): 0 and `None` where the
+/// table has no fill at that range or the outline is not measured.
+fn see_through(
+    silhouette: &mut Silhouette,
+    table: &ViewTable,
+    sensor: Sensor,
+    points: &[[f32; 3]],
+    frame: &[[f32; 3]],
+    up: &Vector3<f64>,
+    range_m: f64,
+) -> (f64, Option<f64>) {
+    let Some(view_fill) = table.min_fill(range_m) else {
+        return (0.0, None);
+    };
+    let cell = fill_cell_rad(sensor, range_m);
+    let margin = edge_tolerance_m(sensor, range_m);
+    match silhouette.fill(points, frame, up, cell, margin) {
+        Some(f) => (fill_excess(&f, view_fill), f.ratio()),
+        None => (0.0, None),
+    }
+}
+
 /// The farthest range the view table covers, in metres: beyond both sensors' working ranges
 /// (`src/sim/random.rs`, `RangeLimits`), and a bound on the table's size for a huge area.
 const MAX_VIEW_RANGE_M: f64 = 12.0;
@@ -182,6 +208,7 @@ fn grid_cell(q: &[f64; 2], size: f64) -> [i64; 2] {
 /// The heuristic detector of paper Algorithm 1, with its fitted ground plane and reusable buffers.
 #[derive(Debug)]
 pub struct Detector {
+    sensor: Sensor,
     plane: Plane,
     floor: FloorFrame,
     prior: Prior,
@@ -206,6 +233,8 @@ pub struct Detector {
     /// The candidates' points, one after the other in candidate order (`candidate_ranges`).
     cluster_points: Vec<[f32; 3]>,
     candidate_ranges: Vec<std::ops::Range<usize>>,
+    /// The grid of the free-space test (`super::silhouette`).
+    silhouette: Silhouette,
 }
 
 impl Detector {
@@ -244,6 +273,7 @@ impl Detector {
             .into());
         }
         Ok(Self {
+            sensor: config.sensor.kind,
             plane: plane.facing_origin(),
             floor,
             prior,
@@ -260,6 +290,7 @@ impl Detector {
             cut_xy: Vec::new(),
             cut_cells: Vec::new(),
             cluster_points: Vec::new(),
+            silhouette: Silhouette::default(),
             candidate_ranges: Vec::new(),
         })
     }
@@ -291,7 +322,7 @@ impl Detector {
         let mut stats = self.crop(cloud);
         // Cannot fail: the kept points lie in the area, whose extent `from_plane` checked.
         stats.clusters = self.dbscan.cluster(&self.kept).unwrap_or(0);
-        let scored = self.score(stats.clusters);
+        let scored = self.score(stats.clusters, &cloud.points);
         let detection = self.select(&scored);
         FrameDetection {
             detection,
@@ -332,8 +363,10 @@ impl Detector {
 
     /// The PCA box, features and cost of each of the `clusters` DBSCAN clusters that passes the size
     /// filters (`target.min_points`, the minimum length), sorted by cost; their points go to
-    /// `candidate_points`, in the same order (`candidate_ranges`).
-    fn score(&mut self, clusters: usize) -> Vec<Candidate> {
+    /// `candidate_points`, in the same order (`candidate_ranges`). With `target.views`, a candidate
+    /// the cost would offer (J ≤ γ3) also pays its fill excess against the whole `frame`'s returns
+    /// (`super::silhouette`): see-through where the robot's views are solid.
+    fn score(&mut self, clusters: usize, frame: &[[f32; 3]]) -> Vec<Candidate> {
         let mut scored: Vec<(Candidate, std::ops::Range<usize>)> = Vec::with_capacity(clusters);
         self.cluster_points.clear();
         for k in 0..clusters {
@@ -352,13 +385,34 @@ impl Detector {
             };
             let features = box_features(obb.edges_m);
             let center_floor = self.floor.to_floor(&obb.center);
+            let mut cost = self.cost_of(&features, &center_floor);
+            let mut fill = None;
+            // The free-space test, for candidates the cost alone would offer.
+            if let Some(table) = &self.views
+                && cost <= self.max_cost
+            {
+                let up = self.floor.floor_from_sensor.rotation.inverse() * Vector3::z();
+                let range_m = center_floor.x.hypot(center_floor.y);
+                let (excess, ratio) = see_through(
+                    &mut self.silhouette,
+                    table,
+                    self.sensor,
+                    points,
+                    frame,
+                    &up,
+                    range_m,
+                );
+                cost += excess;
+                fill = ratio;
+            }
             let candidate = Candidate {
                 obb,
                 points: points.len(),
                 features,
-                cost: self.cost_of(&features, &center_floor),
+                cost,
                 center_floor,
                 cut: self.is_cut(&center_floor) || self.continues_above_cap(points),
+                fill,
             };
             scored.push((candidate, start..self.cluster_points.len()));
         }

@@ -13,6 +13,7 @@ pub mod features;
 pub mod ground;
 pub mod limits;
 pub mod obb;
+pub mod silhouette;
 pub mod views;
 pub mod voxel;
 
@@ -44,13 +45,17 @@ pub struct Candidate {
     /// Number of points in the cluster.
     pub points: usize,
     pub features: [f64; 7],
-    /// J = Σ w_i |f_i − f_p,i|.
+    /// J = Σ w_i |f_i − f_p,i| (with `target.views`: the least over the robot's views and its whole
+    /// box, plus the edge and fill excesses, `views`).
     pub cost: f64,
     /// The box centre in the floor frame.
     pub center_floor: Vector3<f64>,
     /// Cut by the height cap ([`Limits::max_height_m`]): points just above the cap lie over its centre,
     /// so it is the stub of a taller object and never the robot.
     pub cut: bool,
+    /// How solid it is as the sensor sees it (`silhouette`): measured, with `target.views`, for
+    /// candidates with J ≤ γ3.
+    pub fill: Option<f64>,
 }
 
 impl Candidate {

@@ -41,6 +41,13 @@
 //! detector takes the lesser of this and the whole-robot cost (`Detector`'s `cost_of`), since a
 //! robot cut by the edge of the field of view or partly hidden is in no view of the whole robot.
 //!
+//! Each view also keeps its **fill** (`super::silhouette`): how much of its outline rectangle the
+//! robot's cluster covers, seen from the eye, a ray that misses the robot counting as see-through.
+//! The detector measures the same on a candidate against the frame's returns and adds the
+//! fill excess ([`fill_excess`]) against the least fill of the views at its range: a chair leg
+//! with a strip of its seat (0.44 × 0.31 × 0.15 m, J 0.6 against a 0.6 m robot) fills 0.47 of its
+//! outline where the robot fills at least 0.80.
+//!
 //! What is left out: the Cube's scan smear of a moving robot (the up and down lines that cover it are
 //! ~0.1 s apart: 3 cm at 0.3 m/s, along the motion), the camera's flying pixels and holes, dropouts,
 //! and the sensor's pitch (a uniform azimuth/elevation grid about the line of sight stands for the
@@ -55,6 +62,7 @@ use super::dbscan::Dbscan;
 use super::features::{box_features, cost};
 use super::limits::{K_SIGMA, sensor_sigma_m};
 use super::obb::fit_box;
+use super::silhouette::{Fill, Silhouette};
 use crate::config::Sensor;
 use crate::raycast::{Primitive, Ray, nearest_hit};
 use crate::robot::{RobotModel, Shape};
@@ -116,6 +124,9 @@ pub struct ViewSetup {
     pub min_candidate_points: usize,
 }
 
+/// One rendered view: its features and its fill.
+type RenderedView = ([f64; 7], Option<f64>);
+
 /// The features of the robot's views on a table of ranges × [`HEADINGS`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct ViewTable {
@@ -124,6 +135,8 @@ pub struct ViewTable {
     first_range_m: f64,
     /// Per range (`first_range_m + i · RANGE_STEP_M`), per heading: the view's features, if any.
     views: Vec<[Option<[f64; 7]>; HEADINGS]>,
+    /// Per range, per heading: the view's fill (`super::silhouette`), if any.
+    fills: Vec<[Option<f64>; HEADINGS]>,
 }
 
 impl ViewTable {
@@ -134,7 +147,7 @@ impl ViewTable {
         let count = (((far_m - first) / RANGE_STEP_M).ceil().max(0.0) as usize) + 1;
         // Ranges render in parallel, each from its own seed, so the table does not depend on the
         // thread count.
-        let views = (0..count)
+        let rendered: Vec<[Option<RenderedView>; HEADINGS]> = (0..count)
             .into_par_iter()
             .map(|i| {
                 let range_m = first + i as f64 * RANGE_STEP_M;
@@ -149,7 +162,11 @@ impl ViewTable {
         Self {
             sensor: setup.sensor,
             first_range_m: first,
-            views,
+            views: rendered.iter().map(|r| r.map(|v| v.map(|v| v.0))).collect(),
+            fills: rendered
+                .iter()
+                .map(|r| r.map(|v| v.and_then(|v| v.1)))
+                .collect(),
         }
     }
 
@@ -163,6 +180,28 @@ impl ViewTable {
     /// was left out).
     pub fn at(&self, i: usize) -> Option<&[Option<[f64; 7]>; HEADINGS]> {
         self.views.get(i)
+    }
+
+    /// The views' fills at table range index `i` (`super::silhouette`; `None` where the view was
+    /// left out or not measured).
+    pub fn fills_at(&self, i: usize) -> Option<&[Option<f64>; HEADINGS]> {
+        self.fills.get(i)
+    }
+
+    /// The least fill over the headings' views at horizontal range `range_m`, the lesser of the
+    /// two table ranges around it; `None` outside the table or where no view has one.
+    pub fn min_fill(&self, range_m: f64) -> Option<f64> {
+        let x = (range_m - self.first_range_m) / RANGE_STEP_M;
+        if x.is_nan() || x < 0.0 || x > (self.fills.len().max(1) - 1) as f64 {
+            return None;
+        }
+        let i = x.floor() as usize;
+        let rows = [self.fills.get(i), self.fills.get(i + 1)];
+        rows.iter()
+            .flatten()
+            .flat_map(|row| row.iter().flatten())
+            .copied()
+            .reduce(f64::min)
     }
 
     /// The least cost of `features` over the headings' views at horizontal range `range_m`
@@ -207,6 +246,30 @@ pub fn edge_tolerance_m(sensor: Sensor, range_m: f64) -> f64 {
     K_SIGMA * sensor_sigma_m(sensor, range_m) + 2.0 * spacing
 }
 
+/// The fill excess of a candidate whose outline fills `fill` against the least fill of the robot's
+/// views at its range, `view_fill`: in units of the fill's phase tolerance
+/// ([`Fill::phase_tolerance`]) beyond the first, `max(0, (view_fill − fill_ratio) / tol − 1)` —
+/// zero for the robot within the grid's phase, and about 1 per tolerance of holes a robot would not
+/// show (a chair leg with a strip of its seat against a solid 0.6 m robot: 0.47 against 0.80,
+/// tolerance 0.17, excess 1.0). It is added to J, as the edge excess is.
+pub fn fill_excess(fill: &Fill, view_fill: f64) -> f64 {
+    let Some(ratio) = fill.ratio() else {
+        return 0.0;
+    };
+    ((view_fill - ratio) / fill.phase_tolerance() - 1.0).max(0.0)
+}
+
+/// The cell of the fill's grid (`super::silhouette`) at horizontal range `range_m`, in radians: two
+/// ray spacings of the sensor, or of the views' coarsest sampling ([`MIN_SPACING_M`]) where that is
+/// coarser, so that a solid surface puts a return into every cell in the frame and in the views.
+pub fn fill_cell_rad(sensor: Sensor, range_m: f64) -> f64 {
+    let s = SensorSampling::of(sensor);
+    2.0 * s
+        .azimuth_step_rad
+        .max(s.elevation_step_rad)
+        .max(MIN_SPACING_M / range_m.max(1e-3))
+}
+
 /// The edges' excess over the view: for each box edge l_i of the candidate, how many tolerances
 /// beyond the first it lies outside the span of the view's edge and the midpoints towards the two
 /// neighbouring headings' (the robot's true heading lies between table headings), summed:
@@ -237,6 +300,9 @@ struct Renderer {
     primitives: Vec<Primitive>,
     points: Vec<[f32; 3]>,
     largest: Vec<[f32; 3]>,
+    /// Far points along the rays that missed the robot, relative to the eye.
+    misses: Vec<[f32; 3]>,
+    silhouette: Silhouette,
 }
 
 impl Renderer {
@@ -247,18 +313,20 @@ impl Renderer {
             primitives: Vec::new(),
             points: Vec::new(),
             largest: Vec::new(),
+            misses: Vec::new(),
+            silhouette: Silhouette::default(),
         }
     }
 
-    /// The features of the largest cluster of the robot at heading `yaw` and horizontal range
-    /// `range_m` (steps 1–3 of the module docs), `None` when it is too small.
+    /// The features and the fill of the largest cluster of the robot at heading `yaw` and horizontal
+    /// range `range_m` (steps 1–3 of the module docs), `None` when it is too small.
     fn features(
         &mut self,
         robot: &RobotModel,
         yaw: f64,
         range_m: f64,
         rng: &mut ChaCha8Rng,
-    ) -> Option<[f64; 7]> {
+    ) -> Option<([f64; 7], Option<f64>)> {
         let density = self.sample(robot, yaw, range_m, rng);
         let min_points = ((self.setup.min_points as f64 * density).round() as usize).max(2);
         let mut dbscan = Dbscan::new(self.setup.eps_m, min_points).ok()?;
@@ -272,7 +340,24 @@ impl Renderer {
         if self.largest.len() < min_candidate.max(10) {
             return None;
         }
-        fit_box(&self.largest).map(|obb| box_features(obb.edges_m))
+        let features = fit_box(&self.largest).map(|obb| box_features(obb.edges_m))?;
+        // The fill, seen from the eye: the rays that missed the robot passed through.
+        let eye = [0.0, 0.0, self.setup.sensor_height_m].map(|v: f64| v as f32);
+        let eye = [-(range_m as f32), eye[1], eye[2]];
+        for p in &mut self.largest {
+            *p = [p[0] - eye[0], p[1] - eye[1], p[2] - eye[2]];
+        }
+        let fill = self
+            .silhouette
+            .fill(
+                &self.largest,
+                &self.misses,
+                &Vector3::z(),
+                fill_cell_rad(self.setup.sensor, range_m),
+                edge_tolerance_m(self.setup.sensor, range_m),
+            )
+            .and_then(|f| f.ratio());
+        Some((features, fill))
     }
 
     /// Fills `points` with the noisy, ground-removed and capped hits of the robot at `yaw` seen from
@@ -302,6 +387,7 @@ impl Renderer {
         let density = (self.sampling.azimuth_step_rad / az_step)
             * (self.sampling.elevation_step_rad / el_step);
         self.points.clear();
+        self.misses.clear();
         let sigma = sensor_sigma_m(self.setup.sensor, range_m);
         let (n_az, n_el) = (
             ((az_hi - az_lo) / az_step).ceil() as i64,
@@ -314,6 +400,8 @@ impl Renderer {
                 let dir = Vector3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin());
                 let ray = Ray { origin: eye, dir };
                 let Some((t, _)) = nearest_hit(&ray, &self.primitives) else {
+                    let far = dir * (4.0 * range_m + 10.0);
+                    self.misses.push([far.x as f32, far.y as f32, far.z as f32]);
                     continue;
                 };
                 let noise = standard_normal(rng);
@@ -417,6 +505,49 @@ mod tests {
         // Outside the table there is no view to compare with.
         assert_eq!(table.cost(&f, 0.9, &w), None);
         assert_eq!(table.cost(&f, 2.01, &w), None);
+    }
+
+    #[test]
+    fn a_box_robot_is_solid_and_the_turtlebots_standoffs_are_not() {
+        let tall = RobotModel::from_urdf_file(
+            &std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("assets/turtlebot4_payload.urdf"),
+        )
+        .unwrap();
+        let s = ViewSetup {
+            eps_m: 0.06,
+            min_points: 8,
+            min_candidate_points: 10,
+            max_height_m: 0.65,
+            remove_m: 0.05,
+            ..setup(Sensor::Cube1, 1.0)
+        };
+        let min_fill = |robot: &RobotModel| ViewTable::new(robot, &s, 2.0, 2.0).min_fill(2.0);
+        // The payload box above the body fills its outline; the TurtleBot 4's plate on four
+        // 12 mm standoffs leaves most of the space between plate and shell open.
+        let (solid, open) = (
+            min_fill(&tall).unwrap(),
+            min_fill(&RobotModel::turtlebot4()).unwrap(),
+        );
+        assert!(solid > 0.75 && open < solid - 0.05, "{solid} {open}");
+        // Outside the table there is no fill to compare with.
+        assert_eq!(ViewTable::new(&tall, &s, 2.0, 2.0).min_fill(2.5), None);
+    }
+
+    #[test]
+    fn the_fill_excess_counts_tolerances_beyond_the_first() {
+        let f = |occupied, see_through| Fill {
+            occupied,
+            see_through,
+            size: [10, 10],
+        };
+        // 10 × 10 cells: a phase tolerance of 0.2.
+        assert!((f(80, 20).phase_tolerance() - 0.2).abs() < 1e-12);
+        assert_eq!(fill_excess(&f(80, 20), 0.8), 0.0);
+        assert_eq!(fill_excess(&f(70, 30), 0.8), 0.0);
+        assert!((fill_excess(&f(40, 60), 0.8) - 1.0).abs() < 1e-12);
+        // A cluster no ray saw through, or one with nothing in it, pays nothing.
+        assert_eq!(fill_excess(&f(0, 0), 0.8), 0.0);
     }
 
     #[test]

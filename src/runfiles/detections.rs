@@ -258,6 +258,7 @@ mod tests {
             cost: 0.25,
             center_floor: Vector3::new(1.5, -0.5, 0.125),
             cut: false,
+            fill: None,
         }
     }
 

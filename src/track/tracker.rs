@@ -538,6 +538,7 @@ mod tests {
                 cost: 0.0,
                 center_floor: Vector3::zeros(),
                 cut: false,
+                fill: None,
             },
             others: vec![],
         };
