@@ -61,6 +61,7 @@ mod track;
 
 pub mod eval;
 pub mod experiment;
+pub mod fusion;
 pub mod io;
 pub mod plot;
 pub mod runfiles;

@@ -13,7 +13,7 @@ use nalgebra::{Matrix2, Vector2};
 use super::TrackError;
 use super::contour::{Contour, ContourExtractor};
 use super::iekf::{IekfOptions, update_with_noise};
-use super::model::{Estimate, Model, predict};
+use super::model::{CX, CY, Estimate, Model, predict};
 use crate::config::TrackerConfig;
 use crate::detect::Detection;
 use crate::geometry::{FloorFrame, wrap_angle};
@@ -223,7 +223,12 @@ impl Tracker {
             let gate = prediction.estimate().map(|e| (e, &self.model));
             self.contour.extract(&d.points, floor, gate)
         });
-        let out = self.update_measured(prediction, &contour.points, &contour.noise);
+        let out = self.update_measured(
+            prediction,
+            &contour.points,
+            &contour.noise,
+            Vector2::zeros(),
+        );
         (out, contour)
     }
 
@@ -235,15 +240,31 @@ impl Tracker {
         prediction: Prediction,
         points: Option<&[Vector2<f64>]>,
     ) -> TrackOutput {
-        self.update_measured(prediction, points.unwrap_or(&[]), &[])
+        self.update_measured(prediction, points.unwrap_or(&[]), &[], Vector2::zeros())
     }
 
-    /// [`Tracker::update_points`] with each point's sensor covariance (`noise` empty: none).
+    /// [`Tracker::update_points`] with each point's sensor covariance (`noise` empty: none) and the
+    /// sensor's position in the tracker's frame, for points that do not come from a sensor at the
+    /// origin (several sensors in one world frame, `crate::fusion`): a new track's centre is moved
+    /// away from `sensor_m` rather than from the origin (docs/tracker.md, "Initialisation").
+    pub fn update_points_from(
+        &mut self,
+        prediction: Prediction,
+        points: &[Vector2<f64>],
+        noise: &[Matrix2<f64>],
+        sensor_m: Vector2<f64>,
+    ) -> TrackOutput {
+        self.update_measured(prediction, points, noise, sensor_m)
+    }
+
+    /// [`Tracker::update_points`] with each point's sensor covariance (`noise` empty: none), from a
+    /// sensor at `sensor_m`.
     fn update_measured(
         &mut self,
         prediction: Prediction,
         points: &[Vector2<f64>],
         noise: &[Matrix2<f64>],
+        sensor_m: Vector2<f64>,
     ) -> TrackOutput {
         let Prediction {
             frame,
@@ -278,7 +299,7 @@ impl Tracker {
             None => {}
         }
         if self.track.is_none() && detected {
-            self.start(stamp_s, &mut out);
+            self.start(stamp_s, sensor_m, &mut out);
         }
         if let Some(track) = &mut self.track {
             track.facing.observe(&track.estimate, &self.config);
@@ -345,14 +366,19 @@ impl Tracker {
         }))
     }
 
-    /// Starts a track from this frame's points (and updates it with them).
-    fn start(&mut self, stamp_s: f64, out: &mut TrackOutput) {
-        let Some(initial) = self
+    /// Starts a track from this frame's points seen from `sensor_m` (and updates it with them).
+    fn start(&mut self, stamp_s: f64, sensor_m: Vector2<f64>, out: &mut TrackOutput) {
+        // The initial centre is moved away from the sensor: start in the sensor's place, then shift
+        // back (ψ and the velocity start at 0, so only the centre moves).
+        let relative: Vec<Vector2<f64>> = self.finite.iter().map(|p| p - sensor_m).collect();
+        let Some(mut initial) = self
             .model
-            .initial_estimate(stamp_s, &self.finite, &self.config)
+            .initial_estimate(stamp_s, &relative, &self.config)
         else {
             return;
         };
+        initial.x[CX] += sensor_m.x;
+        initial.x[CY] += sensor_m.y;
         match update_with_noise(
             &initial,
             &self.finite,
