@@ -20,7 +20,8 @@ use startrack::sim::{self, Scenario, Trajectory};
 use startrack::{Config, Sensor};
 
 use super::bench_scenes;
-use super::run::{self, KeptFrame, RunOptions};
+use super::demo_fusion::{self, FusedSummary, SensorRun};
+use super::run::{self, KeptFrame, Measured, RunOptions};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -67,6 +68,12 @@ struct Finished {
     metrics: Metrics,
     dir: String,
     kept: Option<KeptFrame>,
+    /// What the fused rows take from the run.
+    measured: Vec<Measured>,
+    truth: Vec<startrack::runfiles::TruthRow>,
+    tracks: Vec<startrack::runfiles::TrackRow>,
+    world_from_sensor: nalgebra::Isometry3<f64>,
+    true_world_from_floor: startrack::eval::align::Se2,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -131,6 +138,24 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         })
         .collect();
     let mut table = eval::markdown_table(&reports);
+    let fused = fused_rows(out, &finished)?;
+    let singles: Vec<_> = finished
+        .iter()
+        .map(|f| {
+            (
+                f.sensor,
+                f.trajectory.as_str(),
+                &f.metrics,
+                demo_fusion::updates_hz(&f.tracks),
+            )
+        })
+        .collect();
+    table += &format!(
+        "\nOne track from both sensors, in the world frame (docs/fusion.md): with the simulator's \
+         poses (known) and with the D435i's floor frame calibrated from the two tracks \
+         (calibrated; error against the simulator's pose):\n\n{}",
+        demo_fusion::table(&singles, &fused)
+    );
     let mut bank = Vec::new();
     if args.bank > 0 {
         let (_, aggregate) =
@@ -148,7 +173,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let summary: Vec<RunSummary> = finished.iter().map(run_summary).collect();
     let path = out.join("summary.json");
     let text = serde_json::to_string_pretty(
-        &serde_json::json!({ "seed": args.seed, "runs": summary, "bank": bank }),
+        &serde_json::json!({ "seed": args.seed, "runs": summary, "fused": fused, "bank": bank }),
     )
     .context("serialising the demo summary")?;
     std::fs::write(&path, text + "\n").with_context(|| format!("writing {}", path.display()))?;
@@ -191,6 +216,9 @@ fn run_one(
         keep_cloud_from: Some((scenario.duration_s / 2.0 * config.sensor.rate_hz) as usize),
     };
     let result = run::run(stream, &config, &robot, &options, on_frame)?;
+    let world_from_sensor = scenario.sensor.pose.world_from_sensor(sensor);
+    let true_world_from_floor =
+        startrack::fusion::simulated::true_world_from_floor(&sim::Simulator::new(scenario)?);
     let truth_path = dir.join("truth.csv");
     startrack::runfiles::write_truth(&truth_path, &truth)?;
 
@@ -239,7 +267,49 @@ fn run_one(
         metrics,
         dir: dir_name,
         kept: result.kept,
+        measured: result.measured,
+        truth: truth_rows,
+        tracks,
+        world_from_sensor,
+        true_world_from_floor,
     })
+}
+
+fn sensor_run(f: &Finished) -> SensorRun<'_> {
+    SensorRun {
+        sensor: f.sensor,
+        measured: &f.measured,
+        truth: &f.truth,
+        tracks: &f.tracks,
+        world_from_sensor: f.world_from_sensor,
+        true_world_from_floor: f.true_world_from_floor,
+    }
+}
+
+/// Per trajectory with both sensors' runs: the fused rows (known and calibrated extrinsics).
+fn fused_rows(out: &Path, finished: &[Finished]) -> anyhow::Result<Vec<FusedSummary>> {
+    let robot = startrack::RobotModel::turtlebot4();
+    let mut rows = Vec::new();
+    for trajectory in ["straight", "turn"] {
+        let find = |s: Sensor| {
+            finished
+                .iter()
+                .find(|f| f.sensor == s && f.trajectory == trajectory)
+        };
+        let (Some(cube), Some(cam)) = (find(Sensor::Cube1), find(Sensor::D435i)) else {
+            continue;
+        };
+        rows.extend(
+            demo_fusion::fused_rows(
+                out,
+                trajectory,
+                &[sensor_run(cube), sensor_run(cam)],
+                &robot,
+            )
+            .with_context(|| format!("fusing the two sensors on {trajectory}"))?,
+        );
+    }
+    Ok(rows)
 }
 
 fn write_detection_figure(out: &Path, f: &Finished) -> anyhow::Result<()> {

@@ -37,6 +37,7 @@ pub mod bench_scenes;
 pub mod common;
 pub mod config;
 pub mod demo;
+pub mod demo_fusion;
 pub mod detect;
 pub mod eval;
 pub mod filter;

@@ -42,6 +42,16 @@ pub struct RunResult {
     /// Per frame: the contour points fed to the tracker (floor frame).
     pub contours: Vec<Vec<[f64; 2]>>,
     pub kept: Option<KeptFrame>,
+    /// Per frame: its stamp, the floor frame and the robot's contour with its covariances (what a
+    /// fused tracker takes from this sensor).
+    pub measured: Vec<Measured>,
+}
+
+/// One frame's robot contour as the sensor's pipeline gave it.
+pub struct Measured {
+    pub stamp_s: f64,
+    pub floor: FloorFrame,
+    pub contour: startrack::Contour,
 }
 
 /// Detects and tracks every frame of `frames`, writing the run's files into `options.out`.
@@ -85,6 +95,11 @@ where
             files.write(&frame, &out, config)?;
             clock.write = write.elapsed();
             state.record(&out, &clock);
+            state.measured.push(Measured {
+                stamp_s: out.stamp_s,
+                floor: out.floor,
+                contour: out.contour.clone(),
+            });
             if let (Some(from), Some(robot), Some(detector)) =
                 (options.keep_cloud_from, out.robot, pipeline.detector())
                 && index >= from
@@ -131,6 +146,7 @@ where
         summary,
         contours: state.contours,
         kept,
+        measured: state.measured,
     })
 }
 
@@ -246,6 +262,7 @@ struct RunState {
     /// Detect + track: the per-frame latency of the method.
     total_ms: Vec<f64>,
     contours: Vec<Vec<[f64; 2]>>,
+    measured: Vec<Measured>,
 }
 
 impl RunState {
