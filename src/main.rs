@@ -24,6 +24,8 @@ enum Command {
     Detect(cli::detect::Args),
     /// Detect and track the robot -> detections.csv, tracks.csv, summary.json.
     Track(cli::track::Args),
+    /// One sensor's floor frame in another's from their tracks of the same run -> a fusion file block.
+    Calibrate(cli::calibrate::Args),
     /// Run the GP-EOT tracker alone on 2D contour points (frame,stamp_s,x_m,y_m).
     Filter(cli::filter::Args),
     /// Evaluate tracks and detections against ground truth.
@@ -42,6 +44,7 @@ fn main() {
         Command::Simulate(a) => cli::simulate::run(a),
         Command::Detect(a) => cli::detect::run(a),
         Command::Track(a) => cli::track::run(a),
+        Command::Calibrate(a) => cli::calibrate::run(a),
         Command::Filter(a) => cli::filter::run(a),
         Command::Eval(a) => cli::eval::run(a),
         Command::Config(a) => cli::config::run(a),

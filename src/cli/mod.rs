@@ -34,6 +34,7 @@ pub(crate) fn stdout_failed(e: std::io::Error) -> ! {
 }
 
 pub mod bench_scenes;
+pub mod calibrate;
 pub mod common;
 pub mod config;
 pub mod demo;
@@ -45,3 +46,4 @@ pub mod info;
 pub mod run;
 pub mod simulate;
 pub mod track;
+pub mod track_fused;

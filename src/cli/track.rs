@@ -1,6 +1,7 @@
 //! `startrack track INPUT --sensor S --out DIR`: detection and tracking over a recording ->
 //! detections.csv, tracks.csv, summary.json, tracks.svg; `--truth` evaluates in the same run, `--mcap` writes the
-//! points, tracks and contours for a viewer.
+//! points, tracks and contours for a viewer. With `--fusion FILE` (and `--input NAME=PATH`, repeated)
+//! several sensors' recordings feed one track in the world frame (`track_fused`).
 
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -11,14 +12,35 @@ use startrack::eval::{self, EvalOptions};
 use startrack::plot;
 use startrack::runfiles;
 
-use super::common::InputArgs;
+use super::common::{InputArgs, SensorArgs, parse_sensor};
 use super::eval::{RunFiles, TruthArgs, evaluate_files, format_alignment, metrics_json};
 use super::run::{self, RunOptions};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    #[command(flatten)]
-    pub input: InputArgs,
+    /// A directory of .pcd/.ply frames (or one holding `frames/`), or a single recording file.
+    #[arg(required_unless_present = "fusion")]
+    pub input: Option<PathBuf>,
+    /// Sensor preset: `cube1` or `d435i`.
+    #[arg(long, value_parser = parse_sensor, required_unless_present = "fusion")]
+    pub sensor: Option<startrack::Sensor>,
+    /// TOML file whose keys override the preset.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Output directory (created if missing).
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// The point-cloud topic to read from a bag (default: the only one); a librealsense stream
+    /// may be named by its prefix, `/device_0/sensor_0/Depth_0`.
+    #[arg(long, value_name = "NAME")]
+    pub topic: Option<String>,
+    /// Several sensors, one track in the world frame: the sensors, their presets and extrinsics
+    /// (docs/fusion.md). Takes the place of INPUT and --sensor.
+    #[arg(long, value_name = "FUSION.toml", conflicts_with_all = ["input", "sensor", "config", "topic", "mcap"])]
+    pub fusion: Option<PathBuf>,
+    /// With --fusion: sensor NAME's recording (overrides the file's `input`); repeated.
+    #[arg(long = "input", value_name = "NAME=PATH", requires = "fusion")]
+    pub inputs: Vec<String>,
     /// Evaluate against the truth: `--truth=CSV`, or `--truth` alone for the truth.csv in INPUT (or
     /// beside its frames folder); `--truth=REC --truth-topic /odom` for a recording's poses, aligned
     /// to the tracks. The value needs the `=`, so `--truth INPUT` reads INPUT.
@@ -36,8 +58,35 @@ pub struct Args {
     pub threads: u8,
 }
 
+impl Args {
+    /// The single-sensor input (`None` with --fusion).
+    fn single(&self) -> Option<InputArgs> {
+        Some(InputArgs {
+            input: self.input.clone()?,
+            sensor: SensorArgs {
+                sensor: self.sensor?,
+                config: self.config.clone(),
+            },
+            out: self.out.clone(),
+            topic: self.topic.clone(),
+        })
+    }
+}
+
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let (config, source) = args.input.open()?;
+    let Some(input) = args.single() else {
+        let fusion = args
+            .fusion
+            .as_deref()
+            .context("give INPUT --sensor S, or --fusion FILE")?;
+        if args.truth.is_some() || args.poses.is_poses() {
+            anyhow::bail!(
+                "--truth is not supported with --fusion (the fused track is in the world frame)"
+            );
+        }
+        return super::track_fused::run(fusion, &args.inputs, &args.out, args.threads);
+    };
+    let (config, source) = input.open()?;
     // Two frames ahead at most: enough to hide a slow read, and bounded memory.
     let source: Box<dyn startrack::io::FrameSource> = match args.threads {
         1 => source,
@@ -54,7 +103,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Some(None) if args.poses.is_poses() => {
             anyhow::bail!("--truth-topic/--align need the recording: --truth=REC")
         }
-        Some(None) => Some(find_truth(&args.input.input)?),
+        Some(None) => Some(find_truth(&input.input)?),
         Some(Some(p)) => Some(p.clone()),
     };
     let robot = match &config.target.urdf {
@@ -67,7 +116,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         bar
     });
     let run_options = RunOptions {
-        out: &args.input.out,
+        out: &input.out,
         mcap: args.mcap.clone(),
         keep_cloud_from: None,
     };
@@ -76,7 +125,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             bar.set_position(i as u64 + 1);
         }
     })
-    .with_context(|| format!("tracking {}", args.input.input.display()));
+    .with_context(|| format!("tracking {}", input.input.display()));
     if let Some(bar) = &bar {
         bar.finish_and_clear();
     }
@@ -88,16 +137,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         s.detected_frames.unwrap_or(0),
         100.0 * s.detected_fraction.unwrap_or(0.0),
         s.ms_per_frame().unwrap_or(0.0),
-        args.input.out.display()
+        input.out.display()
     );
     let Some(truth) = truth else {
-        return write_figure(&args, &result.contours, &[], &robot);
+        return write_figure(&input, &result.contours, &[], &robot);
     };
     let files = RunFiles {
         truth: &truth,
-        tracks: &args.input.out.join("tracks.csv"),
-        detections: Some(&args.input.out.join("detections.csv")),
-        summary: Some(&args.input.out.join("summary.json")),
+        tracks: &input.out.join("tracks.csv"),
+        detections: Some(&input.out.join("detections.csv")),
+        summary: Some(&input.out.join("summary.json")),
         poses: args.poses.is_poses().then_some(&args.poses),
     };
     let e = evaluate_files(
@@ -105,12 +154,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         config.target.urdf.as_deref(),
         &EvalOptions::default(),
     )?;
-    write_figure(&args, &result.contours, &e.truth, &robot)?;
+    write_figure(&input, &result.contours, &e.truth, &robot)?;
     if let Some(a) = &e.alignment {
         out!("{}", format_alignment(a));
     }
     out!("{}", eval::format_metrics(&e.metrics));
-    let path = args.input.out.join("eval.json");
+    let path = input.out.join("eval.json");
     std::fs::write(&path, metrics_json(&e.metrics, e.alignment.as_ref())?)
         .with_context(|| format!("writing {}", path.display()))?;
     Ok(())
@@ -118,24 +167,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
 /// `tracks.svg`: the estimated path and shapes (and the truth, when given) in the floor frame.
 fn write_figure(
-    args: &Args,
+    args: &InputArgs,
     contours: &[Vec<[f64; 2]>],
     truth: &[runfiles::TruthRow],
     robot: &RobotModel,
 ) -> anyhow::Result<()> {
-    let tracks = runfiles::read_tracks(&args.input.out.join("tracks.csv"))?;
+    let tracks = runfiles::read_tracks(&args.out.join("tracks.csv"))?;
     let measurements: Vec<plot::FramePoints> = contours
         .iter()
         .enumerate()
         .map(|(frame, points_m)| plot::FramePoints { frame, points_m })
         .collect();
-    let title = format!(
-        "{}: {}",
-        args.input.sensor.sensor,
-        args.input.input.display()
-    );
+    let title = format!("{}: {}", args.sensor.sensor, args.input.display());
     plot::plot_tracking(
-        &args.input.out.join("tracks.svg"),
+        &args.out.join("tracks.svg"),
         &plot::TrackingFigure {
             title: &title,
             truth,
