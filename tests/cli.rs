@@ -301,6 +301,30 @@ fn demo_writes_the_report_the_summary_and_the_figures() {
     for sensor in ["cube1", "d435i"] {
         assert!(out.join(format!("detection_{sensor}.svg")).is_file());
     }
+    // The fused rows: per trajectory known and calibrated extrinsics, updating faster than the
+    // camera alone; the calibration within 1 cm and 0.3° of the simulator's pose.
+    let fused = summary["fused"].as_array().unwrap();
+    assert_eq!(fused.len(), 4);
+    for f in fused {
+        let dir = out.join(f["dir"].as_str().unwrap());
+        for file in ["truth.csv", "tracks.csv", "eval.json", "tracking.svg"] {
+            assert!(
+                dir.join(file).is_file(),
+                "{} missing",
+                dir.join(file).display()
+            );
+        }
+        assert!(f["updates_hz"].as_f64().unwrap() > 30.0, "{f}");
+        assert_eq!(f["late_frames"], 0);
+        if f["extrinsics"] == "calibrated" {
+            assert!(f["calibration_error_m"].as_f64().unwrap() < 0.01, "{f}");
+            assert!(f["calibration_error_deg"].as_f64().unwrap() < 0.3, "{f}");
+        }
+    }
+    assert!(
+        stdout.contains("| cube1+d435i | turn | calibrated |"),
+        "{stdout}"
+    );
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(report.contains("tracking.svg") && report.contains("detection_d435i.svg"));
     // The bank's aggregate under the table: one line per sensor, the same in summary.json.

@@ -6,6 +6,7 @@ mod cli;
 mod config_table;
 mod detect;
 mod eval;
+mod fusion;
 mod fuzz_regressions;
 mod io_bags;
 mod io_compressed;
