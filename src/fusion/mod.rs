@@ -20,7 +20,7 @@
 //! arrives after a faster one's later frame is lost: a recording merged by stamp
 //! ([`FusionPipeline`]) never has one.
 //!
-//! [`calibrate`] estimates one sensor's floor frame in another's from their tracks of the same run
+//! [`calibrate()`] estimates one sensor's floor frame in another's from their tracks of the same run
 //! (the closed-form SE(2) fit and clock-offset search of [`crate::eval::odometry::align_truth`]);
 //! [`config`] reads the sensors and their extrinsics from a TOML file.
 
@@ -97,7 +97,7 @@ pub struct FusionSensor {
 pub enum FusedStep {
     /// The frame was taken: the track after it, and its points in the world frame.
     Taken {
-        output: TrackOutput,
+        output: Box<TrackOutput>,
         points_world: Vec<Vector2<f64>>,
     },
     /// The frame was stamped before the last frame taken, and dropped.
@@ -253,7 +253,7 @@ impl FusedTracker {
             self.taken[f.sensor] += 1;
         }
         Ok(FusedStep::Taken {
-            output,
+            output: Box::new(output),
             points_world,
         })
     }
@@ -285,15 +285,13 @@ mod tests {
     use crate::track::TrackStatus;
     use nalgebra::{DMatrix, DVector};
 
+    /// A sensor's view: contour points and their covariances, its floor frame.
+    type View = (Vec<Vector2<f64>>, Vec<Matrix2<f64>>);
+
     /// The robot's outline (a circle of 0.17 m about `c`, world frame) as seen from `sensor`: points
     /// within ±70° of the direction to the sensor, jittered by `jitter_m` (deterministic), in the
     /// sensor's floor frame `world_from_floor`, each with an anisotropic covariance (floor frame).
-    fn view(
-        c: Vector2<f64>,
-        sensor: &Se2,
-        jitter_m: f64,
-        seed: u64,
-    ) -> (Vec<Vector2<f64>>, Vec<Matrix2<f64>>) {
+    fn view(c: Vector2<f64>, sensor: &Se2, jitter_m: f64, seed: u64) -> View {
         let s = Vector2::new(sensor.t_m[0], sensor.t_m[1]);
         let toward = (s - c).y.atan2((s - c).x);
         let floor_from_world = inverse(sensor);
@@ -343,7 +341,7 @@ mod tests {
 
     fn taken(step: FusedStep) -> TrackOutput {
         match step {
-            FusedStep::Taken { output, .. } => output,
+            FusedStep::Taken { output, .. } => *output,
             FusedStep::Late { last_s } => panic!("late after {last_s}"),
         }
     }
@@ -389,10 +387,7 @@ mod tests {
             .enumerate()
             .map(|(k, s)| view(c0, s, 0.004, k as u64))
             .collect();
-        fn together<'a>(
-            views: &'a [(Vec<Vector2<f64>>, Vec<Matrix2<f64>>)],
-            frames: &[Se2; 2],
-        ) -> Vec<SensorPoints<'a>> {
+        fn together<'a>(views: &'a [View], frames: &[Se2; 2]) -> Vec<SensorPoints<'a>> {
             views
                 .iter()
                 .zip(frames)

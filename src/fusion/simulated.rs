@@ -116,18 +116,15 @@ pub fn run_simulated_fused(
     let mut csv = Vec::new();
     {
         let mut writer = TracksWriter::new(&mut csv, configs[0].tracker.test_angles)?;
-        loop {
-            // The sensor whose next frame is the earliest (the lower index on a tie).
-            let Some(k) = (0..sims.len())
-                .filter(|&k| next[k] < sims[k].frame_count())
-                .min_by(|&a, &b| {
-                    sims[a]
-                        .stamp_s(next[a])
-                        .total_cmp(&sims[b].stamp_s(next[b]))
-                })
-            else {
-                break;
-            };
+        // The sensor whose next frame is the earliest (the lower index on a tie).
+        while let Some(k) = (0..sims.len())
+            .filter(|&k| next[k] < sims[k].frame_count())
+            .min_by(|&a, &b| {
+                sims[a]
+                    .stamp_s(next[a])
+                    .total_cmp(&sims[b].stamp_s(next[b]))
+            })
+        {
             let i = next[k];
             next[k] += 1;
             if !keep(k, sims[k].stamp_s(i)) {
