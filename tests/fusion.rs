@@ -176,9 +176,12 @@ fn track_fusion_and_calibrate_on_two_recordings() {
         String::from_utf8_lossy(&out.stderr)
     );
     let block = FusionFile::from_toml(&std::fs::read_to_string(&cal).unwrap(), &cal).unwrap();
+    // Two seconds give the Cube's track 7 positions on a line: centimetres, not the 1 cm / 0.3° the
+    // demo's full runs reach (tests/cli.rs).
     let f = block.sensor[0].world_from_floor.unwrap();
     assert!(
-        (f.y_m + 0.2).abs() < 0.01 && f.x_m.abs() < 0.01 && f.yaw_deg.abs() < 0.3,
+        (f.y_m + 0.2).abs() < 0.05 && f.x_m.abs() < 0.05 && f.yaw_deg.abs() < 2.0,
         "{f:?}"
     );
+    assert!(block.sensor[0].world_from_sensor.is_none() && block.sensor[0].name == "d435i");
 }
