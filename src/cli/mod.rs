@@ -34,9 +34,11 @@ pub(crate) fn stdout_failed(e: std::io::Error) -> ! {
 }
 
 pub mod bench_scenes;
+pub mod calibrate;
 pub mod common;
 pub mod config;
 pub mod demo;
+pub mod demo_fusion;
 pub mod detect;
 pub mod eval;
 pub mod filter;
@@ -44,3 +46,4 @@ pub mod info;
 pub mod run;
 pub mod simulate;
 pub mod track;
+pub mod track_fused;
