@@ -7,6 +7,9 @@
 //! VIEWS (true|false: `target.views`), LIMITS (config|robot: `target.limits`), CUTBAND, CUTR (`ground.cut_band_m`, `ground.cut_radius_m`),
 //! URDF, ROBOT (a URDF driven as the robot: the scenario's robot, `target.urdf` and the tracker's and
 //! evaluator's model), SIM_ROBOT (a URDF the simulator drives while the tracker keeps its description),
+//! AS_BUILT (false: the simulated robot is exactly its URDF; default true, a per-seed as-built outline,
+//! `sim::AsBuilt`), BUILT_SIGMA_F, BUILT_SIGMA_R (the as-built prior's σ_f, σ_r), BUILD_SEED (one
+//! robot, that seed's build, for every noise seed),
 //! RANDOM (the random scene of each seed instead of the
 //! demo scene's two paths), VERBOSE (the frames where the robot was missed), NEES (the position NEES along and across the
 //! sensor ray, by track phase). The preset comments in src/config.rs cite its figures; run it with
@@ -171,6 +174,20 @@ fn main() {
             // The robot the simulator drives, when it differs from its description.
             if let Ok(p) = std::env::var("SIM_ROBOT") {
                 scenario.robot.urdf = Some(p.into());
+            }
+            if !env::<bool>("AS_BUILT").unwrap_or(true) {
+                scenario.robot.as_built = None;
+            }
+            if let Some(b) = &mut scenario.robot.as_built {
+                if let Some(v) = env("BUILT_SIGMA_F") {
+                    b.sigma_f_m = v;
+                }
+                if let Some(v) = env("BUILT_SIGMA_R") {
+                    b.sigma_r_m = v;
+                }
+                if let Some(v) = env("BUILD_SEED") {
+                    b.seed = Some(v);
+                }
             }
             let mut log = String::new();
             let run = run_simulated(&scenario, &config, &robot, |out, t| {

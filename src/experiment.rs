@@ -99,11 +99,12 @@ pub fn run_simulated(
     let tracks = runfiles::read_tracks_from(&tracks_csv[..], Path::new("tracks.csv"))?;
     let detections =
         runfiles::read_detections_from(&detections_csv[..], Path::new("detections.csv"))?;
+    // The truth footprint is the robot the simulator rendered (as built), not the tracker's prior.
     let metrics = eval::evaluate(
         &truth,
         &tracks,
         Some(&detections),
-        robot,
+        &scenario.robot.built(scenario.seed)?,
         &EvalOptions::default(),
     )?;
     Ok(SimulatedRun {

@@ -1,4 +1,5 @@
-//! Exact ray–primitive intersection: planes, oriented boxes, capped cylinders and spheres.
+//! Exact ray–primitive intersection: planes, oriented boxes, capped cylinders, spheres, and the
+//! capped prism of an as-built outline (a cylinder whose radius varies smoothly with the angle).
 //!
 //! Takes a ray `origin + t · dir` (the direction need not be unit: `t` is then measured in units of
 //! `|dir|`, which lets the stereo camera cast rays with a unit z component so that `t` is the depth) and
@@ -8,6 +9,8 @@
 //! exactness.
 
 use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
+
+use crate::robot::OutlineDeviation;
 
 /// Hits closer than this (in ray units) are ignored, so a ray leaving a surface does not hit it again.
 pub const T_MIN: f64 = 1e-9;
@@ -55,6 +58,17 @@ pub enum Primitive {
         centre: Vector3<f64>,
         radius_m: f64,
     },
+    /// A capped prism along the local z axis, from `-half_length_m` to `+half_length_m`, whose
+    /// cross-section is the star-convex outline r(θ) = `radius_m` + δ(θ) (θ about local z from local
+    /// x): an as-built robot's bumper. `bound_m` bounds |δ|.
+    Outline {
+        local_from_world: Rotation,
+        centre: Vector3<f64>,
+        radius_m: f64,
+        half_length_m: f64,
+        deviation: OutlineDeviation,
+        bound_m: f64,
+    },
 }
 
 /// A rotation stored as its matrix (cheaper to apply per ray than a quaternion).
@@ -78,6 +92,25 @@ impl Primitive {
             axis: world_from_cyl * Vector3::z(),
             radius_m,
             half_length_m: length_m / 2.0,
+        }
+    }
+
+    /// The outline prism of a cylinder of `radius_m` and `length_m` along the local z axis of
+    /// `world_from_part`, its radius deviating by `deviation`.
+    pub fn outline(
+        world_from_part: &Isometry3<f64>,
+        radius_m: f64,
+        length_m: f64,
+        deviation: OutlineDeviation,
+    ) -> Self {
+        let r = world_from_part.rotation.to_rotation_matrix();
+        Primitive::Outline {
+            local_from_world: r.matrix().transpose(),
+            centre: world_from_part.translation.vector,
+            radius_m,
+            half_length_m: length_m / 2.0,
+            bound_m: deviation.bound_m(),
+            deviation,
         }
     }
 
@@ -110,6 +143,18 @@ impl Primitive {
                 half_length_m,
             } => intersect_cylinder(ray, &centre, &axis, radius_m, half_length_m),
             Primitive::Sphere { centre, radius_m } => intersect_sphere(ray, &centre, radius_m),
+            Primitive::Outline {
+                local_from_world,
+                centre,
+                radius_m,
+                half_length_m,
+                ref deviation,
+                bound_m,
+            } => {
+                let o = local_from_world * (ray.origin - centre);
+                let dir = local_from_world * ray.dir;
+                intersect_outline(&o, &dir, radius_m, half_length_m, deviation, bound_m)
+            }
         }
     }
 }
@@ -243,6 +288,129 @@ fn intersect_cylinder(
     best.is_finite().then_some(best)
 }
 
+/// The first `t > T_MIN` at which the ray `o + t·dir` (in the prism's frame) meets the outline
+/// prism. The outline lies in the annulus r₀ ± `bound`: outside it no point is inside, inside its
+/// inner circle every point is. Along the ray's stretch within the outer circle and the caps' slab,
+/// g(t) = ρ(t) − r(θ(t)) is sampled every 2 mm (horizontally) up to the inner circle, and the first
+/// sign change is refined by the Illinois method to 10⁻¹¹ m. A smooth outline whose radius varies by
+/// millimetres cannot be entered and left between two samples except by a ray grazing it within
+/// micrometres.
+fn intersect_outline(
+    o: &Vector3<f64>,
+    dir: &Vector3<f64>,
+    r0: f64,
+    h: f64,
+    deviation: &OutlineDeviation,
+    bound: f64,
+) -> Option<f64> {
+    let (mut ta, mut tb) = (f64::NEG_INFINITY, f64::INFINITY);
+    if dir.z.abs() < 1e-15 {
+        if o.z.abs() > h {
+            return None;
+        }
+    } else {
+        let (a, b) = ((-h - o.z) / dir.z, (h - o.z) / dir.z);
+        (ta, tb) = (a.min(b), a.max(b));
+    }
+    // g ≤ 0: inside the outline's column.
+    let g = |t: f64| {
+        let (x, y) = (o.x + t * dir.x, o.y + t * dir.y);
+        let rho = x.hypot(y);
+        if rho < 1e-12 {
+            return -r0;
+        }
+        rho - r0 - deviation.at_unit(x / rho, y / rho)
+    };
+    let a = dir.x * dir.x + dir.y * dir.y;
+    if a < 1e-18 {
+        // Along the axis: the column at the ray's (x, y), entered through a cap.
+        if g(0.0) > 0.0 {
+            return None;
+        }
+        return [ta, tb].into_iter().find(|&t| t > T_MIN);
+    }
+    let b = o.x * dir.x + o.y * dir.y;
+    let circle = |r: f64| {
+        let disc = b * b - a * (o.x * o.x + o.y * o.y - r * r);
+        (disc >= 0.0).then(|| {
+            let s = disc.sqrt();
+            ((-b - s) / a, (-b + s) / a)
+        })
+    };
+    let (p1, p2) = circle(r0 + bound)?;
+    let lo = ta.max(p1).max(T_MIN);
+    let hi = tb.min(p2);
+    if lo > hi {
+        return None;
+    }
+    let step = 0.002 / a.sqrt();
+    if g(lo) <= 0.0 {
+        if lo > T_MIN {
+            // Entered through a cap.
+            return Some(lo);
+        }
+        // From inside: the first exit through the side, else the cap.
+        let mut t0 = lo;
+        while t0 < hi {
+            let t1 = (t0 + step).min(hi);
+            if g(t1) > 0.0 {
+                return Some(refine(&g, t0, t1));
+            }
+            t0 = t1;
+        }
+        return Some(hi);
+    }
+    // From outside: the side, before the inner circle (where g ≤ 0 for sure).
+    let end = match circle(r0 - bound) {
+        Some((q1, _)) if q1 > lo && q1 <= hi => q1,
+        _ => hi,
+    };
+    let mut t0 = lo;
+    while t0 < end {
+        let t1 = (t0 + step).min(end);
+        if g(t1) <= 0.0 {
+            return Some(refine(&g, t0, t1));
+        }
+        t0 = t1;
+    }
+    None
+}
+
+/// The root of `g` in `[t0, t1]` (g(t0) > 0 ≥ g(t1) or the reverse), by the Illinois method.
+fn refine(g: &impl Fn(f64) -> f64, mut t0: f64, mut t1: f64) -> f64 {
+    let (mut g0, mut g1) = (g(t0), g(t1));
+    let mut side = 0;
+    for _ in 0..60 {
+        if (t1 - t0).abs() < 1e-11 {
+            break;
+        }
+        let t = if g1 != g0 {
+            (t0 * g1 - t1 * g0) / (g1 - g0)
+        } else {
+            0.5 * (t0 + t1)
+        };
+        let gt = g(t);
+        if gt == 0.0 {
+            return t;
+        }
+        if (gt > 0.0) == (g0 > 0.0) {
+            (t0, g0) = (t, gt);
+            if side == -1 {
+                g1 *= 0.5;
+            }
+            side = -1;
+        } else {
+            (t1, g1) = (t, gt);
+            if side == 1 {
+                g0 *= 0.5;
+            }
+            side = 1;
+        }
+    }
+    // The end on the inside: the hit never lies outside the surface.
+    if g0 <= 0.0 { t0 } else { t1 }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -304,6 +472,96 @@ mod tests {
             rb.intersect(&ray([0., 0., 0.], [1., 0., 0.])),
             3.0 - 2f64.sqrt()
         ));
+    }
+
+    /// With no deviation the outline prism is the cylinder; with one, every hit lies on the surface
+    /// r(θ) (or on a cap inside it), and rays that do not hit pass outside it at every sample.
+    #[test]
+    fn outline_prism_is_the_cylinder_plus_its_deviation() {
+        let pose = Isometry3::from_parts(
+            Translation3::new(2.0, 1.0, 0.05),
+            UnitQuaternion::from_euler_angles(0.0, 0.0, 0.7),
+        );
+        let mut k = 0u32;
+        let deviation = OutlineDeviation::draw(0.002, 0.001, 0.5, || {
+            k += 1;
+            ((k * 7919) % 17) as f64 / 8.0 - 1.0
+        })
+        .unwrap();
+        let cylinder = Primitive::cylinder(&pose, 0.171, 0.09);
+        let flat = Primitive::outline(&pose, 0.171, 0.09, OutlineDeviation::default());
+        let built = Primitive::outline(&pose, 0.171, 0.09, deviation);
+        let local = pose.inverse();
+        let mut hits = 0;
+        for i in 0..2000 {
+            // Rays from a sensor 0.5 m up and one level with the bumper, across the robot.
+            let u = i as f64 / 2000.0;
+            let origin = if i % 2 == 0 {
+                Vector3::new(0.0, 0.0, 0.5)
+            } else {
+                Vector3::new(0.0, 0.3, 0.04)
+            };
+            let target = Vector3::new(
+                2.0 + 0.4 * (u - 0.5),
+                1.0 + 0.4 * ((7.0 * u) % 1.0 - 0.5),
+                0.02 + 0.08 * ((13.0 * u) % 1.0),
+            );
+            let r = Ray {
+                origin,
+                dir: target - origin,
+            };
+            let (c, f) = (cylinder.intersect(&r), flat.intersect(&r));
+            assert_eq!(c.is_some(), f.is_some(), "ray {i}: {c:?} vs {f:?}");
+            if let (Some(c), Some(f)) = (c, f) {
+                assert!((c - f).abs() < 1e-9, "ray {i}: {c} vs {f}");
+            }
+            let radius_at = |t: f64| {
+                let p = local * Point3::from(r.at(t));
+                (p.x.hypot(p.y), 0.171 + deviation.at(p.y.atan2(p.x)), p.z)
+            };
+            match built.intersect(&r) {
+                Some(t) => {
+                    hits += 1;
+                    let (rho, rad, z) = radius_at(t);
+                    let on_side = (rho - rad).abs() < 1e-9;
+                    let on_cap = (z.abs() - 0.045).abs() < 1e-9 && rho <= rad + 1e-9;
+                    assert!(on_side || on_cap, "ray {i}: ρ {rho} r {rad} z {z}");
+                    // Just before the hit the ray is outside.
+                    let (rho, rad, z) = radius_at(t - 1e-4);
+                    assert!(rho > rad || z.abs() > 0.045, "ray {i}");
+                }
+                None => {
+                    for j in 0..400 {
+                        let (rho, rad, z) = radius_at(j as f64 / 200.0);
+                        assert!(rho > rad || z.abs() > 0.045, "ray {i} sample {j}");
+                    }
+                }
+            }
+        }
+        assert!(hits > 300, "{hits}");
+        // From inside, the exit; along the axis, the cap.
+        let inside = Ray {
+            origin: Vector3::new(2.0, 1.0, 0.05),
+            dir: Vector3::x(),
+        };
+        let t = built.intersect(&inside).unwrap();
+        let (rho, rad, _) = radius_at_world(&local, &deviation, &inside, t);
+        assert!((rho - rad).abs() < 1e-9);
+        let down = Ray {
+            origin: Vector3::new(2.05, 1.0, 1.0),
+            dir: -Vector3::z(),
+        };
+        assert!(close(built.intersect(&down), 1.0 - 0.095));
+    }
+
+    fn radius_at_world(
+        local: &Isometry3<f64>,
+        deviation: &OutlineDeviation,
+        r: &Ray,
+        t: f64,
+    ) -> (f64, f64, f64) {
+        let p = local * Point3::from(r.at(t));
+        (p.x.hypot(p.y), 0.171 + deviation.at(p.y.atan2(p.x)), p.z)
     }
 
     #[test]

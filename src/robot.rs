@@ -11,6 +11,9 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
+mod outline;
+pub use outline::{HARMONICS, OutlineDeviation, harmonic_variances};
+
 /// The shipped TurtleBot 4 URDF text.
 pub const TURTLEBOT4_URDF: &str = include_str!("../assets/turtlebot4.urdf");
 
@@ -49,6 +52,9 @@ pub struct RobotModel {
     pub collisions: Vec<Collision>,
     /// Mesh collisions that were not turned into primitives (`link: filename`).
     pub meshes: Vec<String>,
+    /// The robot as built, when it differs from its description: this deviation is added to the
+    /// radius of its outline parts ([`RobotModel::outline_parts`]). `None`: the description itself.
+    pub outline_deviation: Option<OutlineDeviation>,
 }
 
 /// A URDF that cannot be used, naming the file and the element.
@@ -111,6 +117,56 @@ impl RobotModel {
             name,
             collisions,
             meshes,
+            outline_deviation: None,
+        })
+    }
+
+    /// Which collisions make the outline an as-built deviation changes: the upright cylinders
+    /// centred on the body axis with the largest radius among those (the TurtleBot 4's bumper body).
+    pub fn outline_parts(&self) -> Vec<bool> {
+        let upright = |c: &Collision| {
+            let axis = c.pose.rotation * Vector3::z();
+            let o = c.pose.translation.vector;
+            matches!(c.shape, Shape::Cylinder { .. })
+                && axis.z.abs() > 1.0 - 1e-9
+                && o.x.hypot(o.y) < 1e-9
+        };
+        let radius = |c: &Collision| match c.shape {
+            Shape::Cylinder { radius_m, .. } => radius_m,
+            _ => 0.0,
+        };
+        let largest = self
+            .collisions
+            .iter()
+            .filter(|c| upright(c))
+            .map(radius)
+            .fold(0.0, f64::max);
+        self.collisions
+            .iter()
+            .map(|c| upright(c) && radius(c) >= largest - 1e-12 && largest > 0.0)
+            .collect()
+    }
+
+    /// This robot as built: its outline parts' radius deviates by `deviation` (a draw of the
+    /// robot's tolerances, `sim::AsBuilt`). `None` when the robot has no outline part (no upright
+    /// cylinder on its body axis), or when the deviation would make a radius non-positive.
+    pub fn as_built(&self, deviation: OutlineDeviation) -> Option<Self> {
+        let parts = self.outline_parts();
+        let smallest = self
+            .collisions
+            .iter()
+            .zip(&parts)
+            .filter_map(|(c, &p)| match c.shape {
+                Shape::Cylinder { radius_m, .. } if p => Some(radius_m),
+                _ => None,
+            })
+            .fold(f64::INFINITY, f64::min);
+        if !smallest.is_finite() || deviation.bound_m() >= smallest {
+            return None;
+        }
+        Some(Self {
+            outline_deviation: Some(deviation),
+            ..self.clone()
         })
     }
 
@@ -122,6 +178,12 @@ impl RobotModel {
             let (clo, chi) = primitive_bounds(c);
             lo = lo.inf(&clo);
             hi = hi.sup(&chi);
+        }
+        // An as-built outline reaches at most its deviation's bound beyond the description.
+        if let Some(d) = &self.outline_deviation {
+            let grow = Vector3::new(d.bound_m(), d.bound_m(), 0.0);
+            lo -= grow;
+            hi += grow;
         }
         (lo, hi)
     }
@@ -144,8 +206,10 @@ impl RobotModel {
     fn footprint_of(&self, segments: usize, keep: impl Fn(usize) -> bool) -> Vec<[f64; 2]> {
         let segments = segments.max(8);
         let mut pts: Vec<[f64; 2]> = Vec::new();
+        let outline = self.outline_parts();
         let kept = self.collisions.iter().enumerate().filter(|(i, _)| keep(*i));
-        for (_, c) in kept {
+        for (i, c) in kept {
+            let deviation = self.outline_deviation.filter(|_| outline[i]);
             match c.shape {
                 Shape::Box { size_m } => {
                     for corner in box_corners(&size_m) {
@@ -157,12 +221,8 @@ impl RobotModel {
                     for end in [-0.5, 0.5] {
                         for k in 0..segments {
                             let a = std::f64::consts::TAU * k as f64 / segments as f64;
-                            let p = c.pose
-                                * Point3::new(
-                                    radius_m * a.cos(),
-                                    radius_m * a.sin(),
-                                    end * length_m,
-                                );
+                            let r = radius_m + deviation.map_or(0.0, |d| d.at(a));
+                            let p = c.pose * Point3::new(r * a.cos(), r * a.sin(), end * length_m);
                             pts.push([p.x, p.y]);
                         }
                     }

@@ -167,15 +167,19 @@ fn end_to_end_quality_bar() {
 }
 
 /// Centimetre tracking over seeds 0–9 (the unbiased contour, the per-point sensor noise, the trusted
-/// extent prior and the coordinated-turn motion model; `docs/tracker.md`). Bars met: position RMSE,
-/// Cube median ≤ 1.0 cm and every run ≤ 1.3 cm, D435i every run ≤ 1.5 cm; |mean radial bias| ≤ 0.3 cm
-/// in every run; heading RMSE (estimated speed ≥ 0.05 m/s, ≥ 2 s into the track) ≤ 0.10 rad on
-/// `straight`, ≤ 0.15 rad on `turn`. Measured: Cube median 0.62 cm, worst 0.95 cm; D435i worst
-/// 0.35 cm; radial bias Cube −0.13 to +0.17 cm, D435i −0.03 to +0.27 cm; heading ≤ 0.085 rad.
+/// extent prior and the coordinated-turn motion model; `docs/tracker.md`), each seed's robot as built
+/// (`sim::AsBuilt`: its bumper deviates from the URDF by a draw from the presets' extent prior; the
+/// tracker keeps the URDF). Bars met: position RMSE, Cube median ≤ 1.0 cm and every run ≤ 1.3 cm,
+/// D435i every run ≤ 1.5 cm; |mean radial bias| ≤ 0.3 cm in every run; heading RMSE (estimated speed
+/// ≥ 0.05 m/s, ≥ 2 s into the track) ≤ 0.10 rad on `straight`, ≤ 0.15 rad on `turn`; the NEES mean
+/// over the runs in [1.6, 2.5]. Measured: Cube median 0.76 cm, worst 1.27 cm; D435i worst 0.43 cm;
+/// radial bias −0.27 to +0.24 cm; heading ≤ 0.085 rad; NEES mean 1.76.
 ///
-/// Not yet met, asserted at the level reached so that it cannot regress (`docs/presets.md`,
-/// "Measurement noise"): the NEES (bar: mean over the runs in [1.6, 2.5], every run in [0.8, 4];
-/// measured mean 0.98, Cube 0.94–1.92, D435i 0.26–3.13, the D435i `turn` runs underconfident).
+/// Not met, asserted at the level reached (`docs/presets.md`, "Consistency: where the covariance
+/// goes"): every run's NEES in [0.8, 4]. Measured 0.09–5.90 (Cube 0.95–3.09, D435i 0.09–5.90). A run
+/// is one robot, and the D435i's error is mostly that robot's deviation, the same in every frame: a
+/// run's NEES is then close to one χ² draw with 2–4 degrees of freedom, and a consistent filter puts
+/// about a third of such runs outside [0.8, 4].
 #[test]
 fn centimetre_tracking_over_all_seeds() {
     let mut cube_rmse: Vec<f64> = Vec::new();
@@ -202,7 +206,7 @@ fn centimetre_tracking_over_all_seeds() {
         assert!(m.heading_rmse_rad.unwrap() <= max_heading, "{what}");
         assert!(m.heading_frames >= 30, "{what}");
         let nees = m.mean_nees.unwrap();
-        assert!((0.2..=4.0).contains(&nees), "{what}");
+        assert!((0.05..=8.0).contains(&nees), "{what}");
         nees_sum += nees;
     }
     cube_rmse.sort_by(f64::total_cmp);
@@ -213,7 +217,7 @@ fn centimetre_tracking_over_all_seeds() {
     );
     assert!(median <= 0.010, "Cube median RMSE {median}");
     let mean_nees = nees_sum / seeded_runs().len() as f64;
-    assert!((0.7..=2.5).contains(&mean_nees), "mean NEES {mean_nees}");
+    assert!((1.6..=2.5).contains(&mean_nees), "mean NEES {mean_nees}");
 }
 
 /// The robustness bars over seeds 0–9, per run: a confirmed track within 1 s of the robot becoming

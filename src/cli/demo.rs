@@ -200,11 +200,13 @@ fn run_one(
     let detections = runfiles::read_detections(&dir.join("detections.csv"))?;
     let summary = runfiles::read_summary(&dir.join("summary.json"))?;
     let eval_options = EvalOptions::default();
+    // The truth is the robot the simulator rendered, as built; the tracker had its description.
+    let built = scenario.robot.built(scenario.seed)?;
     let (mut metrics, series) = eval::evaluate_series(
         &truth_rows,
         &tracks,
         Some(&detections),
-        &robot,
+        &built,
         &eval_options,
     )?;
     metrics.attach_summary(&summary);
@@ -227,7 +229,7 @@ fn run_one(
             truth: &truth_rows,
             tracks: &tracks,
             measurements: &measurements,
-            robot: &robot,
+            robot: &built,
             show_frames: &[],
             contour: eval_options.contour,
         },

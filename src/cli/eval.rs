@@ -347,6 +347,24 @@ fn load_robot(explicit: Option<&Path>, truth: &Path) -> anyhow::Result<(RobotMod
     if !scenario.is_file() {
         return Ok((RobotModel::turtlebot4(), "shipped TurtleBot 4".into()));
     }
+    // A simulated run's robot as built (the simulator's own scenario, with an as-built outline).
+    if let Ok(s) = startrack::sim::Scenario::load(&scenario)
+        && s.robot.as_built.is_some()
+    {
+        let model = s
+            .robot
+            .built(s.seed)
+            .with_context(|| format!("the robot of {}", scenario.display()))?;
+        return Ok((
+            model,
+            format!(
+                "{} as built (seed {}), named by {}",
+                s.robot.name,
+                s.seed,
+                scenario.display()
+            ),
+        ));
+    }
     let text = std::fs::read_to_string(&scenario)
         .with_context(|| format!("reading {}", scenario.display()))?;
     let table: toml::Table =

@@ -18,6 +18,7 @@
 //! assert!(frames[0].1.visible_points > 50);
 //! ```
 
+mod as_built;
 mod crossing;
 pub(crate) mod lidar;
 pub(crate) mod noise;
@@ -32,6 +33,7 @@ pub(crate) mod trajectory;
 
 use std::path::PathBuf;
 
+pub use as_built::AsBuilt;
 pub use crossing::{
     Crossing, MAX_APPROACH_M, MIN_APPROACH_M, MIN_CROSSING_ANGLE_DEG, closest_approach,
     crossing_paths, crossings, whole_robot_range_m, with_crossing_robots,

@@ -7,7 +7,7 @@
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
 use crate::raycast::{Primitive, Ray, intersect_aabb, slab_interval};
-use crate::robot::{RobotModel, Shape};
+use crate::robot::{OutlineDeviation, RobotModel, Shape};
 
 /// A floor pose: position of the body centre and yaw (heading) about world z.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -30,7 +30,8 @@ impl FloorPose {
 /// The robot's primitives, ready to be posed many times.
 #[derive(Debug, Clone)]
 pub struct RobotShape {
-    parts: Vec<(Shape, Isometry3<f64>)>,
+    /// Each part, with the deviation of its radius when it is an as-built outline part.
+    parts: Vec<(Shape, Isometry3<f64>, Option<OutlineDeviation>)>,
     lo: Vector3<f64>,
     hi: Vector3<f64>,
     /// Largest horizontal distance of any part from the body centre.
@@ -54,7 +55,15 @@ impl RobotShape {
             .map(|c| c.x.hypot(c.y))
             .fold(0.0, f64::max);
         Self {
-            parts: model.collisions.iter().map(|c| (c.shape, c.pose)).collect(),
+            parts: model
+                .collisions
+                .iter()
+                .zip(model.outline_parts())
+                .map(|(c, outline)| {
+                    let deviation = model.outline_deviation.filter(|_| outline);
+                    (c.shape, c.pose, deviation)
+                })
+                .collect(),
             lo,
             hi,
             radius_m,
@@ -85,14 +94,17 @@ impl RobotShape {
     pub fn pose_into(&self, pose: &FloorPose, out: &mut Vec<Primitive>) {
         out.clear();
         let world_from_base = pose.isometry();
-        for (shape, base_from_part) in &self.parts {
+        for (shape, base_from_part, deviation) in &self.parts {
             let world_from_part = world_from_base * base_from_part;
-            out.push(match *shape {
-                Shape::Box { size_m } => Primitive::oriented_box(&world_from_part, size_m),
-                Shape::Cylinder { radius_m, length_m } => {
+            out.push(match (*shape, *deviation) {
+                (Shape::Cylinder { radius_m, length_m }, Some(d)) => {
+                    Primitive::outline(&world_from_part, radius_m, length_m, d)
+                }
+                (Shape::Box { size_m }, _) => Primitive::oriented_box(&world_from_part, size_m),
+                (Shape::Cylinder { radius_m, length_m }, None) => {
                     Primitive::cylinder(&world_from_part, radius_m, length_m)
                 }
-                Shape::Sphere { radius_m } => Primitive::sphere(&world_from_part, radius_m),
+                (Shape::Sphere { radius_m }, _) => Primitive::sphere(&world_from_part, radius_m),
             });
         }
     }
@@ -184,5 +196,37 @@ mod tests {
         assert!(
             (hi.z - 0.349).abs() < 1e-9 && (lo.x - (2.0 - shape.bounding_radius_m())).abs() < 1e-12
         );
+    }
+
+    /// An as-built robot is hit at its own radius 0.171 + δ(θ) on the bumper, θ the body angle of
+    /// the ray's approach, and its bounds contain the deviation.
+    #[test]
+    fn an_as_built_robot_is_hit_at_its_deviated_radius() {
+        let built = crate::sim::AsBuilt::default()
+            .build(&RobotModel::turtlebot4(), 5)
+            .unwrap();
+        let d = built.outline_deviation.unwrap();
+        let shape = RobotShape::new(&built);
+        let pose = FloorPose {
+            x_m: 2.0,
+            y_m: 1.0,
+            yaw_rad: 0.7,
+        };
+        let robot = shape.pose(&pose);
+        let mut largest = 0.0f64;
+        for k in 0..36 {
+            let a = std::f64::consts::TAU * k as f64 / 36.0;
+            let dir = Vector3::new(-a.cos(), -a.sin(), 0.0);
+            let ray = Ray {
+                origin: Vector3::new(2.0, 1.0, 0.05) - 3.0 * dir,
+                dir,
+            };
+            let t = robot.intersect(&ray).unwrap();
+            let expected = 3.0 - (0.171 + d.at(a - pose.yaw_rad));
+            assert!((t - expected).abs() < 1e-9, "angle {a}: {t} vs {expected}");
+            largest = largest.max(d.at(a - pose.yaw_rad).abs());
+        }
+        assert!(largest > 1e-4, "a deviation of {largest} m");
+        assert!(shape.bounding_radius_m() >= 0.171 + d.bound_m());
     }
 }

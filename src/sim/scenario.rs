@@ -10,6 +10,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use super::SimError;
+use super::as_built::AsBuilt;
 use super::lidar::LidarModel;
 use super::pose::SensorPose;
 use super::scene::Scene;
@@ -59,6 +60,10 @@ pub struct RobotSpec {
     /// A URDF; `None` is the shipped TurtleBot 4 (`assets/turtlebot4.urdf`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub urdf: Option<PathBuf>,
+    /// The robot as built: its outline deviates from the URDF by a draw from this prior, seeded by
+    /// the scenario's seed (`sim::AsBuilt`). Absent: exactly the URDF.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub as_built: Option<AsBuilt>,
 }
 
 impl Default for RobotSpec {
@@ -66,6 +71,7 @@ impl Default for RobotSpec {
         Self {
             name: "turtlebot4".into(),
             urdf: None,
+            as_built: None,
         }
     }
 }
@@ -78,11 +84,27 @@ impl RobotSpec {
             Some(p) => Ok(RobotModel::from_urdf_file(p)?),
         }
     }
+
+    /// The robot as the simulator renders it in run `seed`: the description, as built when
+    /// `as_built` is set.
+    pub fn built(&self, seed: u64) -> Result<RobotModel, SimError> {
+        let model = self.model()?;
+        match &self.as_built {
+            None => Ok(model),
+            Some(prior) => prior
+                .build(&model, seed)
+                .map_err(|message| SimError::Invalid {
+                    key: "robot.as_built".into(),
+                    message,
+                }),
+        }
+    }
 }
 
 impl Scenario {
     /// The default scenario for `sensor` driving `trajectory`: the default pose, model and scene, the
-    /// trajectory's own duration, seed 0.
+    /// trajectory's own duration, seed 0, and the robot as built to the presets' extent prior (a
+    /// real robot is never exactly its URDF; each seed builds another).
     pub fn preset(sensor: Sensor, trajectory: Trajectory) -> Self {
         Self {
             seed: 0,
@@ -91,7 +113,10 @@ impl Scenario {
                 kind: sensor,
                 pose: SensorPose::preset(sensor),
             },
-            robot: RobotSpec::default(),
+            robot: RobotSpec {
+                as_built: Some(AsBuilt::default()),
+                ..RobotSpec::default()
+            },
             trajectory,
             stereo: StereoModel::default(),
             lidar: LidarModel::default(),
@@ -128,6 +153,9 @@ impl Scenario {
         match self.sensor.kind {
             Sensor::D435i => self.stereo.check().map_err(|m| bad("stereo", m))?,
             Sensor::Cube1 => self.lidar.check().map_err(|m| bad("lidar", m))?,
+        }
+        if let Some(prior) = &self.robot.as_built {
+            prior.check().map_err(|m| bad("robot.as_built", m))?;
         }
         self.trajectory.validate()?;
         for (i, t) in self.other_robots.iter().enumerate() {

@@ -53,7 +53,7 @@ impl Simulator {
                     message: "the sensor's forward axis is vertical: no floor frame".into(),
                 }
             })?;
-        let model = scenario.robot.model()?;
+        let model = scenario.robot.built(scenario.seed)?;
         check_apart(scenario, &model)?;
         let scene = scenario.scene.primitives();
         let sensor = match kind {
