@@ -52,7 +52,8 @@ pub struct SimulatedRun {
 }
 
 /// Simulates `scenario` and runs it through a [`Pipeline`] with `config`, the tracker's prior from
-/// `robot`; `on_frame` sees every frame's output with its truth (robot 0's, with several robots;
+/// `robot`, and scores it against the robot the simulator rendered (`RobotSpec::built`: as built
+/// when the scenario says so); `on_frame` sees every frame's output with its truth (robot 0's, with several robots;
 /// for logging or figures). With several robots the truth has a row per robot per frame, the tracks
 /// a row per reported track (`target.max_robots`), and the metrics carry `Metrics::mot`.
 ///

@@ -278,6 +278,10 @@ fn camera_tracks_recover_the_written_frame_and_clock() {
     // A third of the camera's 30 Hz keeps the test short; the filter lag grows with the frame
     // interval, so 30 Hz only does better.
     scenario.stereo.rate_hz = 10.0;
+    // The exact URDF: a robot as built biases its track by its outline's deviation (millimetres,
+    // the same in every frame), and a bias along the path is a clock offset to the alignment
+    // (bias / speed: on seed 0's robot as built −18 ms against the exact truth, 0.2 m/s).
+    scenario.robot.as_built = None;
     let robot = RobotModel::turtlebot4();
     let run = startrack::experiment::run_simulated(
         &scenario,
