@@ -9,21 +9,23 @@ use std::path::Path;
 /// Layer per top-level module of `src/` (the binary's `main.rs` and `cli/` are outside the library).
 /// `io` (sensor data in) needs only `cloud`; `runfiles` sits above `detect` and `track` because the
 /// run's files (`detections.csv`, `tracks.csv`) are written from their types.
-const LAYERS: [(&str, u32); 14] = [
+const LAYERS: [(&str, u32); 15] = [
     ("cloud", 0),
     ("geometry", 0),
-    ("raycast", 0),
     ("config", 1),
     ("io", 1),
     ("robot", 1),
-    ("detect", 2),
-    ("track", 3),
-    ("runfiles", 4),
-    ("pipeline", 5),
-    ("sim", 5),
-    ("eval", 5),
-    ("plot", 6),
-    ("experiment", 7),
+    // Above `robot`: it casts rays at the robot's collision primitives and its as-built outline.
+    ("raycast", 2),
+    ("detect", 3),
+    ("track", 4),
+    ("runfiles", 5),
+    ("pipeline", 6),
+    ("sim", 6),
+    ("eval", 6),
+    ("plot", 7),
+    ("fusion", 7),
+    ("experiment", 8),
 ];
 
 /// The `crate::name` references in a file's code: comments and everything from the first

@@ -79,14 +79,15 @@ fn run(sensor: Sensor, trajectory: &Trajectory, seed: u64, urdf: Option<&PathBuf
 ///
 /// Not asserted, because not met on the Cube's `straight`: "found as often as the TurtleBot".
 /// Measured (seeds 0–3, the D435i at 6 Hz; the rates are printed), TurtleBot 4 vs tall robot with
-/// the presets (`target.views` on): Cube straight 97.9 vs 92.2 %, turn 99.2 vs 100 %; D435i
-/// straight 99.3 vs 97.8 %, turn 95.1 vs 93.2 %; no false detection. With views off the D435i found
-/// the tall robot in about 42 % of its frames: it sees a 0.60 × 0.34 × 0.24 m box of the
-/// 0.60 × 0.34 × 0.34 m robot, and the variance term of the cost (weight 100) alone puts J at about
-/// 1.0–1.3 > γ3. The Cube's `straight` misses are frames 0–1 (the chair-like object's far seat
-/// edge and legs cost J 0.5–0.6 against the tall robot, so two candidates are offered before any
-/// track is confirmed and none is reported) and 46–47 (the robot cut by the field of view, J
-/// 1.2–2.0): `docs/presets.md`, "The robot as the sensor sees it".
+/// the presets (`target.views` on, with the fill test): Cube straight 97.9 vs 94.8 %, turn 98.7 vs
+/// 100 %; D435i straight 99.6 vs 98.1 %, turn 95.1 vs 93.2 %; no false detection. With views off
+/// the D435i found the tall robot in about 42 % of its frames: it sees a 0.60 × 0.34 × 0.24 m box
+/// of the 0.60 × 0.34 × 0.34 m robot, and the variance term of the cost (weight 100) alone puts J
+/// at about 1.0–1.3 > γ3. The Cube's `straight` misses are frames 46–47 (the robot cut by the
+/// field of view, J 1.2–2.0) and, on some seeds, frame 0 or 1 (the chair-like object's leg and
+/// seat edge, J 0.5–0.6 against the tall robot, still offered there although its fill excess of
+/// 0.4–0.5 is added, so that no candidate is reported before a track is confirmed):
+/// `docs/presets.md`, "The robot as the sensor sees it".
 #[test]
 fn a_tall_robot_is_not_cut_by_the_height_cap() {
     let tall = tall_urdf();

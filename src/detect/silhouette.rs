@@ -137,7 +137,30 @@ impl Silhouette {
             let (_, u, v) = frame.project(p)?;
             self.cells[index(u, v)] = OCCUPIED;
         }
+        // Most returns of a frame lie outside the outline's directions: they are left out by
+        // comparing p·e₁ and p·e₂ with the outline's bounds scaled by p·d (in f32, no division),
+        // and only those inside are projected exactly.
+        let f32v = |v: &Vector3<f64>| [v.x as f32, v.y as f32, v.z as f32];
+        let (d32, e1_32, e2_32) = (f32v(&frame.d), f32v(&frame.e1), f32v(&frame.e2));
+        let dot = |a: &[f32; 3], b: &[f32; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+        let slack = 1.0 + 1e-4;
+        let bounds = [u_lo, u_hi + 1, v_lo, v_hi + 1].map(|k| (k as f64 * cell_rad) as f32);
         for q in others {
+            let w = dot(q, &d32);
+            if w <= 1e-6 {
+                continue;
+            }
+            let (a, b) = (dot(q, &e1_32), dot(q, &e2_32));
+            let (lo_u, hi_u) = (bounds[0] * w, bounds[1] * w);
+            let (lo_v, hi_v) = (bounds[2] * w, bounds[3] * w);
+            let pad = |x: f32| x.abs() * (slack - 1.0) + 1e-6;
+            if a < lo_u - pad(lo_u)
+                || a > hi_u + pad(hi_u)
+                || b < lo_v - pad(lo_v)
+                || b > hi_v + pad(hi_v)
+            {
+                continue;
+            }
             let Some((w, u, v)) = frame.project(q) else {
                 continue;
             };
