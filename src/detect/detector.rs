@@ -496,6 +496,7 @@ impl Detector {
             + bytes(&self.cut_cells)
             + bytes(&self.cluster_points)
             + bytes(&self.candidate_ranges)
+            + self.silhouette.reserved_bytes()
     }
 
     /// The points (sensor frame) of candidate `i` of the last frame's [`FrameDetection::candidates`];

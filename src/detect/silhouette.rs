@@ -97,7 +97,8 @@ impl Silhouette {
     /// The fill of `cluster`'s outline, seen from the origin with `up` the floor's normal (both in
     /// the same frame), against the returns `others` (any points of the frame; the cluster's own
     /// among them are ignored); cells `cell_rad` wide, depth margin `margin_m`. `None` when the
-    /// cluster is empty, lies behind the eye, or spans more than [`MAX_CELLS_PER_SIDE`] cells.
+    /// cluster is empty, has a point behind the eye, lies straight above or below it, or spans more
+    /// than [`MAX_CELLS_PER_SIDE`] cells.
     pub fn fill<'a>(
         &mut self,
         cluster: &[[f32; 3]],
@@ -132,7 +133,6 @@ impl Silhouette {
         let index = |u: i64, v: i64| ((u - u_lo) * height + (v - v_lo)) as usize;
         self.cells.clear();
         self.cells.resize((width * height) as usize, OPEN);
-        self.cells.fill(OPEN);
         for p in cluster {
             let (_, u, v) = frame.project(p)?;
             self.cells[index(u, v)] = OCCUPIED;
@@ -185,7 +185,7 @@ impl Silhouette {
         })
     }
 
-    /// The bytes reserved by the grid buffers.
+    /// The bytes reserved by the grid (at most [`MAX_CELLS_PER_SIDE`]² cells).
     pub fn reserved_bytes(&self) -> usize {
         self.cells.capacity()
     }
