@@ -258,8 +258,8 @@ fn over_all_seeds_the_robot_is_found() {
 
 /// A static bin of the robot's radius and height stands 0.9 m from the `straight` path, in view
 /// from the first frame, while a low wall hides the robot's first frames in part: the bin's track
-/// is confirmed first and reported, but from the frame the robot has moved 0.2 m on from where it
-/// was first offered, the reported robot is the moving one whenever it is visible.
+/// is confirmed first and reported, but from the frame the robot has moved 0.2 m on from where a
+/// track first took it, the reported robot is the moving one whenever it is visible.
 #[test]
 fn a_static_look_alike_does_not_keep_the_track() {
     let edges = RobotModel::turtlebot4().box_edges();
@@ -345,14 +345,12 @@ fn a_static_look_alike_does_not_keep_the_track() {
         let bin_before = (0..moved)
             .filter(|&i| off(i).is_finite() && off(i) > 0.5)
             .count();
-        // On the Cube the bin is a look-alike the detector offers (J ≤ γ3); the camera's one-sided
-        // view of it costs more than γ3, so there it only tests the partly hidden start.
-        if sensor == Sensor::Cube1 {
-            assert!(
-                bin_offered > 0,
-                "{sensor} seed {seed}: the bin was never offered"
-            );
-        }
+        // The bin is a look-alike both detectors offer (J ≤ γ3): the camera's one-sided view of
+        // it matches the robot's view from there (`target.views`).
+        assert!(
+            bin_offered > 0,
+            "{sensor} seed {seed}: the bin was never offered"
+        );
         eprintln!(
             "{sensor} seed {seed}: robot first offered at frame {offered}, tracked at {first}, moved \
              0.2 m at {moved}, the bin offered in {bin_offered} frames and reported in {bin_before} \
