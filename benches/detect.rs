@@ -15,64 +15,12 @@
 mod scene;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use scene::{D435I_848, Pose, Scene, Solid, camera_frame, lidar_frame};
+use scene::{bench_camera_frame, bench_cube_frame};
 use startrack::Detector;
 use startrack::internals::detect::Dbscan;
 use startrack::internals::detect::crop::Area;
 use startrack::internals::detect::ground::is_ground;
 use startrack::{Config, PointCloud, Sensor};
-
-const DEG: f64 = std::f64::consts::PI / 180.0;
-
-fn camera_scene() -> Scene {
-    Scene {
-        solids: vec![
-            Solid::Cylinder {
-                center: [1.5, 0.0],
-                radius_m: 0.17,
-                height_m: 0.35,
-            },
-            Solid::Box {
-                center: [2.0, 0.8],
-                yaw_rad: 0.4,
-                size_m: [0.39, 0.33, 0.21],
-            },
-            Solid::WallX { x_m: 3.5 },
-        ],
-        robot: Some(0),
-    }
-}
-
-fn cube_cloud() -> PointCloud {
-    let scene = Scene {
-        solids: vec![
-            Solid::Cylinder {
-                center: [1.5, -0.2],
-                radius_m: 0.17,
-                height_m: 0.35,
-            },
-            Solid::Box {
-                center: [2.0, 0.6],
-                yaw_rad: 0.4,
-                size_m: [0.39, 0.33, 0.21],
-            },
-            Solid::WallX { x_m: 3.5 },
-        ],
-        robot: Some(0),
-    };
-    // 0.21° × 60 lines over ±36° × ±15°: ~20k returns.
-    lidar_frame(
-        &scene,
-        &Pose::cube(1.0, 28.0 * DEG),
-        36.0 * DEG,
-        0.21 * DEG,
-        15.0 * DEG,
-        60,
-        1.3,
-        0.005,
-        7,
-    )
-}
 
 fn report(name: &str, detector: &mut Detector, cloud: &PointCloud) {
     let r = detector.detect(cloud);
@@ -151,14 +99,7 @@ fn cpu_median(name: &str, rounds: usize, per_round: usize, mut f: impl FnMut()) 
 
 fn benches(c: &mut Criterion) {
     let config = Config::preset(Sensor::D435i);
-    let cloud = camera_frame(
-        &camera_scene(),
-        &Pose::camera(0.5, 0.0),
-        &D435I_848,
-        0.01,
-        10.0,
-        1,
-    );
+    let cloud = bench_camera_frame(3.5, 1);
     let mut detector = Detector::new(&config, &cloud).expect("the synthetic floor fits");
     report("d435i 848x480", &mut detector, &cloud);
     cpu_median("cpu/detect/d435i_848x480", 15, 10, || {
@@ -218,9 +159,7 @@ fn benches(c: &mut Criterion) {
         })
     });
     // ~200k points: the same frame with the wall moved into the area (2.45 m), cropped, floor kept.
-    let mut walled = camera_scene();
-    walled.solids[2] = Solid::WallX { x_m: 2.45 };
-    let walled = camera_frame(&walled, &Pose::camera(0.5, 0.0), &D435I_848, 0.01, 10.0, 2);
+    let walled = bench_camera_frame(2.45, 2);
     let cropped_200k: Vec<[f32; 3]> = walled
         .points
         .iter()
@@ -244,7 +183,7 @@ fn benches(c: &mut Criterion) {
     });
 
     let cube_config = Config::preset(Sensor::Cube1);
-    let cube = cube_cloud();
+    let cube = bench_cube_frame();
     let mut cube_detector = Detector::new(&cube_config, &cube).expect("the synthetic floor fits");
     report("cube", &mut cube_detector, &cube);
     cpu_median("cpu/detect/cube_20k", 15, 50, || {

@@ -17,38 +17,18 @@
 #[path = "../tests/support/detect_scene.rs"]
 mod scene;
 
-use scene::{D435I_848, Pose, Scene, Solid, camera_frame, lidar_frame};
+use scene::{bench_camera_frame, bench_cube_frame};
 use startrack::internals::detect::Dbscan;
 use startrack::internals::detect::crop::Area;
 use startrack::internals::detect::ground::is_ground;
 use startrack::{Config, Detector, Sensor};
 
-const DEG: f64 = std::f64::consts::PI / 180.0;
 const ROUNDS: usize = 10;
 
 /// Runs `work` `ROUNDS` times: the only function callgrind counts with `--toggle-collect`.
 #[inline(never)]
 fn measured(mut work: impl FnMut() -> usize) -> usize {
     (0..ROUNDS).map(|_| std::hint::black_box(work())).sum()
-}
-
-fn camera_scene(wall_x_m: f64) -> Scene {
-    Scene {
-        solids: vec![
-            Solid::Cylinder {
-                center: [1.5, 0.0],
-                radius_m: 0.17,
-                height_m: 0.35,
-            },
-            Solid::Box {
-                center: [2.0, 0.8],
-                yaw_rad: 0.4,
-                size_m: [0.39, 0.33, 0.21],
-            },
-            Solid::WallX { x_m: wall_x_m },
-        ],
-        robot: Some(0),
-    }
 }
 
 fn main() {
@@ -59,14 +39,7 @@ fn main() {
     let mut sink = 0usize;
     match mode.as_str() {
         "detect" | "kept" | "cropped" => {
-            let cloud = camera_frame(
-                &camera_scene(3.5),
-                &Pose::camera(0.5, 0.0),
-                &D435I_848,
-                0.01,
-                10.0,
-                1,
-            );
+            let cloud = bench_camera_frame(3.5, 1);
             let mut detector = Detector::new(&config, &cloud).expect("the synthetic floor fits");
             let plane = *detector.plane();
             let cropped: Vec<[f32; 3]> = cloud
@@ -88,14 +61,7 @@ fn main() {
             };
         }
         "wall" => {
-            let cloud = camera_frame(
-                &camera_scene(2.45),
-                &Pose::camera(0.5, 0.0),
-                &D435I_848,
-                0.01,
-                10.0,
-                2,
-            );
+            let cloud = bench_camera_frame(2.45, 2);
             let cropped: Vec<[f32; 3]> = cloud
                 .points
                 .iter()
@@ -107,28 +73,7 @@ fn main() {
         }
         "cube" => {
             let cube_config = Config::preset(Sensor::Cube1);
-            let mut scene = camera_scene(3.5);
-            scene.solids[0] = Solid::Cylinder {
-                center: [1.5, -0.2],
-                radius_m: 0.17,
-                height_m: 0.35,
-            };
-            scene.solids[1] = Solid::Box {
-                center: [2.0, 0.6],
-                yaw_rad: 0.4,
-                size_m: [0.39, 0.33, 0.21],
-            };
-            let cloud = lidar_frame(
-                &scene,
-                &Pose::cube(1.0, 28.0 * DEG),
-                36.0 * DEG,
-                0.21 * DEG,
-                15.0 * DEG,
-                60,
-                1.3,
-                0.005,
-                7,
-            );
+            let cloud = bench_cube_frame();
             let mut detector = Detector::new(&cube_config, &cloud).expect("the floor fits");
             sink += measured(|| detector.detect(&cloud).candidates.len());
         }

@@ -370,3 +370,67 @@ pub fn sampled_frame(
         organized: None,
     }
 }
+
+/// The detect bench's scene (`benches/detect.rs`, and `examples/detect_instructions.rs`, which
+/// counts the same frames' instructions): the robot-sized cylinder at 1.5 m, a box, and a wall at
+/// `wall_x_m` (3.5 m behind the operation area, 2.45 m inside it).
+pub fn bench_scene(wall_x_m: f64) -> Scene {
+    Scene {
+        solids: vec![
+            Solid::Cylinder {
+                center: [1.5, 0.0],
+                radius_m: 0.17,
+                height_m: 0.35,
+            },
+            Solid::Box {
+                center: [2.0, 0.8],
+                yaw_rad: 0.4,
+                size_m: [0.39, 0.33, 0.21],
+            },
+            Solid::WallX { x_m: wall_x_m },
+        ],
+        robot: Some(0),
+    }
+}
+
+/// The bench's 848×480 D435i-like frame of [`bench_scene`] (1 cm noise, seed `seed`): the wall at
+/// 3.5 m with seed 1 is the detect frame, at 2.45 m with seed 2 the ~400k-point frame with the wall
+/// inside the area.
+pub fn bench_camera_frame(wall_x_m: f64, seed: u64) -> PointCloud {
+    camera_frame(
+        &bench_scene(wall_x_m),
+        &Pose::camera(0.5, 0.0),
+        &D435I_848,
+        0.01,
+        10.0,
+        seed,
+    )
+}
+
+/// The bench's Cube-like frame: 0.21° × 60 lines over ±36° × ±15° of [`bench_scene`] (the robot
+/// and the box moved 0.2 m right), ~20k returns.
+pub fn bench_cube_frame() -> PointCloud {
+    let mut scene = bench_scene(3.5);
+    scene.solids[0] = Solid::Cylinder {
+        center: [1.5, -0.2],
+        radius_m: 0.17,
+        height_m: 0.35,
+    };
+    scene.solids[1] = Solid::Box {
+        center: [2.0, 0.6],
+        yaw_rad: 0.4,
+        size_m: [0.39, 0.33, 0.21],
+    };
+    let deg = std::f64::consts::PI / 180.0;
+    lidar_frame(
+        &scene,
+        &Pose::cube(1.0, 28.0 * deg),
+        36.0 * deg,
+        0.21 * deg,
+        15.0 * deg,
+        60,
+        1.3,
+        0.005,
+        7,
+    )
+}
