@@ -74,6 +74,8 @@ struct Finished {
     tracks: Vec<startrack::runfiles::TrackRow>,
     world_from_sensor: nalgebra::Isometry3<f64>,
     true_world_from_floor: startrack::eval::align::Se2,
+    /// The robot the simulator rendered, as built.
+    built: startrack::RobotModel,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -274,6 +276,7 @@ fn run_one(
         tracks,
         world_from_sensor,
         true_world_from_floor,
+        built,
     })
 }
 
@@ -285,6 +288,7 @@ fn sensor_run(f: &Finished) -> SensorRun<'_> {
         tracks: &f.tracks,
         world_from_sensor: f.world_from_sensor,
         true_world_from_floor: f.true_world_from_floor,
+        built: &f.built,
     }
 }
 

@@ -28,6 +28,8 @@ pub struct SensorRun<'a> {
     /// The sensor's true pose in the world, and its true floor frame there.
     pub world_from_sensor: nalgebra::Isometry3<f64>,
     pub true_world_from_floor: Se2,
+    /// The robot the simulator rendered (as built): what the fused track is scored against.
+    pub built: &'a RobotModel,
 }
 
 /// A fused row of the demo.
@@ -182,7 +184,9 @@ fn fuse(
     runfiles::write_truth(&truth_path, &truth)?;
     let tracks = runfiles::read_tracks(&tracks_path)?;
     let eval_options = EvalOptions::default();
-    let (metrics, series) = eval::evaluate_series(&truth, &tracks, None, robot, &eval_options)?;
+    // Scored against the robot as built, as the single runs are; the tracker has its description.
+    let built = runs[0].built;
+    let (metrics, series) = eval::evaluate_series(&truth, &tracks, None, built, &eval_options)?;
     let eval_path = dir.join("eval.json");
     let text = serde_json::to_string_pretty(&metrics).context("serialising the metrics")?;
     std::fs::write(&eval_path, text + "\n")
@@ -200,7 +204,7 @@ fn fuse(
             truth: &truth,
             tracks: &tracks,
             measurements: &points,
-            robot,
+            robot: built,
             show_frames: &[],
             contour: eval_options.contour,
         },
