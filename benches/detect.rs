@@ -108,6 +108,14 @@ fn benches(c: &mut Criterion) {
     c.bench_function("detect/d435i_848x480", |b| {
         b.iter(|| detector.detect(std::hint::black_box(&cloud)))
     });
+    // The same frame without the views of the robot (`target.views`) and their free-space test:
+    // what they cost per frame.
+    let mut no_views = config.clone();
+    no_views.target.views = false;
+    let mut plain = Detector::new(&no_views, &cloud).expect("the synthetic floor fits");
+    cpu_median("cpu/detect/d435i_848x480_without_views", 15, 10, || {
+        std::hint::black_box(plain.detect(&cloud));
+    });
 
     // Stages of the same frame.
     let area = Area::from_config(&config.area);

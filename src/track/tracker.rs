@@ -223,7 +223,7 @@ impl Tracker {
             let gate = prediction.estimate().map(|e| (e, &self.model));
             self.contour.extract(&d.points, floor, gate)
         });
-        let out = self.update_measured(
+        let out = self.update_points_from(
             prediction,
             &contour.points,
             &contour.noise,
@@ -240,7 +240,7 @@ impl Tracker {
         prediction: Prediction,
         points: Option<&[Vector2<f64>]>,
     ) -> TrackOutput {
-        self.update_measured(prediction, points.unwrap_or(&[]), &[], Vector2::zeros())
+        self.update_points_from(prediction, points.unwrap_or(&[]), &[], Vector2::zeros())
     }
 
     /// [`Tracker::update_points`] with each point's sensor covariance (`noise` empty: none) and the
@@ -248,18 +248,6 @@ impl Tracker {
     /// origin (several sensors in one world frame, `crate::fusion`): a new track's centre is moved
     /// away from `sensor_m` rather than from the origin (docs/tracker.md, "Initialisation").
     pub fn update_points_from(
-        &mut self,
-        prediction: Prediction,
-        points: &[Vector2<f64>],
-        noise: &[Matrix2<f64>],
-        sensor_m: Vector2<f64>,
-    ) -> TrackOutput {
-        self.update_measured(prediction, points, noise, sensor_m)
-    }
-
-    /// [`Tracker::update_points`] with each point's sensor covariance (`noise` empty: none), from a
-    /// sensor at `sensor_m`.
-    fn update_measured(
         &mut self,
         prediction: Prediction,
         points: &[Vector2<f64>],
