@@ -1,7 +1,7 @@
 //! Measures detection and tracking quality on the simulated runs (the four runs in parallel) through
 //! the library pipeline (`startrack::experiment::run_simulated`), evaluated by `startrack::eval`. Env: SENSOR, TRAJ, SEED, SEEDS
 //! (a range `0-9` or a list `0,3,5`: every run on each seed, then the aggregate per sensor and
-//! trajectory), PAPER (start from the paper's settings), EPS, MINPTS, N,
+//! trajectory), PAPER (start from the paper's settings), EPS, MINPTS, N, ITER (ground.max_iterations),
 //! REFIT, SIGMA_M, SIGMA_PSI, SIGMA_C, FORGET, SIGMA_F, SIGMA_R, MOTION (cv|ct), CMIN (target.min_points), HMIN, HMAX, CGATE,
 //! MAXPTS, LMIN (target.min_length_m), HCAP (ground.max_height_m), MAXCOST, PPRIOR (paper f_p),
 //! VIEWS (true|false: `target.views`), LIMITS (config|robot: `target.limits`), CUTBAND, CUTR (`ground.cut_band_m`, `ground.cut_radius_m`),
@@ -10,7 +10,7 @@
 //! AS_BUILT (false: the simulated robot is exactly its URDF; default true, a per-seed as-built outline,
 //! `sim::AsBuilt`), BUILT_SIGMA_F, BUILT_SIGMA_R (the as-built prior's σ_f, σ_r), BUILD_SEED (one
 //! robot, that seed's build, for every noise seed),
-//! RANDOM (the random scene of each seed instead of the
+//! RATE (the D435i's frame rate in Hz), RANDOM (the random scene of each seed instead of the
 //! demo scene's two paths), VERBOSE (the frames where the robot was missed), NEES (the position NEES along and across the
 //! sensor ray, by track phase), FILLS (every measured candidate's fill, `src/detect/silhouette.rs`). The preset comments in src/config.rs cite its figures; run it with
 //! `cargo run --release --example measure` (add e.g. `PAPER=true` or `SEED=1` in front).
@@ -54,6 +54,9 @@ fn config_for(sensor: Sensor) -> Config {
     }
     if let Some(e) = env("MINPTS") {
         c.cluster.min_points = e;
+    }
+    if let Some(e) = env("ITER") {
+        c.ground.max_iterations = e;
     }
     if let Some(e) = env("N") {
         c.ground.sample_size = e;
@@ -167,6 +170,9 @@ fn main() {
                 config.area = scene.config.area;
                 config.ground.initial_plane = scene.config.ground.initial_plane;
             }
+            if let Some(r) = env("RATE") {
+                scenario.stereo.rate_hz = r;
+            }
             if let Some(p) = &robot_urdf {
                 scenario.robot.name = robot.name.clone();
                 scenario.robot.urdf = Some(p.clone());
@@ -231,7 +237,7 @@ fn main() {
                 track_frames: m.track_frames,
             };
             let line = format!(
-                "{log}{sensor} {:8} seed {seed:2} frames {:3} det-rate {:5.1}% ({}/{}) false {:3} rmse {:.4} bias r {:+.4} ±{:.4} t {:+.4} ±{:.4} heading {:.3} ({}) iou {:.3} nees {:.2} shape {:.4} track {} plane d {:.3}",
+                "{log}{sensor} {:8} seed {seed:2} frames {:3} det-rate {:5.1}% ({}/{}) false {:3} rmse {:.4} bias r {:+.4} ±{:.4} t {:+.4} ±{:.4} heading {:.3} ({}) iou {:.3} nees {:.2} shape {:.4} track {} plane d {:.3} tilt {:.2}° from the initial guess",
                 traj.name,
                 m.frames,
                 100.0 * m.detection_rate.unwrap_or(0.0),
@@ -250,6 +256,12 @@ fn main() {
                 m.radial_rmse_m.unwrap_or(f64::NAN),
                 m.track_frames,
                 run.ground_plane.map_or(f64::NAN, |p| p[3]),
+                run.ground_plane.map_or(f64::NAN, |p| {
+                    let q = config.ground.initial_plane;
+                    let dot = p[0] * q[0] + p[1] * q[1] + p[2] * q[2];
+                    let norm = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2]).sqrt();
+                    (dot / norm).clamp(-1.0, 1.0).acos().to_degrees()
+                }),
             );
             (line, tally)
         })

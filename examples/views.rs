@@ -31,6 +31,7 @@ fn main() {
         eps_m: config.cluster.eps_m,
         min_points: config.cluster.min_points,
         min_candidate_points: config.target.min_points,
+        stack_span_m: limits.stack_span_m,
     };
     let (near, far) = (env("NEAR").unwrap_or(0.5), env("FAR").unwrap_or(3.0));
     let start = std::time::Instant::now();

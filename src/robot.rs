@@ -294,6 +294,15 @@ impl RobotModel {
             .fold(0.0, f64::max)
     }
 
+    /// The footprint's diameter: the greatest distance between two of its points, in metres. The
+    /// footprint's extent along any direction, at any heading, is at most this.
+    pub fn footprint_diameter_m(&self) -> f64 {
+        let hull = self.footprint(64);
+        hull.iter()
+            .flat_map(|a| hull.iter().map(move |b| (a[0] - b[0]).hypot(a[1] - b[1])))
+            .fold(0.0, f64::max)
+    }
+
     /// The robot's height: the top of its highest primitive above the floor (z = 0), in metres.
     pub fn height_m(&self) -> f64 {
         self.bounds().1.z

@@ -364,7 +364,8 @@ fn a_static_look_alike_does_not_keep_the_track() {
 }
 
 /// The paper's settings (`Config::paper`) do not find the robot on these runs: DBSCAN 0.03 m / 30
-/// finds no core point on Cube data, and RANSAC n = 10 fits a wrong D435i plane (d = 0.667 for 0.5).
+/// finds no core point on Cube data, and RANSAC with the paper's n = 10 and 100 hypotheses fits a wrong
+/// D435i plane (d = 0.667 for 0.5).
 #[test]
 fn paper_settings_fail_where_the_presets_differ() {
     let cube = run(
@@ -376,6 +377,7 @@ fn paper_settings_fail_where_the_presets_differ() {
     assert!(cube.detection_rate.unwrap() < 0.1, "{cube:?}");
     let mut config = Config::preset(Sensor::D435i);
     config.ground.sample_size = 10;
+    config.ground.max_iterations = 100;
     // The measurement this repeats (docs/presets.md: seed 0, d = 0.667) is on the exact URDF. Which
     // plane RANSAC with n = 10 lands on depends on every point of the cloud: on seed 0's robot as
     // built it finds a plane good enough for 77 % of the frames.

@@ -368,15 +368,19 @@ fn camera_tracks_recover_the_written_frame_and_clock() {
 #[test]
 fn windowed_alignment_reports_a_drift_of_one_percent() {
     let dir = tempfile::tempdir().unwrap();
-    // Two laps of an oval in front of the Cube at 0.3 m/s: 10.8 m in 36 s.
+    // Three laps of an oval in front of the Cube at 0.3 m/s: 10.8 m in 36 s. It keeps 11 cm clear
+    // of the chair at (1.4, -1.1): an oval that passed under the edge of its seat (0.45 m, in the
+    // band above the height cap) lost a third of its frames to the cut-object test, and with them
+    // the windows that pin the drift.
     let oval = dir.path().join("oval.toml");
+    let lap = "{ kind = \"straight\", length_m = 0.7 },\n\
+               { kind = \"arc\", radius_m = 0.35, angle_deg = -180.0 },\n";
     std::fs::write(
         &oval,
-        "speed_mps = 0.3\nstart_m = [1.65, -0.8]\nheading_deg = 90.0\nsegments = [\n\
-         { kind = \"straight\", length_m = 1.6 },\n{ kind = \"arc\", radius_m = 0.35, angle_deg = -180.0 },\n\
-         { kind = \"straight\", length_m = 1.6 },\n{ kind = \"arc\", radius_m = 0.35, angle_deg = -180.0 },\n\
-         { kind = \"straight\", length_m = 1.6 },\n{ kind = \"arc\", radius_m = 0.35, angle_deg = -180.0 },\n\
-         { kind = \"straight\", length_m = 1.6 },\n{ kind = \"arc\", radius_m = 0.35, angle_deg = -180.0 },\n]\n",
+        format!(
+            "speed_mps = 0.3\nstart_m = [1.65, -0.6]\nheading_deg = 90.0\nsegments = [\n{}]\n",
+            lap.repeat(6)
+        ),
     )
     .unwrap();
     let (sim, run) = simulate_and_track(dir.path(), oval.to_str().unwrap());

@@ -371,6 +371,14 @@ impl Config {
         c.target.features = None;
         // Height cap, minimum length and cut test from the robot and the sensor (`detect::limits`).
         c.target.limits = LimitSource::Robot;
+        // RANSAC n = 3, MAX_ITER = 1000 (paper 10, 100): k hypotheses of n points draw a sample of
+        // floor alone with probability 1 − (1 − wⁿ)^k, w the floor's share of the band's voxels. On
+        // random rooms w is 0.47–0.91 for the Cube and 0.23–0.39 for the D435i in the first frame;
+        // the paper's 10 of 100 succeed 5 % of the time at w = 0.47 and the fit tilts through
+        // clutter (1.5–4.8° in 7 of 20 rooms), while 3 of 1000 succeed with 0.9997 down to w = 0.2
+        // (docs/presets.md, "The ground plane on rooms nobody tuned on").
+        c.ground.sample_size = 3;
+        c.ground.max_iterations = 1000;
         // Candidates are also scored against the robot as this sensor sees it from their range
         // (`detect::views`): a camera sees a 0.6 m robot's front only, which the whole-robot box
         // scores above γ3 (docs/presets.md, "The robot as the sensor sees it").
@@ -402,8 +410,6 @@ impl Config {
                 };
             }
             Sensor::D435i => {
-                // RANSAC n = 3: n = 10 rarely draws a clean floor sample in this room.
-                c.ground.sample_size = 3;
                 // σ_m 5 mm beside the per-point stereo noise below: the extent model's error, the
                 // smallest at which the error stops growing (docs/presets.md, "Measurement noise").
                 c.tracker.sigma_m_m = 0.005;
@@ -791,6 +797,7 @@ mod tests {
             preset.target.limits = LimitSource::Config;
             preset.cluster = ClusterConfig::default();
             preset.ground.sample_size = 10;
+            preset.ground.max_iterations = 100;
             preset.ground.remove_m = 0.02;
             // The tracker's measurement and motion model (`docs/presets.md`).
             assert!(preset.tracker.sigma_m_m <= 0.1);
@@ -804,7 +811,10 @@ mod tests {
             preset.tracker.sigma_r_m = paper.tracker.sigma_r_m;
             assert_eq!(preset, paper);
         }
-        assert_eq!(Config::preset(Sensor::D435i).ground.sample_size, 3);
+        for sensor in Sensor::ALL {
+            let ground = Config::preset(sensor).ground;
+            assert_eq!((ground.sample_size, ground.max_iterations), (3, 1000));
+        }
         assert_eq!(Config::preset(Sensor::Cube1).cluster.eps_m, 0.06);
     }
 

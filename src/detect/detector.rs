@@ -29,6 +29,7 @@ use super::ground::{GroundError, fit_ground_plane, height_above};
 use super::limits::Limits;
 use super::obb::fit_box;
 use super::silhouette::Silhouette;
+use super::stack::{FloorBox, Stacker};
 use super::views::{
     RANGE_STEP_M, ViewSetup, ViewTable, edge_tolerance_m, fill_cell_rad, fill_excess,
 };
@@ -164,6 +165,7 @@ fn view_table(
         eps_m: config.cluster.eps_m,
         min_points: config.cluster.min_points,
         min_candidate_points: config.target.min_points,
+        stack_span_m: limits.stack_span_m,
     };
     ViewTable::new(
         robot,
@@ -235,6 +237,11 @@ pub struct Detector {
     candidate_ranges: Vec<std::ops::Range<usize>>,
     /// The grid of the free-space test (`super::silhouette`).
     silhouette: Silhouette,
+    /// ε, the gap below which stacked clusters' boxes count as touching (`super::stack`).
+    dbscan_eps_m: f64,
+    /// Each DBSCAN cluster's box in the floor frame, and their grouping (`super::stack`).
+    floor_boxes: Vec<FloorBox>,
+    stacker: Stacker,
 }
 
 impl Detector {
@@ -292,6 +299,9 @@ impl Detector {
             cluster_points: Vec::new(),
             silhouette: Silhouette::default(),
             candidate_ranges: Vec::new(),
+            dbscan_eps_m: config.cluster.eps_m,
+            floor_boxes: Vec::new(),
+            stacker: Stacker::default(),
         })
     }
 
@@ -315,8 +325,8 @@ impl Detector {
         &self.limits
     }
 
-    /// Finds the robot in one cloud (paper Algorithm 1, detection): every cluster that passes the
-    /// size filters is a candidate, scored and sorted by cost; the robot is the lowest-cost one with
+    /// Finds the robot in one cloud (paper Algorithm 1, detection): every cluster (or stack of
+    /// clusters, `super::stack`) that passes the size filters is a candidate, scored and sorted by cost; the robot is the lowest-cost one with
     /// J ≤ γ3 that the height cap did not cut.
     pub fn detect(&mut self, cloud: &PointCloud) -> FrameDetection {
         let mut stats = self.crop(cloud);
@@ -361,19 +371,23 @@ impl Detector {
         stats
     }
 
-    /// The PCA box, features and cost of each of the `clusters` DBSCAN clusters that passes the size
-    /// filters (`target.min_points`, the minimum length), sorted by cost; their points go to
+    /// The PCA box, features and cost of each group of the `clusters` DBSCAN clusters (clusters
+    /// stacked over one footprint are one group, `super::stack`) that passes the size filters
+    /// (`target.min_points`, the minimum length), sorted by cost; their points go to
     /// `candidate_points`, in the same order (`candidate_ranges`). With `target.views`, a candidate
     /// the cost would offer (J ≤ γ3) also pays its fill excess against the whole `frame`'s returns
     /// (`super::silhouette`): see-through where the robot's views are solid.
     fn score(&mut self, clusters: usize, frame: &[[f32; 3]]) -> Vec<Candidate> {
         let mut scored: Vec<(Candidate, std::ops::Range<usize>)> = Vec::with_capacity(clusters);
         self.cluster_points.clear();
-        for k in 0..clusters {
+        self.group_stacked(clusters);
+        for g in 0..self.stacker.len() {
             let start = self.cluster_points.len();
             let kept = &self.kept;
-            self.cluster_points
-                .extend(self.dbscan.members(k).iter().map(|&i| kept[i as usize]));
+            for &k in self.stacker.members(g) {
+                self.cluster_points
+                    .extend(self.dbscan.members(k).iter().map(|&i| kept[i as usize]));
+            }
             let points = &self.cluster_points[start..];
             let accepted = (points.len() >= self.min_points)
                 .then(|| fit_box(points))
@@ -421,6 +435,25 @@ impl Detector {
         self.candidate_ranges
             .extend(scored.iter().map(|(_, r)| r.clone()));
         scored.into_iter().map(|(c, _)| c).collect()
+    }
+
+    /// Groups the `clusters` DBSCAN found into candidates (`super::stack`): clusters stacked over
+    /// one footprint are one group with [`Limits::stack_span_m`], else each cluster is its own.
+    fn group_stacked(&mut self, clusters: usize) {
+        self.floor_boxes.clear();
+        let span_m = self.limits.stack_span_m.unwrap_or(f64::NEG_INFINITY);
+        for k in 0..clusters {
+            let mut b = FloorBox::EMPTY;
+            if span_m.is_finite() {
+                for &i in self.dbscan.members(k) {
+                    let q = self.floor.point_to_floor(&self.kept[i as usize]);
+                    b.add([q.x, q.y, q.z]);
+                }
+            }
+            self.floor_boxes.push(b);
+        }
+        self.stacker
+            .group(&self.floor_boxes, span_m, self.dbscan_eps_m);
     }
 
     /// A cluster with points just above the cap within the cut radius of its centre is the stub of a
@@ -496,6 +529,8 @@ impl Detector {
             + bytes(&self.cut_cells)
             + bytes(&self.cluster_points)
             + bytes(&self.candidate_ranges)
+            + bytes(&self.floor_boxes)
+            + self.stacker.reserved_bytes()
             + self.silhouette.reserved_bytes()
     }
 

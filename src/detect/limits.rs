@@ -78,6 +78,9 @@ pub struct Limits {
     /// A candidate is also a cut object when a marking point lies within this, horizontally, of one
     /// of its points within `cut_band_m` below the cap (the object continues above the cap), in metres.
     pub continue_radius_m: f64,
+    /// Clusters stacked over one footprint are merged into one candidate when together they span
+    /// at most this along the floor axes and their diagonals (`super::stack`); `None` (the paper's limits) merges none.
+    pub stack_span_m: Option<f64>,
 }
 
 impl Limits {
@@ -103,6 +106,9 @@ impl Limits {
     ///   above the ground band γ2 (when a side is cut off by the field of view or hidden) or its full
     ///   width (when its top or bottom is), so its longest box edge is at least the smaller of the
     ///   two, less the margin for the ends lost to noise and sampling.
+    /// - **stack span** = D + 2k·σ, D the footprint's diameter
+    ///   ([`RobotModel::footprint_diameter_m`]): the robot's points lie within its footprint, widened
+    ///   by the noise on each side, along any floor axis at any heading.
     pub fn derived(config: &Config, robot: &RobotModel) -> Self {
         let sigma = sensor_sigma_m(config.sensor.kind, working_range_m(config));
         let margin = K_SIGMA * sigma;
@@ -114,6 +120,7 @@ impl Limits {
             cut_radius_m: robot.footprint_inner_radius_m() / 2.0,
             min_length_m: (robot.footprint_min_width_m().min(visible_height) - margin).max(0.0),
             continue_radius_m: config.cluster.eps_m,
+            stack_span_m: Some(robot.footprint_diameter_m() + 2.0 * margin),
         }
     }
 
@@ -139,6 +146,7 @@ impl Limits {
             LimitSource::Config => Self {
                 max_height_m: config.ground.max_height_m,
                 min_length_m: config.target.min_length_m,
+                stack_span_m: None,
                 ..derived
             },
         }

@@ -14,6 +14,7 @@ pub mod ground;
 pub mod limits;
 pub mod obb;
 pub mod silhouette;
+pub mod stack;
 pub mod views;
 pub mod voxel;
 

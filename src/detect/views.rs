@@ -25,8 +25,9 @@
 //!    ([`super::limits::sensor_sigma_m`], the figures of `docs/sensors.md` and the simulator), drawn
 //!    from a fixed seed, so the table is the same on every run.
 //! 3. **The detector's own steps.** Points within γ2 of the floor or above the height cap are
-//!    dropped; DBSCAN with the configured ε and (scaled) min_points clusters the rest; the largest
-//!    cluster — the one holding most of the robot, which the tracker follows — is boxed by
+//!    dropped; DBSCAN with the configured ε and (scaled) min_points clusters the rest, and clusters
+//!    stacked over one footprint are grouped as the detector groups them (`super::stack`); the
+//!    largest group — the one holding most of the robot, which the tracker follows — is boxed by
 //!    [`fit_box`] and its seven features kept. Views whose largest cluster has fewer than
 //!    `target.min_points` points are left out.
 //!
@@ -63,6 +64,7 @@ use super::features::{box_features, cost};
 use super::limits::{K_SIGMA, sensor_sigma_m};
 use super::obb::fit_box;
 use super::silhouette::{Fill, Silhouette};
+use super::stack::{FloorBox, Stacker};
 use crate::config::Sensor;
 use crate::raycast::{Primitive, Ray, nearest_hit};
 use crate::robot::{RobotModel, Shape};
@@ -122,6 +124,9 @@ pub struct ViewSetup {
     pub min_points: usize,
     /// `target.min_points`: a view whose largest cluster is smaller is left out.
     pub min_candidate_points: usize,
+    /// Stacked clusters merge up to this span (`super::stack`, [`super::Limits::stack_span_m`]);
+    /// `None` merges none.
+    pub stack_span_m: Option<f64>,
 }
 
 /// One rendered view: its features and its fill.
@@ -300,6 +305,9 @@ struct Renderer {
     primitives: Vec<Primitive>,
     points: Vec<[f32; 3]>,
     largest: Vec<[f32; 3]>,
+    /// The clusters' boxes and their grouping (`super::stack`).
+    boxes: Vec<FloorBox>,
+    stacker: Stacker,
     /// Far points along the rays that missed the robot, relative to the eye.
     misses: Vec<[f32; 3]>,
     silhouette: Silhouette,
@@ -313,6 +321,8 @@ impl Renderer {
             primitives: Vec::new(),
             points: Vec::new(),
             largest: Vec::new(),
+            boxes: Vec::new(),
+            stacker: Stacker::default(),
             misses: Vec::new(),
             silhouette: Silhouette::default(),
         }
@@ -331,11 +341,30 @@ impl Renderer {
         let min_points = ((self.setup.min_points as f64 * density).round() as usize).max(2);
         let mut dbscan = Dbscan::new(self.setup.eps_m, min_points).ok()?;
         let clusters = dbscan.cluster(&self.points).ok()?;
-        let largest = (0..clusters).max_by_key(|&k| dbscan.members(k).len())?;
-        self.largest.clear();
+        // The detector's candidates: stacked clusters grouped (the view's frame has z up).
         let points = &self.points;
-        self.largest
-            .extend(dbscan.members(largest).iter().map(|&i| points[i as usize]));
+        self.boxes.clear();
+        self.boxes.extend((0..clusters).map(|k| {
+            let mut b = FloorBox::EMPTY;
+            if self.setup.stack_span_m.is_some() {
+                for &i in dbscan.members(k) {
+                    b.add(points[i as usize].map(f64::from));
+                }
+            }
+            b
+        }));
+        self.stacker.group(
+            &self.boxes,
+            self.setup.stack_span_m.unwrap_or(f64::NEG_INFINITY),
+            self.setup.eps_m,
+        );
+        let size = |g: &[usize]| g.iter().map(|&k| dbscan.members(k).len()).sum::<usize>();
+        let largest = self.stacker.groups().max_by_key(|g| size(g))?;
+        self.largest.clear();
+        for &k in largest {
+            self.largest
+                .extend(dbscan.members(k).iter().map(|&i| points[i as usize]));
+        }
         let min_candidate = (self.setup.min_candidate_points as f64 * density).round() as usize;
         if self.largest.len() < min_candidate.max(10) {
             return None;
@@ -463,6 +492,7 @@ mod tests {
             eps_m: 0.03,
             min_points: 30,
             min_candidate_points: 50,
+            stack_span_m: None,
         }
     }
 
@@ -580,5 +610,19 @@ mod tests {
         let near = table.at(0).unwrap().iter().flatten().next().unwrap();
         let far = table.at(10).unwrap().iter().flatten().next().unwrap();
         assert!(far[2] < near[2] - 0.05, "near {near:?} far {far:?}");
+        // With the detector's stacking (`super::stack`), the plate rejoins the body: the far view
+        // is as high as the near one, within the Cube's line spacing.
+        let stacked = ViewTable::new(
+            &robot,
+            &ViewSetup {
+                stack_span_m: Some(robot.footprint_diameter_m() + 2.0 * K_SIGMA * 0.015),
+                ..s
+            },
+            2.0,
+            4.5,
+        );
+        let near = stacked.at(0).unwrap().iter().flatten().next().unwrap();
+        let far = stacked.at(10).unwrap().iter().flatten().next().unwrap();
+        assert!((far[2] - near[2]).abs() < 0.05, "near {near:?} far {far:?}");
     }
 }
