@@ -63,6 +63,7 @@ pub mod eval;
 pub mod experiment;
 pub mod fusion;
 pub mod io;
+pub mod live;
 pub mod plot;
 pub mod runfiles;
 pub mod sim;

@@ -9,7 +9,7 @@ use std::path::Path;
 /// Layer per top-level module of `src/` (the binary's `main.rs` and `cli/` are outside the library).
 /// `io` (sensor data in) needs only `cloud`; `runfiles` sits above `detect` and `track` because the
 /// run's files (`detections.csv`, `tracks.csv`) are written from their types.
-const LAYERS: [(&str, u32); 15] = [
+const LAYERS: [(&str, u32); 16] = [
     ("cloud", 0),
     ("geometry", 0),
     ("config", 1),
@@ -24,6 +24,8 @@ const LAYERS: [(&str, u32); 15] = [
     ("sim", 6),
     ("eval", 6),
     ("plot", 7),
+    // Live serving drives the pipeline per received frame and encodes its tracks.
+    ("live", 7),
     ("fusion", 7),
     ("experiment", 8),
 ];

@@ -9,14 +9,15 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
+use startrack::TrackOutput;
 use startrack::io::ReadError;
-use startrack::io::{McapRecorder, OdometryData, Recorder, topics};
+use startrack::io::{McapRecorder, Recorder, topics};
+use startrack::live::messages::{track_odometry, track_polygon};
 use startrack::runfiles::TracksWriter;
 use startrack::runfiles::{CandidatesWriter, DetectionsWriter, LatencyStats, Summary};
 use startrack::{Config, FloorFrame, Frame, Pipeline, PointCloud, RobotModel};
 use startrack::{Detector, PriorSource};
 use startrack::{FrameOutput, Stage, StageClock};
-use startrack::{TrackOutput, TrackStatus};
 
 /// Where a run writes, besides `out/detections.csv`, `out/tracks.csv` and `out/summary.json`.
 pub struct RunOptions<'a> {
@@ -194,7 +195,7 @@ impl RunFiles {
                 .with_context(|| format!("writing {}", self.tracks_path.display()))?;
         }
         if let Some(m) = &mut self.mcap {
-            write_mcap_frame(m, frame, &out.floor, track, config)?;
+            write_mcap_frame(m, frame, &out.floor, track)?;
         }
         Ok(())
     }
@@ -304,7 +305,6 @@ fn write_mcap_frame(
     frame: &Frame,
     floor: &FloorFrame,
     output: &TrackOutput,
-    config: &Config,
 ) -> anyhow::Result<()> {
     const FRAME_ID: &str = "floor";
     let points = frame
@@ -319,38 +319,13 @@ fn write_mcap_frame(
         organized: None,
     };
     m.write_cloud(topics::POINTS, FRAME_ID, frame.stamp_s, &cloud)?;
-    if output.status == TrackStatus::None {
-        return Ok(());
-    }
-    let Some(e) = &output.estimate else {
+    let (Some(odometry), Some(polygon)) = (
+        track_odometry(output, "robot".into()),
+        track_polygon(output),
+    ) else {
         return Ok(());
     };
-    let (p, v, cov) = (e.position(), e.velocity(), e.pos_cov());
-    m.write_odometry(
-        topics::TRACK,
-        FRAME_ID,
-        frame.stamp_s,
-        &OdometryData {
-            x_m: p.x,
-            y_m: p.y,
-            heading_rad: output.heading_rad.unwrap_or_else(|| e.psi()),
-            vx_mps: v.x,
-            vy_mps: v.y,
-            yaw_rate_rps: e.yaw_rate(),
-            position_cov_m2: Some([[cov[(0, 0)], cov[(0, 1)]], [cov[(1, 0)], cov[(1, 1)]]]),
-            child_frame_id: "robot".into(),
-        },
-    )?;
-    let n = config.tracker.test_angles;
-    let polygon: Vec<[f64; 2]> = e
-        .radii()
-        .iter()
-        .enumerate()
-        .map(|(i, r)| {
-            let a = e.psi() + std::f64::consts::TAU * i as f64 / n as f64;
-            [p.x + r * a.cos(), p.y + r * a.sin()]
-        })
-        .collect();
+    m.write_odometry(topics::TRACK, FRAME_ID, frame.stamp_s, &odometry)?;
     m.write_polygon(topics::CONTOUR, FRAME_ID, frame.stamp_s, &polygon)?;
     Ok(())
 }
