@@ -34,6 +34,12 @@ enum Command {
     Config(cli::config::Args),
     /// Show what a recording holds (frames, topics, fields).
     Info(cli::info::Args),
+    /// Live: track a PointCloud2 topic on Zenoh (ROS 2 rmw_zenoh) and publish the tracks.
+    #[cfg(feature = "zenoh")]
+    Serve(cli::serve::Args),
+    /// Live: publish a recording's frames as PointCloud2 on Zenoh with the recorded timing.
+    #[cfg(feature = "zenoh")]
+    Replay(cli::replay::Args),
 }
 
 fn main() {
@@ -49,6 +55,10 @@ fn main() {
         Command::Eval(a) => cli::eval::run(a),
         Command::Config(a) => cli::config::run(a),
         Command::Info(a) => cli::info::run(a),
+        #[cfg(feature = "zenoh")]
+        Command::Serve(a) => cli::serve::run(a),
+        #[cfg(feature = "zenoh")]
+        Command::Replay(a) => cli::replay::run(a),
     };
     if let Err(e) = result {
         eprintln!("startrack: error: {}", error_chain(&e));

@@ -13,6 +13,8 @@ mod io_compressed;
 mod io_cube_csv;
 mod io_pcl;
 mod layers;
+#[cfg(feature = "zenoh")]
+mod live;
 mod mcap_lies;
 mod memory;
 mod multi_robot;

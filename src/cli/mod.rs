@@ -43,7 +43,11 @@ pub mod detect;
 pub mod eval;
 pub mod filter;
 pub mod info;
+#[cfg(feature = "zenoh")]
+pub mod replay;
 pub mod run;
+#[cfg(feature = "zenoh")]
+pub mod serve;
 pub mod simulate;
 pub mod track;
 pub mod track_fused;

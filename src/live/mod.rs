@@ -6,12 +6,14 @@
 //! Everything but the network is here and always built: the rmw_zenoh names and attachment
 //! ([`rmw`]), the message types and their hashes ([`types`]), the messages ([`messages`]), the
 //! hand-over between receiving and processing ([`queue`]) and one frame through the pipeline
-//! ([`serve`]).
+//! ([`serve`]). The Zenoh sessions themselves ([`transport`]) need the cargo feature `zenoh`.
 
 pub mod messages;
 pub mod queue;
 pub mod rmw;
 pub mod serve;
+#[cfg(feature = "zenoh")]
+pub mod transport;
 pub mod types;
 
 pub use messages::{OdometryMessage, PolygonMessage, Status};

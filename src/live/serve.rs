@@ -62,22 +62,18 @@ impl Server {
         })
     }
 
-    /// Decodes one PointCloud2 message; `fallback_stamp_ns` stands in for a header stamp of zero
-    /// (the sample's source stamp, as a recording's receive time does in `track`).
-    pub fn decode(&mut self, payload: &[u8], fallback_stamp_ns: i64) -> Result<Frame, ServeError> {
+    /// Decodes one PointCloud2 message. The frame's stamp is the header's, as it is: a zero stamp
+    /// is the time zero of a simulated or replayed run, not "unstamped" (a receive time in its place
+    /// would put that first frame after all the others).
+    pub fn decode(&mut self, payload: &[u8]) -> Result<Frame, ServeError> {
         self.received += 1;
         let sequence = self.received;
         let decode = |source| ServeError::Decode { sequence, source };
         let m = PointCloud2::parse(payload, Encoding::Cdr).map_err(decode)?;
         let mut cloud = std::mem::take(&mut self.cloud);
         m.decode_into(&mut cloud).map_err(decode)?;
-        let stamp_ns = if m.stamp_ns != 0 {
-            m.stamp_ns
-        } else {
-            fallback_stamp_ns
-        };
         Ok(Frame {
-            stamp_s: stamp_ns as f64 / 1e9,
+            stamp_s: m.stamp_ns as f64 / 1e9,
             cloud,
         })
     }
@@ -126,9 +122,9 @@ mod tests {
     fn garbage_and_empty_payloads_are_errors_naming_the_frame() {
         let config = Config::preset(Sensor::Cube1);
         let mut s = Server::new(&config, &RobotModel::turtlebot4(), "floor").unwrap();
-        let e = s.decode(&[], 0).unwrap_err();
+        let e = s.decode(&[]).unwrap_err();
         assert!(e.to_string().starts_with("frame 1: decoding"), "{e}");
-        let e = s.decode(&[0, 1, 0, 0, 1], 0).unwrap_err();
+        let e = s.decode(&[0, 1, 0, 0, 1]).unwrap_err();
         assert!(e.to_string().starts_with("frame 2: decoding"), "{e}");
     }
 
@@ -151,7 +147,7 @@ mod tests {
                 ..frame
             };
             encode_cdr(&mut e, frame.stamp_s, "lidar", &frame.cloud);
-            let decoded = server.decode(e.as_bytes(), 0).unwrap();
+            let decoded = server.decode(e.as_bytes()).unwrap();
             assert_eq!(decoded.stamp_s, frame.stamp_s);
             let live = server.process(decoded).unwrap();
             let want = offline.step(&frame, &mut ()).unwrap();
