@@ -204,14 +204,17 @@ fn run(domain: &str, serve_flags: &[&str], replay_flags: &[&str]) -> Run {
         replay_stderr.contains(&format!("published {frames} frames")),
         "{replay_stderr}"
     );
-    // Every frame in is processed, dropped or rejected, and nothing waits.
+    // Every frame in is processed, dropped or rejected, and nothing waits, in a status sent at least
+    // a second after replay ended (the second status after that), so not an earlier one.
+    let statuses_at_end = heard.lock().unwrap().statuses.len();
     wait_for("settled status", 60, || {
         let h = heard.lock().unwrap();
-        h.statuses.last().is_some_and(|s| {
-            s.queued == 0
-                && s.frames_in > 0
-                && s.frames_processed + s.frames_dropped + s.frames_rejected == s.frames_in
-        })
+        h.statuses.len() >= statuses_at_end + 2
+            && h.statuses.last().is_some_and(|s| {
+                s.queued == 0
+                    && s.frames_in > 0
+                    && s.frames_processed + s.frames_dropped + s.frames_rejected == s.frames_in
+            })
     });
     let pid = serve.id().to_string();
     let killed = Command::new("kill").args(["-TERM", &pid]).status().unwrap();

@@ -6,7 +6,7 @@
 //! Everything but the network is here and always built: the rmw_zenoh names and attachment
 //! ([`rmw`]), the message types and their hashes ([`types`]), the messages ([`messages`]), the
 //! hand-over between receiving and processing ([`queue`]) and one frame through the pipeline
-//! ([`serve`]). The Zenoh sessions themselves ([`transport`]) need the cargo feature `zenoh`.
+//! ([`serve`]). The Zenoh sessions themselves (`transport`) need the cargo feature `zenoh`.
 
 pub mod messages;
 pub mod queue;
