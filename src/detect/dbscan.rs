@@ -11,8 +11,8 @@
 //! each point counts the points within eps in its own and the 26 surrounding cells, in branch-free loops
 //! over f64 coordinate columns, stopping at min_points (a cell whose whole neighbourhood holds fewer
 //! points is skipped without a distance check). The fine grid (side eps/√3, so any two points of one
-//! cell are within eps) merges clusters: a cell's core points are one component, cells are unions
-//! (union-find) merged when some core pair across two cells is within eps, and a border point in a cell
+//! cell are within eps) merges clusters: a cell's core points are one component, a flood fill over
+//! cells joins two cells when some core pair across them is within eps, and a border point in a cell
 //! with a core point belongs to that cell's cluster. Which work runs depends on the density, measured
 //! as points per coarse cell:
 //! - sparse (< 12, a LiDAR at metres, and fewer than half the points core): core flags and a
@@ -90,6 +90,8 @@ pub struct Dbscan {
     /// The current grid's cell side and stencil reach (in cells).
     cell_m: f64,
     reach: i64,
+    /// The cell count of the last call's coarse and fine grids (the hash table's expected size).
+    last_cells: [usize; 2],
     origin: [f64; 3],
     // Per input point.
     cell_of: Vec<u32>,
@@ -109,15 +111,14 @@ pub struct Dbscan {
     cell_lo: Vec<[f64; 3]>,
     nbr_start: Vec<u32>,
     nbrs: Vec<u32>,
-    nbr_scratch: Vec<(i64, u32)>,
-    stencil_ranges: Vec<(u32, u32)>,
-    /// Whether the neighbour lists hold only later cells.
-    forward_only: bool,
+    /// Per stencil column of the current cell's column: its window of cells within reach in z.
+    stencil_windows: Vec<[u32; 3]>,
     nbr_scratch_cells: Vec<u32>,
     has_core: Vec<bool>,
     /// Per cell, the bounds (lo, hi) of its core points.
     core_bounds: Vec<([f64; 3], [f64; 3])>,
-    parent: Vec<u32>,
+    /// The flood fill's stack of cells.
+    cell_stack: Vec<u32>,
     cell_cluster: Vec<i32>,
     // Per point in cell order.
     sorted: Vec<[f32; 3]>,
@@ -150,6 +151,7 @@ impl Dbscan {
             min_points,
             cell_m: eps_m,
             reach: PAD,
+            last_cells: [0; 2],
             origin: [0.0; 3],
             cell_of: Vec::new(),
             labels: Vec::new(),
@@ -167,13 +169,11 @@ impl Dbscan {
             cell_lo: Vec::new(),
             nbr_start: Vec::new(),
             nbrs: Vec::new(),
-            nbr_scratch: Vec::new(),
-            stencil_ranges: Vec::new(),
-            forward_only: false,
+            stencil_windows: Vec::new(),
             nbr_scratch_cells: Vec::new(),
             has_core: Vec::new(),
             core_bounds: Vec::new(),
-            parent: Vec::new(),
+            cell_stack: Vec::new(),
             cell_cluster: Vec::new(),
             sorted: Vec::new(),
             sx: Vec::new(),
@@ -269,7 +269,7 @@ impl Dbscan {
             self.use_grid(false);
             self.assign_cells(points)?;
             self.sort_cells(points);
-            self.find_neighbour_cells(false);
+            self.find_neighbour_cells();
             self.find_core_points();
             self.merge_cells();
             self.label_points();
@@ -277,7 +277,7 @@ impl Dbscan {
             return Ok(self.clusters);
         }
         self.sort_cells(points);
-        self.find_neighbour_cells(false);
+        self.find_neighbour_cells();
         self.find_core_points_sparse();
         // Mostly core points make the point-level union-find quadratic in the cell population;
         // merging fine cells is then cheaper even at moderate density.
@@ -294,7 +294,7 @@ impl Dbscan {
             self.use_grid(false);
             self.assign_cells(points)?;
             self.sort_cells(points);
-            self.find_neighbour_cells(true);
+            self.find_neighbour_cells();
             self.has_core.clear();
             self.has_core.resize(self.keys.len(), false);
             self.sorted_core.clear();
@@ -361,12 +361,11 @@ impl Dbscan {
             + bytes(&self.cell_lo)
             + bytes(&self.nbr_start)
             + bytes(&self.nbrs)
-            + bytes(&self.nbr_scratch)
-            + bytes(&self.stencil_ranges)
+            + bytes(&self.stencil_windows)
             + bytes(&self.nbr_scratch_cells)
             + bytes(&self.has_core)
             + bytes(&self.core_bounds)
-            + bytes(&self.parent)
+            + bytes(&self.cell_stack)
             + bytes(&self.cell_cluster)
             + bytes(&self.sorted)
             + bytes(&self.sx)
@@ -402,8 +401,10 @@ impl Dbscan {
             }
         }
         self.origin = lo;
-        let previous_cells = self.unsorted_keys.len();
-        self.table.reset(previous_cells.max(points.len() / 16));
+        // Sized from this grid's cell count of the last call, so a run of similar frames never grows it.
+        let grid = usize::from(self.reach == PAD);
+        self.table
+            .reset(self.last_cells[grid].max(points.len() / 16));
         self.unsorted_keys.clear();
         self.unsorted_counts.clear();
         self.cell_of.clear();
@@ -427,6 +428,7 @@ impl Dbscan {
             self.unsorted_counts[last_cell as usize] += 1;
             self.cell_of.push(last_cell);
         }
+        self.last_cells[grid] = self.unsorted_keys.len();
         Ok(())
     }
 
@@ -495,83 +497,57 @@ impl Dbscan {
     /// columns first so that neighbour counting tends to stop early (a full sort by offset cost more
     /// than it saved).
     ///
-    /// With `forward`, only the neighbours after the cell in sorted order (half the stencil): all
-    /// that merging needs.
-    fn find_neighbour_cells(&mut self, forward: bool) {
-        self.forward_only = forward;
+    /// Cells of one column come in ascending z, so each stencil column's window of cells within
+    /// `reach` in z only slides forward: the windows are kept from cell to cell of a column, and each
+    /// neighbour cell is passed at most twice per column instead of searched for per cell.
+    fn find_neighbour_cells(&mut self) {
         self.nbr_start.clear();
         self.nbrs.clear();
         self.nbr_start.push(0);
-        let mut scratch = std::mem::take(&mut self.nbr_scratch);
-        // The stencil's column ranges, reused while consecutive cells share a column.
-        let mut ranges: Vec<(u32, u32)> = std::mem::take(&mut self.stencil_ranges);
+        // Per stencil column: [window start, window end, column end] as cell indices.
+        let mut windows = std::mem::take(&mut self.stencil_windows);
         let mut cached_column = EMPTY;
+        let reach = self.reach as u64;
         for r in 0..self.keys.len() {
-            let [kx, ky, kz] = unpack(self.keys[r]);
-            let own_column = self.keys[r] >> AXIS_BITS;
+            let key = self.keys[r];
+            let own_column = key >> AXIS_BITS;
             if own_column != cached_column {
-                ranges.clear();
+                let [kx, ky, _] = unpack(key);
+                windows.clear();
                 for &(dx, dy) in &self.stencil {
-                    if forward && (dx < 0 || (dx == 0 && dy < 0)) {
-                        continue;
-                    }
                     let column = pack([kx + dx, ky + dy, 0]) >> AXIS_BITS;
-                    ranges.push(match self.columns.get(column) {
-                        Some(c) => self.column_range[c as usize],
-                        None => (0, 0),
-                    });
+                    if let Some(c) = self.columns.get(column) {
+                        let (a, b) = self.column_range[c as usize];
+                        windows.push([a, a, b]);
+                    }
                 }
                 cached_column = own_column;
             }
-            scratch.clear();
-            for &(a, b) in &ranges {
-                if a == b {
-                    continue;
+            // z ± reach, as keys of any column (the column bits are compared separately below).
+            let kz = key & AXIS_MASK;
+            let (z_lo, z_hi) = (kz - reach, kz + reach);
+            for w in windows.iter_mut() {
+                let [mut lo, mut hi, end] = *w;
+                while lo < end && self.keys[lo as usize] & AXIS_MASK < z_lo {
+                    lo += 1;
                 }
-                let cells = &self.keys[a as usize..b as usize];
-                let column = cells[0] >> AXIS_BITS;
-                let z_lo = (column << AXIS_BITS) | (kz - self.reach) as u64;
-                let z_hi = (column << AXIS_BITS) | (kz + self.reach) as u64;
-                let first = if cells.len() > 8 {
-                    cells.partition_point(|&k| k < z_lo)
+                hi = hi.max(lo);
+                while hi < end && self.keys[hi as usize] & AXIS_MASK <= z_hi {
+                    hi += 1;
+                }
+                *w = [lo, hi, end];
+                let r32 = r as u32;
+                if (lo..hi).contains(&r32) {
+                    // The own column: all but r itself.
+                    self.nbrs.extend(lo..r32);
+                    self.nbrs.extend(r32 + 1..hi);
                 } else {
-                    cells.iter().take_while(|&&k| k < z_lo).count()
-                };
-                for (i, &key) in cells[first..].iter().enumerate() {
-                    if key > z_hi {
-                        break;
-                    }
-                    let q = a as usize + first + i;
-                    if q > r || (q < r && !forward) {
-                        scratch.push((0, q as u32));
-                    }
+                    self.nbrs.extend(lo..hi);
                 }
             }
-            self.nbrs.extend(scratch.iter().map(|&(_, q)| q));
             self.nbr_start.push(self.nbrs.len() as u32);
         }
-        self.stencil_ranges = ranges;
-        self.nbr_scratch = scratch;
-    }
-
-    /// All non-empty neighbour cells of `r`, looked up afresh (for the few cells that need the
-    /// backward half when the lists are forward only).
-    fn all_neighbours(&self, r: usize, out: &mut Vec<u32>) {
-        out.clear();
-        let [kx, ky, kz] = unpack(self.keys[r]);
-        for &(dx, dy) in &self.stencil {
-            let column = pack([kx + dx, ky + dy, 0]) >> AXIS_BITS;
-            let Some(c) = self.columns.get(column) else {
-                continue;
-            };
-            let (a, b) = self.column_range[c as usize];
-            for q in a as usize..b as usize {
-                let z = (self.keys[q] & AXIS_MASK) as i64;
-                if q != r && (z - kz).abs() <= self.reach {
-                    out.push(q as u32);
-                }
-            }
-        }
+        self.stencil_windows = windows;
     }
 
     /// The squared distances from `p` to the nearest and farthest points of cell `q`'s box.

@@ -1,5 +1,5 @@
 //! The fine grid's work (cells of side eps/√3, any two points of one cell within eps): core points with
-//! the dense-cell and whole-cell shortcuts, cell merging by union-find, and labels.
+//! the dense-cell and whole-cell shortcuts, cell merging by flood fill, and labels.
 
 use super::{Dbscan, NOISE};
 
@@ -127,45 +127,40 @@ impl Dbscan {
         }
         self.core_bounds = bounds;
         let near_eps2 = self.eps_m * self.eps_m * (1.0 + 1e-9);
-        let mut parent = std::mem::take(&mut self.parent);
-        parent.clear();
-        parent.extend(0..cells as u32);
-        for a in 0..cells {
-            if !self.has_core[a] {
-                continue;
-            }
-            // a's root, kept current through its own unions (roots only ever move to smaller
-            // indices, and only a's unions change a's root while a is processed).
-            let mut ra = Self::find_root(&mut parent, a as u32);
-            for &b in self.neighbours(a) {
-                let b = b as usize;
-                if b < a || !self.has_core[b] {
-                    continue;
-                }
-                let rb = Self::find_root(&mut parent, b as u32);
-                if ra != rb && self.bounds_dist2(a, b) <= near_eps2 && self.cores_touch(a, b) {
-                    let (lo, hi) = (ra.min(rb), ra.max(rb));
-                    parent[hi as usize] = lo;
-                    ra = lo;
-                }
-            }
-        }
-        // Cluster indices in sorted cell order.
-        self.cell_cluster.clear();
-        self.cell_cluster.resize(cells, NOISE);
+        // Clusters are the components of the core cells, edges between cells whose core points
+        // touch: a flood fill from each unreached core cell in sorted order, so cluster indices go in
+        // sorted cell order. A neighbour already reached costs one load (a union-find pays a root
+        // search per neighbour pair).
+        let mut cluster = std::mem::take(&mut self.cell_cluster);
+        cluster.clear();
+        cluster.resize(cells, NOISE);
+        let mut stack = std::mem::take(&mut self.cell_stack);
+        stack.clear();
         let mut clusters = 0i32;
         for a in 0..cells {
-            if !self.has_core[a] {
+            if !self.has_core[a] || cluster[a] != NOISE {
                 continue;
             }
-            let root = Self::find_root(&mut parent, a as u32) as usize;
-            if self.cell_cluster[root] == NOISE {
-                self.cell_cluster[root] = clusters;
-                clusters += 1;
+            cluster[a] = clusters;
+            stack.push(a as u32);
+            while let Some(c) = stack.pop() {
+                let c = c as usize;
+                for &b in self.neighbours(c) {
+                    let b = b as usize;
+                    if self.has_core[b]
+                        && cluster[b] == NOISE
+                        && self.bounds_dist2(c, b) <= near_eps2
+                        && self.cores_touch(c, b)
+                    {
+                        cluster[b] = clusters;
+                        stack.push(b as u32);
+                    }
+                }
             }
-            self.cell_cluster[a] = self.cell_cluster[root];
+            clusters += 1;
         }
-        self.parent = parent;
+        self.cell_cluster = cluster;
+        self.cell_stack = stack;
         self.clusters = clusters as usize;
     }
 
@@ -182,12 +177,8 @@ impl Dbscan {
         let mut around = std::mem::take(&mut self.nbr_scratch_cells);
         for r in 0..self.keys.len() {
             if !self.has_core[r] {
-                if self.forward_only {
-                    self.all_neighbours(r, &mut around);
-                } else {
-                    around.clear();
-                    around.extend_from_slice(self.neighbours(r));
-                }
+                around.clear();
+                around.extend_from_slice(self.neighbours(r));
             }
             for j in self.cell_points(r) {
                 let i = self.sorted_index[j] as usize;
