@@ -70,6 +70,50 @@ fn pack(k: [i64; 3]) -> u64 {
     ((k[0] as u64) << (2 * AXIS_BITS)) | ((k[1] as u64) << AXIS_BITS) | k[2] as u64
 }
 
+/// Sorts (packed cell index, value) pairs by index: a stable counting sort per axis field, z first
+/// (a cloud spans far fewer cells per axis than the 21 bits allow, so each pass has few buckets);
+/// a comparison sort when some axis spans more than 2^16 cells. Indices are distinct.
+fn sort_by_key_radix(
+    pairs: &mut Vec<(u64, u32)>,
+    scratch: &mut Vec<(u64, u32)>,
+    counts: &mut Vec<u32>,
+) {
+    let max = pairs.iter().fold([0u64; 3], |m, &(k, _)| {
+        let k = unpack(k);
+        [0, 1, 2].map(|i| m[i].max(k[i] as u64))
+    });
+    let bits = max.map(|m| 64 - m.leading_zeros());
+    if bits.iter().any(|&b| b > 16) || pairs.len() < 64 {
+        pairs.sort_unstable_by_key(|&(k, _)| k);
+        return;
+    }
+    counts.clear();
+    counts.resize(1 << bits.iter().max().copied().unwrap_or(0), 0);
+    // z, then y, then x: each pass stable, so the last one leaves (x, y, z) order.
+    for axis in [2usize, 1, 0] {
+        let shift = (2 - axis) as u32 * AXIS_BITS;
+        let buckets = 1usize << bits[axis];
+        counts[..buckets].fill(0);
+        for &(k, _) in pairs.iter() {
+            counts[((k >> shift) & AXIS_MASK) as usize] += 1;
+        }
+        let mut total = 0u32;
+        for c in &mut counts[..buckets] {
+            let n = *c;
+            *c = total;
+            total += n;
+        }
+        scratch.clear();
+        scratch.resize(pairs.len(), (0, 0));
+        for &(k, v) in pairs.iter() {
+            let slot = &mut counts[((k >> shift) & AXIS_MASK) as usize];
+            scratch[*slot as usize] = (k, v);
+            *slot += 1;
+        }
+        std::mem::swap(pairs, scratch);
+    }
+}
+
 /// Squared distance in f64 of two f32 points (the oracle's metric; the grid computes the same in
 /// f64 columns).
 #[cfg(test)]
@@ -102,7 +146,10 @@ pub struct Dbscan {
     columns: CellTable,
     unsorted_keys: Vec<u64>,
     unsorted_counts: Vec<u32>,
-    order: Vec<u32>,
+    /// (key, cell) pairs, sorted by key: comparing keys held in place beats looking them up.
+    order: Vec<(u64, u32)>,
+    order_scratch: Vec<(u64, u32)>,
+    radix_counts: Vec<u32>,
     rank: Vec<u32>,
     keys: Vec<u64>,
     start: Vec<u32>,
@@ -110,7 +157,8 @@ pub struct Dbscan {
     column_range: Vec<(u32, u32)>,
     cell_lo: Vec<[f64; 3]>,
     nbr_start: Vec<u32>,
-    nbrs: Vec<u32>,
+    /// Neighbour cells as runs `(first, end)` of consecutive cells (a stencil column's window).
+    nbrs: Vec<(u32, u32)>,
     /// Per stencil column of the current cell's column: its window of cells within reach in z.
     stencil_windows: Vec<[u32; 3]>,
     nbr_scratch_cells: Vec<u32>,
@@ -161,6 +209,8 @@ impl Dbscan {
             unsorted_keys: Vec::new(),
             unsorted_counts: Vec::new(),
             order: Vec::new(),
+            order_scratch: Vec::new(),
+            radix_counts: Vec::new(),
             rank: Vec::new(),
             keys: Vec::new(),
             start: Vec::new(),
@@ -353,6 +403,8 @@ impl Dbscan {
             + bytes(&self.unsorted_keys)
             + bytes(&self.unsorted_counts)
             + bytes(&self.order)
+            + bytes(&self.order_scratch)
+            + bytes(&self.radix_counts)
             + bytes(&self.rank)
             + bytes(&self.keys)
             + bytes(&self.start)
@@ -435,18 +487,22 @@ impl Dbscan {
     fn sort_cells(&mut self, points: &[[f32; 3]]) {
         let cells = self.unsorted_keys.len();
         self.order.clear();
-        self.order.extend(0..cells as u32);
-        let keys = &self.unsorted_keys;
-        self.order.sort_unstable_by_key(|&c| keys[c as usize]);
+        self.order
+            .extend(self.unsorted_keys.iter().zip(0..cells as u32).map(|(&k, c)| (k, c)));
+        sort_by_key_radix(
+            &mut self.order,
+            &mut self.order_scratch,
+            &mut self.radix_counts,
+        );
         self.rank.clear();
         self.rank.resize(cells, 0);
         self.keys.clear();
         self.start.clear();
         self.start.push(0);
         let mut total = 0u32;
-        for (r, &c) in self.order.iter().enumerate() {
+        for (r, &(key, c)) in self.order.iter().enumerate() {
             self.rank[c as usize] = r as u32;
-            self.keys.push(self.unsorted_keys[c as usize]);
+            self.keys.push(key);
             total += self.unsorted_counts[c as usize];
             self.start.push(total);
         }
@@ -539,10 +595,14 @@ impl Dbscan {
                 let r32 = r as u32;
                 if (lo..hi).contains(&r32) {
                     // The own column: all but r itself.
-                    self.nbrs.extend(lo..r32);
-                    self.nbrs.extend(r32 + 1..hi);
-                } else {
-                    self.nbrs.extend(lo..hi);
+                    if lo < r32 {
+                        self.nbrs.push((lo, r32));
+                    }
+                    if r32 + 1 < hi {
+                        self.nbrs.push((r32 + 1, hi));
+                    }
+                } else if lo < hi {
+                    self.nbrs.push((lo, hi));
                 }
             }
             self.nbr_start.push(self.nbrs.len() as u32);
@@ -607,8 +667,21 @@ impl Dbscan {
         })
     }
 
-    fn neighbours(&self, r: usize) -> &[u32] {
+    /// The neighbour cells of `r` as runs of consecutive cells, whose points are consecutive too.
+    fn neighbour_runs(&self, r: usize) -> &[(u32, u32)] {
         &self.nbrs[self.nbr_start[r] as usize..self.nbr_start[r + 1] as usize]
+    }
+
+    /// The neighbour cells of `r`, one by one.
+    fn neighbours(&self, r: usize) -> impl Iterator<Item = usize> + '_ {
+        self.neighbour_runs(r)
+            .iter()
+            .flat_map(|&(a, b)| a as usize..b as usize)
+    }
+
+    /// The points of a run of cells.
+    fn run_points(&self, (a, b): (u32, u32)) -> std::ops::Range<usize> {
+        self.start[a as usize] as usize..self.start[b as usize] as usize
     }
 
     /// Each cluster's members (input indices, ascending) from the labels.

@@ -24,9 +24,9 @@ impl Dbscan {
         for r in 0..self.keys.len() {
             let reachable: usize = self.cell_points(r).len()
                 + self
-                    .neighbours(r)
+                    .neighbour_runs(r)
                     .iter()
-                    .map(|&q| self.cell_points(q as usize).len())
+                    .map(|&w| self.run_points(w).len())
                     .sum::<usize>();
             if reachable < min_points {
                 continue;
@@ -34,11 +34,12 @@ impl Dbscan {
             for j in self.cell_points(r) {
                 let p = self.point(j);
                 let mut count = self.count_within(&p, self.cell_points(r), eps2);
-                for &q in self.neighbours(r) {
+                // A run's points are consecutive: one vectorised count per run of cells.
+                for &w in self.neighbour_runs(r) {
                     if count >= min_points {
                         break;
                     }
-                    count += self.count_within(&p, self.cell_points(q as usize), eps2);
+                    count += self.count_within(&p, self.run_points(w), eps2);
                 }
                 if count >= min_points {
                     core[j] = true;
@@ -70,8 +71,6 @@ impl Dbscan {
                 let later = (j + 1)..self.start[r + 1] as usize;
                 let others = self
                     .neighbours(r)
-                    .iter()
-                    .map(|&q| q as usize)
                     .filter(|&q| q > r && self.has_core[q])
                     .flat_map(|q| self.cell_points(q));
                 for s in later.chain(others) {
@@ -118,7 +117,7 @@ impl Dbscan {
                 }
                 let p = self.point(j);
                 let cells =
-                    std::iter::once(r).chain(self.neighbours(r).iter().map(|&q| q as usize));
+                    std::iter::once(r).chain(self.neighbours(r));
                 for q in cells {
                     if !self.has_core[q] {
                         continue;

@@ -22,9 +22,9 @@ impl Dbscan {
             // Even all points of all neighbour cells are too few: no core point here.
             let reachable: usize = own.len()
                 + self
-                    .neighbours(r)
+                    .neighbour_runs(r)
                     .iter()
-                    .map(|&q| self.cell_points(q as usize).len())
+                    .map(|&w| self.run_points(w).len())
                     .sum::<usize>();
             if reachable < min_points {
                 continue;
@@ -32,11 +32,10 @@ impl Dbscan {
             for j in own.clone() {
                 let p = self.point(j);
                 let mut count = own.len();
-                for &q in self.neighbours(r) {
+                for q in self.neighbours(r) {
                     if count >= min_points {
                         break;
                     }
-                    let q = q as usize;
                     let cell = self.cell_points(q);
                     if cell.len() <= 2 {
                         // Checking one or two points costs less than the box test.
@@ -145,15 +144,16 @@ impl Dbscan {
             stack.push(a as u32);
             while let Some(c) = stack.pop() {
                 let c = c as usize;
-                for &b in self.neighbours(c) {
-                    let b = b as usize;
-                    if self.has_core[b]
-                        && cluster[b] == NOISE
-                        && self.bounds_dist2(c, b) <= near_eps2
-                        && self.cores_touch(c, b)
-                    {
-                        cluster[b] = clusters;
-                        stack.push(b as u32);
+                for &(first, end) in self.neighbour_runs(c) {
+                    for b in first as usize..end as usize {
+                        if self.has_core[b]
+                            && cluster[b] == NOISE
+                            && self.bounds_dist2(c, b) <= near_eps2
+                            && self.cores_touch(c, b)
+                        {
+                            cluster[b] = clusters;
+                            stack.push(b as u32);
+                        }
                     }
                 }
             }
@@ -178,7 +178,7 @@ impl Dbscan {
         for r in 0..self.keys.len() {
             if !self.has_core[r] {
                 around.clear();
-                around.extend_from_slice(self.neighbours(r));
+                around.extend(self.neighbours(r).map(|q| q as u32));
             }
             for j in self.cell_points(r) {
                 let i = self.sorted_index[j] as usize;

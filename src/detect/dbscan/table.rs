@@ -42,7 +42,7 @@ impl CellTable {
     }
 
     /// The value of `key`, inserting `new` first when absent; the flag tells whether it was inserted.
-    #[inline]
+    #[inline(always)]
     pub(super) fn get_or_insert(&mut self, key: u64, new: u32) -> (u32, bool) {
         if 2 * (self.used + 1) > self.slots.len() {
             self.grow();

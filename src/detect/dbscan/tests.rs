@@ -284,3 +284,30 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn radix_sort_orders_packed_indices_like_a_comparison_sort() {
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    // Narrow axes (the counting passes) and one axis wider than 2^16 cells (the fallback).
+    for wide in [false, true] {
+        let span = if wide { 1 << 20 } else { 300 };
+        let mut pairs: Vec<(u64, u32)> = Vec::new();
+        let mut seen = std::collections::HashSet::new();
+        while pairs.len() < 2000 {
+            let k = [
+                rng.random_range(0..span),
+                rng.random_range(0..40),
+                rng.random_range(0..700),
+            ];
+            let key = pack(k);
+            if seen.insert(key) {
+                pairs.push((key, pairs.len() as u32));
+            }
+        }
+        let mut want = pairs.clone();
+        want.sort_unstable();
+        let (mut scratch, mut counts) = (Vec::new(), Vec::new());
+        sort_by_key_radix(&mut pairs, &mut scratch, &mut counts);
+        assert_eq!(pairs, want, "wide {wide}");
+    }
+}
