@@ -487,8 +487,12 @@ impl Dbscan {
     fn sort_cells(&mut self, points: &[[f32; 3]]) {
         let cells = self.unsorted_keys.len();
         self.order.clear();
-        self.order
-            .extend(self.unsorted_keys.iter().zip(0..cells as u32).map(|(&k, c)| (k, c)));
+        self.order.extend(
+            self.unsorted_keys
+                .iter()
+                .zip(0..cells as u32)
+                .map(|(&k, c)| (k, c)),
+        );
         sort_by_key_radix(
             &mut self.order,
             &mut self.order_scratch,

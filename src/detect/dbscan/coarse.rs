@@ -116,8 +116,7 @@ impl Dbscan {
                     continue;
                 }
                 let p = self.point(j);
-                let cells =
-                    std::iter::once(r).chain(self.neighbours(r));
+                let cells = std::iter::once(r).chain(self.neighbours(r));
                 for q in cells {
                     if !self.has_core[q] {
                         continue;

@@ -311,3 +311,26 @@ fn radix_sort_orders_packed_indices_like_a_comparison_sort() {
         assert_eq!(pairs, want, "wide {wide}");
     }
 }
+
+#[test]
+fn the_oracle_checks_every_path() {
+    // The dense surface at two radii and a uniform cloud: very dense, dense and sparse.
+    let mut surface = Vec::new();
+    for i in 0..40 {
+        for j in 0..40 {
+            surface.push([i as f32 * 0.0035, j as f32 * 0.0035, 1.5]);
+            surface.push([0.0, i as f32 * 0.0035, 1.5 + j as f32 * 0.0035]);
+        }
+    }
+    let before = PATHS.with(|p| *p.borrow());
+    assert_matches_brute_force(&surface, 0.03, 30);
+    assert_matches_brute_force(&surface, 0.012, 10);
+    assert_matches_brute_force(&random_cloud(3, 0, 0, 600), 0.06, 4);
+    let after = PATHS.with(|p| *p.borrow());
+    for path in 0..3 {
+        assert!(
+            after[path] > before[path],
+            "path {path} not run: {before:?} -> {after:?}"
+        );
+    }
+}
