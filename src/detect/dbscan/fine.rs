@@ -145,7 +145,7 @@ impl Dbscan {
             while let Some(c) = stack.pop() {
                 let c = c as usize;
                 for &(first, end) in self.neighbour_runs(c) {
-                    for b in first as usize..end as usize {
+                    for b in (first..end).map(|b| b as usize) {
                         if self.has_core[b]
                             && cluster[b] == NOISE
                             && self.bounds_dist2(c, b) <= near_eps2
