@@ -11,8 +11,8 @@
 //! each point counts the points within eps in its own and the 26 surrounding cells, in branch-free loops
 //! over f64 coordinate columns, stopping at min_points (a cell whose whole neighbourhood holds fewer
 //! points is skipped without a distance check). The fine grid (side eps/√3, so any two points of one
-//! cell are within eps) merges clusters: a cell's core points are one component, cells are unions
-//! (union-find) merged when some core pair across two cells is within eps, and a border point in a cell
+//! cell are within eps) merges clusters: a cell's core points are one component, a flood fill over
+//! cells joins two cells when some core pair across them is within eps, and a border point in a cell
 //! with a core point belongs to that cell's cluster. Which work runs depends on the density, measured
 //! as points per coarse cell:
 //! - sparse (< 12, a LiDAR at metres, and fewer than half the points core): core flags and a
@@ -70,6 +70,50 @@ fn pack(k: [i64; 3]) -> u64 {
     ((k[0] as u64) << (2 * AXIS_BITS)) | ((k[1] as u64) << AXIS_BITS) | k[2] as u64
 }
 
+/// Sorts (packed cell index, value) pairs by index: a stable counting sort per axis field, z first
+/// (a cloud spans far fewer cells per axis than the 21 bits allow, so each pass has few buckets);
+/// a comparison sort when some axis spans more than 2^16 cells. Indices are distinct.
+fn sort_by_key_radix(
+    pairs: &mut Vec<(u64, u32)>,
+    scratch: &mut Vec<(u64, u32)>,
+    counts: &mut Vec<u32>,
+) {
+    let max = pairs.iter().fold([0u64; 3], |m, &(k, _)| {
+        let k = unpack(k);
+        [0, 1, 2].map(|i| m[i].max(k[i] as u64))
+    });
+    let bits = max.map(|m| 64 - m.leading_zeros());
+    if bits.iter().any(|&b| b > 16) || pairs.len() < 64 {
+        pairs.sort_unstable_by_key(|&(k, _)| k);
+        return;
+    }
+    counts.clear();
+    counts.resize(1 << bits.iter().max().copied().unwrap_or(0), 0);
+    // z, then y, then x: each pass stable, so the last one leaves (x, y, z) order.
+    for axis in [2usize, 1, 0] {
+        let shift = (2 - axis) as u32 * AXIS_BITS;
+        let buckets = 1usize << bits[axis];
+        counts[..buckets].fill(0);
+        for &(k, _) in pairs.iter() {
+            counts[((k >> shift) & AXIS_MASK) as usize] += 1;
+        }
+        let mut total = 0u32;
+        for c in &mut counts[..buckets] {
+            let n = *c;
+            *c = total;
+            total += n;
+        }
+        scratch.clear();
+        scratch.resize(pairs.len(), (0, 0));
+        for &(k, v) in pairs.iter() {
+            let slot = &mut counts[((k >> shift) & AXIS_MASK) as usize];
+            scratch[*slot as usize] = (k, v);
+            *slot += 1;
+        }
+        std::mem::swap(pairs, scratch);
+    }
+}
+
 /// Squared distance in f64 of two f32 points (the oracle's metric; the grid computes the same in
 /// f64 columns).
 #[cfg(test)]
@@ -90,6 +134,8 @@ pub struct Dbscan {
     /// The current grid's cell side and stencil reach (in cells).
     cell_m: f64,
     reach: i64,
+    /// The cell count of the last call's coarse and fine grids (the hash table's expected size).
+    last_cells: [usize; 2],
     origin: [f64; 3],
     // Per input point.
     cell_of: Vec<u32>,
@@ -100,7 +146,10 @@ pub struct Dbscan {
     columns: CellTable,
     unsorted_keys: Vec<u64>,
     unsorted_counts: Vec<u32>,
-    order: Vec<u32>,
+    /// (key, cell) pairs, sorted by key: comparing keys held in place beats looking them up.
+    order: Vec<(u64, u32)>,
+    order_scratch: Vec<(u64, u32)>,
+    radix_counts: Vec<u32>,
     rank: Vec<u32>,
     keys: Vec<u64>,
     start: Vec<u32>,
@@ -108,16 +157,16 @@ pub struct Dbscan {
     column_range: Vec<(u32, u32)>,
     cell_lo: Vec<[f64; 3]>,
     nbr_start: Vec<u32>,
-    nbrs: Vec<u32>,
-    nbr_scratch: Vec<(i64, u32)>,
-    stencil_ranges: Vec<(u32, u32)>,
-    /// Whether the neighbour lists hold only later cells.
-    forward_only: bool,
+    /// Neighbour cells as runs `(first, end)` of consecutive cells (a stencil column's window).
+    nbrs: Vec<(u32, u32)>,
+    /// Per stencil column of the current cell's column: its window of cells within reach in z.
+    stencil_windows: Vec<[u32; 3]>,
     nbr_scratch_cells: Vec<u32>,
     has_core: Vec<bool>,
     /// Per cell, the bounds (lo, hi) of its core points.
     core_bounds: Vec<([f64; 3], [f64; 3])>,
-    parent: Vec<u32>,
+    /// The flood fill's stack of cells.
+    cell_stack: Vec<u32>,
     cell_cluster: Vec<i32>,
     // Per point in cell order.
     sorted: Vec<[f32; 3]>,
@@ -150,6 +199,7 @@ impl Dbscan {
             min_points,
             cell_m: eps_m,
             reach: PAD,
+            last_cells: [0; 2],
             origin: [0.0; 3],
             cell_of: Vec::new(),
             labels: Vec::new(),
@@ -159,6 +209,8 @@ impl Dbscan {
             unsorted_keys: Vec::new(),
             unsorted_counts: Vec::new(),
             order: Vec::new(),
+            order_scratch: Vec::new(),
+            radix_counts: Vec::new(),
             rank: Vec::new(),
             keys: Vec::new(),
             start: Vec::new(),
@@ -167,13 +219,11 @@ impl Dbscan {
             cell_lo: Vec::new(),
             nbr_start: Vec::new(),
             nbrs: Vec::new(),
-            nbr_scratch: Vec::new(),
-            stencil_ranges: Vec::new(),
-            forward_only: false,
+            stencil_windows: Vec::new(),
             nbr_scratch_cells: Vec::new(),
             has_core: Vec::new(),
             core_bounds: Vec::new(),
-            parent: Vec::new(),
+            cell_stack: Vec::new(),
             cell_cluster: Vec::new(),
             sorted: Vec::new(),
             sx: Vec::new(),
@@ -269,7 +319,7 @@ impl Dbscan {
             self.use_grid(false);
             self.assign_cells(points)?;
             self.sort_cells(points);
-            self.find_neighbour_cells(false);
+            self.find_neighbour_cells();
             self.find_core_points();
             self.merge_cells();
             self.label_points();
@@ -277,7 +327,7 @@ impl Dbscan {
             return Ok(self.clusters);
         }
         self.sort_cells(points);
-        self.find_neighbour_cells(false);
+        self.find_neighbour_cells();
         self.find_core_points_sparse();
         // Mostly core points make the point-level union-find quadratic in the cell population;
         // merging fine cells is then cheaper even at moderate density.
@@ -294,7 +344,7 @@ impl Dbscan {
             self.use_grid(false);
             self.assign_cells(points)?;
             self.sort_cells(points);
-            self.find_neighbour_cells(true);
+            self.find_neighbour_cells();
             self.has_core.clear();
             self.has_core.resize(self.keys.len(), false);
             self.sorted_core.clear();
@@ -353,6 +403,8 @@ impl Dbscan {
             + bytes(&self.unsorted_keys)
             + bytes(&self.unsorted_counts)
             + bytes(&self.order)
+            + bytes(&self.order_scratch)
+            + bytes(&self.radix_counts)
             + bytes(&self.rank)
             + bytes(&self.keys)
             + bytes(&self.start)
@@ -361,12 +413,11 @@ impl Dbscan {
             + bytes(&self.cell_lo)
             + bytes(&self.nbr_start)
             + bytes(&self.nbrs)
-            + bytes(&self.nbr_scratch)
-            + bytes(&self.stencil_ranges)
+            + bytes(&self.stencil_windows)
             + bytes(&self.nbr_scratch_cells)
             + bytes(&self.has_core)
             + bytes(&self.core_bounds)
-            + bytes(&self.parent)
+            + bytes(&self.cell_stack)
             + bytes(&self.cell_cluster)
             + bytes(&self.sorted)
             + bytes(&self.sx)
@@ -402,8 +453,10 @@ impl Dbscan {
             }
         }
         self.origin = lo;
-        let previous_cells = self.unsorted_keys.len();
-        self.table.reset(previous_cells.max(points.len() / 16));
+        // Sized from this grid's cell count of the last call, so a run of similar frames never grows it.
+        let grid = usize::from(self.reach == PAD);
+        self.table
+            .reset(self.last_cells[grid].max(points.len() / 16));
         self.unsorted_keys.clear();
         self.unsorted_counts.clear();
         self.cell_of.clear();
@@ -427,24 +480,33 @@ impl Dbscan {
             self.unsorted_counts[last_cell as usize] += 1;
             self.cell_of.push(last_cell);
         }
+        self.last_cells[grid] = self.unsorted_keys.len();
         Ok(())
     }
 
     fn sort_cells(&mut self, points: &[[f32; 3]]) {
         let cells = self.unsorted_keys.len();
         self.order.clear();
-        self.order.extend(0..cells as u32);
-        let keys = &self.unsorted_keys;
-        self.order.sort_unstable_by_key(|&c| keys[c as usize]);
+        self.order.extend(
+            self.unsorted_keys
+                .iter()
+                .zip(0..cells as u32)
+                .map(|(&k, c)| (k, c)),
+        );
+        sort_by_key_radix(
+            &mut self.order,
+            &mut self.order_scratch,
+            &mut self.radix_counts,
+        );
         self.rank.clear();
         self.rank.resize(cells, 0);
         self.keys.clear();
         self.start.clear();
         self.start.push(0);
         let mut total = 0u32;
-        for (r, &c) in self.order.iter().enumerate() {
+        for (r, &(key, c)) in self.order.iter().enumerate() {
             self.rank[c as usize] = r as u32;
-            self.keys.push(self.unsorted_keys[c as usize]);
+            self.keys.push(key);
             total += self.unsorted_counts[c as usize];
             self.start.push(total);
         }
@@ -495,83 +557,61 @@ impl Dbscan {
     /// columns first so that neighbour counting tends to stop early (a full sort by offset cost more
     /// than it saved).
     ///
-    /// With `forward`, only the neighbours after the cell in sorted order (half the stencil): all
-    /// that merging needs.
-    fn find_neighbour_cells(&mut self, forward: bool) {
-        self.forward_only = forward;
+    /// Cells of one column come in ascending z, so each stencil column's window of cells within
+    /// `reach` in z only slides forward: the windows are kept from cell to cell of a column, and each
+    /// neighbour cell is passed at most twice per column instead of searched for per cell.
+    fn find_neighbour_cells(&mut self) {
         self.nbr_start.clear();
         self.nbrs.clear();
         self.nbr_start.push(0);
-        let mut scratch = std::mem::take(&mut self.nbr_scratch);
-        // The stencil's column ranges, reused while consecutive cells share a column.
-        let mut ranges: Vec<(u32, u32)> = std::mem::take(&mut self.stencil_ranges);
+        // Per stencil column: [window start, window end, column end] as cell indices.
+        let mut windows = std::mem::take(&mut self.stencil_windows);
         let mut cached_column = EMPTY;
+        let reach = self.reach as u64;
         for r in 0..self.keys.len() {
-            let [kx, ky, kz] = unpack(self.keys[r]);
-            let own_column = self.keys[r] >> AXIS_BITS;
+            let key = self.keys[r];
+            let own_column = key >> AXIS_BITS;
             if own_column != cached_column {
-                ranges.clear();
+                let [kx, ky, _] = unpack(key);
+                windows.clear();
                 for &(dx, dy) in &self.stencil {
-                    if forward && (dx < 0 || (dx == 0 && dy < 0)) {
-                        continue;
-                    }
                     let column = pack([kx + dx, ky + dy, 0]) >> AXIS_BITS;
-                    ranges.push(match self.columns.get(column) {
-                        Some(c) => self.column_range[c as usize],
-                        None => (0, 0),
-                    });
+                    if let Some(c) = self.columns.get(column) {
+                        let (a, b) = self.column_range[c as usize];
+                        windows.push([a, a, b]);
+                    }
                 }
                 cached_column = own_column;
             }
-            scratch.clear();
-            for &(a, b) in &ranges {
-                if a == b {
-                    continue;
+            // z ± reach, as keys of any column (the column bits are compared separately below).
+            let kz = key & AXIS_MASK;
+            let (z_lo, z_hi) = (kz - reach, kz + reach);
+            for w in windows.iter_mut() {
+                let [mut lo, mut hi, end] = *w;
+                while lo < end && self.keys[lo as usize] & AXIS_MASK < z_lo {
+                    lo += 1;
                 }
-                let cells = &self.keys[a as usize..b as usize];
-                let column = cells[0] >> AXIS_BITS;
-                let z_lo = (column << AXIS_BITS) | (kz - self.reach) as u64;
-                let z_hi = (column << AXIS_BITS) | (kz + self.reach) as u64;
-                let first = if cells.len() > 8 {
-                    cells.partition_point(|&k| k < z_lo)
-                } else {
-                    cells.iter().take_while(|&&k| k < z_lo).count()
-                };
-                for (i, &key) in cells[first..].iter().enumerate() {
-                    if key > z_hi {
-                        break;
+                hi = hi.max(lo);
+                while hi < end && self.keys[hi as usize] & AXIS_MASK <= z_hi {
+                    hi += 1;
+                }
+                *w = [lo, hi, end];
+                let r32 = r as u32;
+                if (lo..hi).contains(&r32) {
+                    // The own column: all but r itself.
+                    if lo < r32 {
+                        self.nbrs.push((lo, r32));
                     }
-                    let q = a as usize + first + i;
-                    if q > r || (q < r && !forward) {
-                        scratch.push((0, q as u32));
+                    if r32 + 1 < hi {
+                        self.nbrs.push((r32 + 1, hi));
                     }
+                } else if lo < hi {
+                    self.nbrs.push((lo, hi));
                 }
             }
-            self.nbrs.extend(scratch.iter().map(|&(_, q)| q));
             self.nbr_start.push(self.nbrs.len() as u32);
         }
-        self.stencil_ranges = ranges;
-        self.nbr_scratch = scratch;
-    }
-
-    /// All non-empty neighbour cells of `r`, looked up afresh (for the few cells that need the
-    /// backward half when the lists are forward only).
-    fn all_neighbours(&self, r: usize, out: &mut Vec<u32>) {
-        out.clear();
-        let [kx, ky, kz] = unpack(self.keys[r]);
-        for &(dx, dy) in &self.stencil {
-            let column = pack([kx + dx, ky + dy, 0]) >> AXIS_BITS;
-            let Some(c) = self.columns.get(column) else {
-                continue;
-            };
-            let (a, b) = self.column_range[c as usize];
-            for q in a as usize..b as usize {
-                let z = (self.keys[q] & AXIS_MASK) as i64;
-                if q != r && (z - kz).abs() <= self.reach {
-                    out.push(q as u32);
-                }
-            }
-        }
+        self.stencil_windows = windows;
     }
 
     /// The squared distances from `p` to the nearest and farthest points of cell `q`'s box.
@@ -631,8 +671,21 @@ impl Dbscan {
         })
     }
 
-    fn neighbours(&self, r: usize) -> &[u32] {
+    /// The neighbour cells of `r` as runs of consecutive cells, whose points are consecutive too.
+    fn neighbour_runs(&self, r: usize) -> &[(u32, u32)] {
         &self.nbrs[self.nbr_start[r] as usize..self.nbr_start[r + 1] as usize]
+    }
+
+    /// The neighbour cells of `r`, one by one.
+    fn neighbours(&self, r: usize) -> impl Iterator<Item = usize> + '_ {
+        self.neighbour_runs(r)
+            .iter()
+            .flat_map(|&(a, b)| a as usize..b as usize)
+    }
+
+    /// The points of a run of cells.
+    fn run_points(&self, (a, b): (u32, u32)) -> std::ops::Range<usize> {
+        self.start[a as usize] as usize..self.start[b as usize] as usize
     }
 
     /// Each cluster's members (input indices, ascending) from the labels.

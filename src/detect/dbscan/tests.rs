@@ -284,3 +284,53 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn radix_sort_orders_packed_indices_like_a_comparison_sort() {
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    // Narrow axes (the counting passes) and one axis wider than 2^16 cells (the fallback).
+    for wide in [false, true] {
+        let span = if wide { 1 << 20 } else { 300 };
+        let mut pairs: Vec<(u64, u32)> = Vec::new();
+        let mut seen = std::collections::HashSet::new();
+        while pairs.len() < 2000 {
+            let k = [
+                rng.random_range(0..span),
+                rng.random_range(0..40),
+                rng.random_range(0..700),
+            ];
+            let key = pack(k);
+            if seen.insert(key) {
+                pairs.push((key, pairs.len() as u32));
+            }
+        }
+        let mut want = pairs.clone();
+        want.sort_unstable();
+        let (mut scratch, mut counts) = (Vec::new(), Vec::new());
+        sort_by_key_radix(&mut pairs, &mut scratch, &mut counts);
+        assert_eq!(pairs, want, "wide {wide}");
+    }
+}
+
+#[test]
+fn the_oracle_checks_every_path() {
+    // The dense surface at two radii and a uniform cloud: very dense, dense and sparse.
+    let mut surface = Vec::new();
+    for i in 0..40 {
+        for j in 0..40 {
+            surface.push([i as f32 * 0.0035, j as f32 * 0.0035, 1.5]);
+            surface.push([0.0, i as f32 * 0.0035, 1.5 + j as f32 * 0.0035]);
+        }
+    }
+    let before = PATHS.with(|p| *p.borrow());
+    assert_matches_brute_force(&surface, 0.03, 30);
+    assert_matches_brute_force(&surface, 0.012, 10);
+    assert_matches_brute_force(&random_cloud(3, 0, 0, 600), 0.06, 4);
+    let after = PATHS.with(|p| *p.borrow());
+    for path in 0..3 {
+        assert!(
+            after[path] > before[path],
+            "path {path} not run: {before:?} -> {after:?}"
+        );
+    }
+}
