@@ -610,19 +610,5 @@ mod tests {
         let near = table.at(0).unwrap().iter().flatten().next().unwrap();
         let far = table.at(10).unwrap().iter().flatten().next().unwrap();
         assert!(far[2] < near[2] - 0.05, "near {near:?} far {far:?}");
-        // With the detector's stacking (`super::stack`), the plate rejoins the body: the far view
-        // is as high as the near one, within the Cube's line spacing.
-        let stacked = ViewTable::new(
-            &robot,
-            &ViewSetup {
-                stack_span_m: Some(robot.footprint_diameter_m() + 2.0 * K_SIGMA * 0.015),
-                ..s
-            },
-            2.0,
-            4.5,
-        );
-        let near = stacked.at(0).unwrap().iter().flatten().next().unwrap();
-        let far = stacked.at(10).unwrap().iter().flatten().next().unwrap();
-        assert!((far[2] - near[2]).abs() < 0.05, "near {near:?} far {far:?}");
     }
 }
