@@ -376,7 +376,7 @@ impl Config {
         // random rooms w is 0.47–0.91 for the Cube and 0.23–0.39 for the D435i in the first frame;
         // the paper's 10 of 100 succeed 5 % of the time at w = 0.47 and the fit tilts through
         // clutter (1.5–4.8° in 7 of 20 rooms), while 3 of 1000 succeed with 0.9997 down to w = 0.2
-        // (docs/presets.md, "The ground plane on rooms nobody tuned on").
+        // (docs/presets.md, "Rooms nobody tuned on").
         c.ground.sample_size = 3;
         c.ground.max_iterations = 1000;
         // Candidates are also scored against the robot as this sensor sees it from their range

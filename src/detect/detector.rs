@@ -326,8 +326,8 @@ impl Detector {
     }
 
     /// Finds the robot in one cloud (paper Algorithm 1, detection): every cluster (or stack of
-    /// clusters, `super::stack`) that passes the size filters is a candidate, scored and sorted by cost; the robot is the lowest-cost one with
-    /// J ≤ γ3 that the height cap did not cut.
+    /// clusters, `super::stack`) that passes the size filters is a candidate, scored and sorted by
+    /// cost; the robot is the lowest-cost one with J ≤ γ3 that the height cap did not cut.
     pub fn detect(&mut self, cloud: &PointCloud) -> FrameDetection {
         let mut stats = self.crop(cloud);
         // Cannot fail: the kept points lie in the area, whose extent `from_plane` checked.

@@ -79,7 +79,8 @@ pub struct Limits {
     /// of its points within `cut_band_m` below the cap (the object continues above the cap), in metres.
     pub continue_radius_m: f64,
     /// Clusters stacked over one footprint are merged into one candidate when together they span
-    /// at most this along the floor axes and their diagonals (`super::stack`); `None` (the paper's limits) merges none.
+    /// at most this along the floor axes and their diagonals (`super::stack`); `None` (the paper's
+    /// limits) merges none.
     pub stack_span_m: Option<f64>,
 }
 

@@ -74,7 +74,7 @@ impl FloorBox {
     }
 
     /// The largest horizontal extent over the four directions it bounds.
-    fn span(&self) -> f64 {
+    pub fn span(&self) -> f64 {
         [0, 1, 3, 4]
             .iter()
             .map(|&i| self.hi[i] - self.lo[i])
@@ -111,7 +111,8 @@ pub struct Stacker {
 
 impl Stacker {
     /// Groups the clusters whose floor boxes are `boxes` (one per cluster, in cluster order); read
-    /// the groups with [`Stacker::groups`]. Groups are ordered by their first cluster.
+    /// the groups with [`Stacker::groups`]. Groups are ordered by their first cluster. A span that
+    /// is not finite merges none: every cluster is its own group.
     pub fn group(&mut self, boxes: &[FloorBox], span_m: f64, gap_m: f64) {
         let n = boxes.len();
         self.parent.clear();
@@ -120,8 +121,9 @@ impl Stacker {
         self.boxes.extend_from_slice(boxes);
         self.open.clear();
         // A robot stands on the floor: a cluster reaching below it by more than the gap is no part.
-        self.open
-            .extend((0..n).filter(|&k| boxes[k].span() <= span_m && boxes[k].lo[2] >= -gap_m));
+        self.open.extend((0..n).filter(|&k| {
+            span_m.is_finite() && boxes[k].span() <= span_m && boxes[k].lo[2] >= -gap_m
+        }));
         let mut merged = true;
         while merged {
             merged = false;
