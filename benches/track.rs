@@ -109,6 +109,7 @@ fn bench_management(c: &mut Criterion) {
         centre_m: [2.05, 0.0],
         cost: 0.2,
         points: &cluster,
+        part: false,
     }];
     let extractor = ContourExtractor::new(&config, &robot);
     let mut tracker = Tracker::new(&config, &robot).unwrap();

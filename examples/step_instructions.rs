@@ -56,6 +56,7 @@ fn main() {
         centre_m: [2.05, 0.0],
         cost: 0.2,
         points: &cluster,
+        part: false,
     }];
     let mut tracker = Tracker::new(&config, &robot).expect("the default config");
     let mut manager = TrackManager::new(&config, &robot).expect("the default config");

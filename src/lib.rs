@@ -151,6 +151,7 @@ pub use robot::RobotModel;
 ///                 centre_m: [c.center_floor.x, c.center_floor.y],
 ///                 cost: c.cost,
 ///                 points: detector.candidate_points(k),
+///                 part: false,
 ///             }
 ///         })
 ///         .collect();

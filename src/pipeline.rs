@@ -63,6 +63,9 @@ pub struct FrameOutput {
     /// confirmed, the detector's choice when it was the only candidate offered; for a
     /// detection-only pipeline, the detector's choice.
     pub robot: Option<usize>,
+    /// Parts of the robot ([`Candidate::may_be_part`]) were offered to the confirmed tracks this
+    /// frame (a tracking pipeline with `tracker.manager.parts`).
+    pub parts_offered: bool,
     /// The reported robot's contour points this frame (floor frame; empty when none).
     pub contour: Contour,
     /// The reported robot's track after this frame; `None` for a detection-only pipeline.
@@ -98,6 +101,7 @@ impl FrameOutput {
         (0..self.detection.candidates.len())
             .map(|i| CandidateFate {
                 offered: self.detection.candidates[i].may_be_robot(max_cost),
+                part: self.parts_offered && self.detection.candidates[i].may_be_part(max_cost),
                 track_id: self.associations[i],
                 robot: self.robot == Some(i) || self.reported_candidates.contains(&Some(i)),
             })
@@ -211,6 +215,7 @@ impl Pipeline {
             stamp_s: frame.stamp_s,
             associations: vec![None; detection.candidates.len()],
             robot: paper_choice,
+            parts_offered: false,
             detection,
             floor,
             contour: Contour::default(),
@@ -221,17 +226,27 @@ impl Pipeline {
         };
         if let Some(manager) = &mut self.tracker {
             let max_cost = self.config.target.max_cost;
-            let offered: Vec<usize> = (0..output.detection.candidates.len())
-                .filter(|&i| output.detection.candidates[i].may_be_robot(max_cost))
+            let candidates = &output.detection.candidates;
+            // The whole-robot candidates, then the parts (`Candidate::may_be_part`).
+            let mut offered: Vec<usize> = (0..candidates.len())
+                .filter(|&i| candidates[i].may_be_robot(max_cost))
                 .collect();
+            let whole = offered.len();
+            output.parts_offered = self.config.tracker.manager.parts;
+            if output.parts_offered {
+                offered
+                    .extend((0..candidates.len()).filter(|&i| candidates[i].may_be_part(max_cost)));
+            }
             let offers: Vec<Offer> = offered
                 .iter()
-                .map(|&i| {
-                    let c = &output.detection.candidates[i];
+                .enumerate()
+                .map(|(k, &i)| {
+                    let c = &candidates[i];
                     Offer {
                         centre_m: [c.center_floor.x, c.center_floor.y],
                         cost: c.cost,
                         points: detector.candidate_points(i),
+                        part: k >= whole,
                     }
                 })
                 .collect();
@@ -240,9 +255,9 @@ impl Pipeline {
                 output.associations[i] = managed.associations[k];
             }
             // With a confirmed track the robot is its candidate. Before, the detector's choice
-            // stands only when it was the one candidate offered: with two, the lower cost alone
+            // stands only when it was the one whole candidate offered: with two, the lower cost alone
             // cannot tell the robot from clutter, and the tracks will.
-            if managed.reported_id.is_some() || offered.len() != 1 {
+            if managed.reported_id.is_some() || whole != 1 {
                 output.robot = managed.reported_offer.map(|k| offered[k]);
             }
             output.contour = managed.contour;

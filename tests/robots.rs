@@ -1,7 +1,8 @@
 //! Robots other than the TurtleBot 4: the detector's limits follow the robot description
 //! (`target.urdf`): a 0.6 m tall robot (`assets/turtlebot4_payload.urdf`, the TurtleBot 4 with a
 //! payload box) driving the demo paths with no other config change is not cut by the height cap more
-//! than the TurtleBot, and is found about as often except on the Cube's `straight` (see the test).
+//! than the TurtleBot, and is found as often: within a percentage point over both sensors and paths
+//! (see the test for the frames where the two differ, and why).
 //!
 //! Each run is simulated in memory and scored against the simulator's truth
 //! (`startrack::experiment::run_simulated`), the runs in parallel. Release mode: `cargo test --release
@@ -75,19 +76,27 @@ fn run(sensor: Sensor, trajectory: &Trajectory, seed: u64, urdf: Option<&PathBuf
 
 /// The tall robot on both sensors × both demo paths, over `SEEDS`: the height cap derived from its
 /// URDF cuts it no more often than the TurtleBot 4's cuts the TurtleBot (with the old fixed
-/// 0.38 / 0.40 m cap it was thrown away as a cut object).
+/// 0.38 / 0.40 m cap it was thrown away as a cut object), and it is found as often: over all four
+/// runs its detection rate is within a percentage point of the TurtleBot's.
 ///
-/// Not asserted, because not met on the Cube's `straight`: "found as often as the TurtleBot".
 /// Measured (seeds 0–3, the D435i at 6 Hz; the rates are printed), TurtleBot 4 vs tall robot with
-/// the presets (`target.views` on, with the fill test): Cube straight 97.9 vs 94.8 %, turn 98.7 vs
-/// 100 %; D435i straight 99.6 vs 98.1 %, turn 95.1 vs 93.2 %; no false detection. With views off
-/// the D435i found the tall robot in about 42 % of its frames: it sees a 0.60 × 0.34 × 0.24 m box
-/// of the 0.60 × 0.34 × 0.34 m robot, and the variance term of the cost (weight 100) alone puts J
-/// at about 1.0–1.3 > γ3. The Cube's `straight` misses are frames 46–47 (the robot cut by the
-/// field of view, J 1.2–2.0) and, on some seeds, frame 0 or 1 (the chair-like object's leg and
-/// seat edge, J 0.5–0.6 against the tall robot, still offered there although its fill excess of
-/// 0.4–0.5 is added, so that no candidate is reported before a track is confirmed):
-/// `docs/presets.md`, "The robot as the sensor sees it".
+/// the presets: Cube straight 99.5 vs 98.4 %, turn 98.7 vs 100 %; D435i straight 99.6 vs 99.3 %,
+/// turn 95.1 vs 93.2 %; over all 97.9 vs 97.4 %; no false detection. Where they differ:
+/// - Cube `straight`, frame 0 or 1 of seeds 1–3: the chair-like object's leg and seat edge costs
+///   J 0.7–1.0 against the tall robot (0.93 with its fill excess) and is offered beside the robot,
+///   and before a track is confirmed two offers report neither (`startrack::Pipeline`).
+/// - D435i `turn`, frames 51–52: the tall robot passes under the table's top, 0.12 m above its own;
+///   the top lies in the band above the robot's height cap, so the robot is marked cut there. The
+///   TurtleBot 4, 0.35 m lower, is not; it is cut at the start of the same path instead (frames 0–3,
+///   under the chair's seat), where the tall robot, whose cap takes the seat in, is merged with the
+///   chair.
+///
+/// Parts of the robot (`tracker.manager.parts`, `docs/tracker.md`) keep the track at the end of the
+/// `straight` path, where the pillar hides the robot's far side: without them the Cube found the
+/// tall robot in 94.8 % and the TurtleBot in 97.9 % of those frames. With views off the D435i finds
+/// the tall robot in about 42 % of its frames: it sees a 0.60 × 0.34 × 0.24 m box of the
+/// 0.60 × 0.34 × 0.34 m robot, and the variance term of the cost (weight 100) alone puts J at
+/// about 1.0–1.3 > γ3 (`docs/presets.md`, "The robot as the sensor sees it").
 #[test]
 fn a_tall_robot_is_not_cut_by_the_height_cap() {
     let tall = tall_urdf();
@@ -101,6 +110,7 @@ fn a_tall_robot_is_not_cut_by_the_height_cap() {
         .par_iter()
         .map(|(s, t, seed, is_tall)| run(*s, t, *seed, is_tall.then_some(&tall)))
         .collect();
+    let (mut all_turtlebot, mut all_tall) = (Counts::default(), Counts::default());
     for sensor in Sensor::ALL {
         for trajectory in ["straight", "turn"] {
             let sum = |want_tall: bool| {
@@ -116,7 +126,10 @@ fn a_tall_robot_is_not_cut_by_the_height_cap() {
                 c
             };
             let (turtlebot, tall) = (sum(false), sum(true));
-            let rate = |c: &Counts| c.detected as f64 / c.visible.max(1) as f64;
+            for (all, c) in [(&mut all_turtlebot, &turtlebot), (&mut all_tall, &tall)] {
+                all.detected += c.detected;
+                all.visible += c.visible;
+            }
             eprintln!(
                 "{sensor} {trajectory}: turtlebot4 {:.1} % ({}/{}, {} false), tall {:.1} % ({}/{}, {} false)",
                 100.0 * rate(&turtlebot),
@@ -138,6 +151,24 @@ fn a_tall_robot_is_not_cut_by_the_height_cap() {
             assert_eq!(tall.false_detections, 0, "{what}");
         }
     }
+    eprintln!(
+        "all: turtlebot4 {:.1} % ({}/{}), tall {:.1} % ({}/{})",
+        100.0 * rate(&all_turtlebot),
+        all_turtlebot.detected,
+        all_turtlebot.visible,
+        100.0 * rate(&all_tall),
+        all_tall.detected,
+        all_tall.visible
+    );
+    assert!(
+        rate(&all_tall) >= rate(&all_turtlebot) - 0.01,
+        "turtlebot4 {all_turtlebot:?}, tall {all_tall:?}"
+    );
+}
+
+/// Detected / visible frames.
+fn rate(c: &Counts) -> f64 {
+    c.detected as f64 / c.visible.max(1) as f64
 }
 
 /// The derived limits follow the robot: the tall robot's cap is above its 0.6 m top, its prior is its

@@ -388,6 +388,11 @@ pub struct ManagerConfig {
     pub moved_m: f64,
     /// At most this many tracks at once (tentative ones included); further candidates start none.
     pub max_tracks: usize,
+    /// Offer parts of the robot to confirmed tracks: a candidate that costs more than γ3 but fits
+    /// inside the robot (hidden in part, or cut by the field of view) may update a confirmed track
+    /// whose gate it lies in when its contour agrees (`docs/tracker.md`, "Parts of the robot").
+    /// Off: the paper's detector, only candidates with J ≤ γ3 reach the tracker.
+    pub parts: bool,
 }
 
 impl Default for ManagerConfig {
@@ -403,6 +408,7 @@ impl Default for ManagerConfig {
             replace_after_s: 1.0,
             moved_m: 0.2,
             max_tracks: 16,
+            parts: true,
         }
     }
 }

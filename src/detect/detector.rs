@@ -419,6 +419,8 @@ impl Detector {
                 cost += excess;
                 fill = ratio;
             }
+            let tol_m = edge_tolerance_m(self.sensor, center_floor.x.hypot(center_floor.y));
+            let part = (0..3).all(|i| obb.edges_m[i] <= self.prior.features[i] + tol_m);
             let candidate = Candidate {
                 obb,
                 points: points.len(),
@@ -427,6 +429,7 @@ impl Detector {
                 center_floor,
                 cut: self.is_cut(&center_floor) || self.continues_above_cap(points),
                 fill,
+                part,
             };
             scored.push((candidate, start..self.cluster_points.len()));
         }

@@ -57,12 +57,23 @@ pub struct Candidate {
     /// How solid it is as the sensor sees it (`silhouette`): measured, with `target.views`, for
     /// candidates with J ≤ γ3.
     pub fill: Option<f64>,
+    /// Fits inside the robot: each box edge at most the robot's whole box's (the prior's, sorted
+    /// alike) plus the sensor's edge tolerance at its range. A cluster that fits but costs more than
+    /// γ3 may be the part of a robot hidden in part or cut by the field of view: the track manager
+    /// lets it update a confirmed track only (`docs/tracker.md`, "Parts of the robot").
+    pub part: bool,
 }
 
 impl Candidate {
     /// May this cluster be the robot: J ≤ γ3 (`max_cost`) and not cut by the height cap.
     pub fn may_be_robot(&self, max_cost: f64) -> bool {
         self.cost <= max_cost && !self.cut
+    }
+
+    /// May this cluster be part of a robot seen in part: it fits inside the robot, is not cut by
+    /// the height cap, and costs more than γ3 (`max_cost`; one that costs less is offered whole).
+    pub fn may_be_part(&self, max_cost: f64) -> bool {
+        self.part && !self.cut && self.cost > max_cost
     }
 }
 

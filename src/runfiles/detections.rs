@@ -21,8 +21,7 @@ use crate::detect::Candidate;
 pub const DETECTIONS_HEADER: &str = "frame,stamp_s,detected,cost,points,x_m,y_m,z_m,l1_m,l2_m,l3_m";
 
 /// The header row of `candidates.csv`.
-pub const CANDIDATES_HEADER: &str =
-    "frame,stamp_s,candidate,cost,points,x_m,y_m,z_m,l1_m,l2_m,l3_m,cut,offered,track_id,robot";
+pub const CANDIDATES_HEADER: &str = "frame,stamp_s,candidate,cost,points,x_m,y_m,z_m,l1_m,l2_m,l3_m,cut,offered,track_id,robot,part";
 
 /// What the tracking made of one candidate, for its `candidates.csv` row.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -33,6 +32,9 @@ pub struct CandidateFate {
     pub track_id: Option<u64>,
     /// The robot's candidate this frame.
     pub robot: bool,
+    /// Offered to the confirmed tracks as a part of the robot (J > γ3, fits inside the robot, not
+    /// cut: [`Candidate::may_be_part`]).
+    pub part: bool,
 }
 
 /// A streaming `candidates.csv` writer.
@@ -76,8 +78,8 @@ impl<W: Write> CandidatesWriter<W> {
             let track = fate.track_id.map_or(String::new(), |id| id.to_string());
             writeln!(
                 self.out,
-                "{frame},{stamp_s},{i},{},{},{},{},{},{l1},{l2},{l3},{},{},{track},{}",
-                c.cost, c.points, p.x, p.y, p.z, c.cut, fate.offered, fate.robot
+                "{frame},{stamp_s},{i},{},{},{},{},{},{l1},{l2},{l3},{},{},{track},{},{}",
+                c.cost, c.points, p.x, p.y, p.z, c.cut, fate.offered, fate.robot, fate.part
             )
             .map_err(|source| WriteError {
                 path: self.path.clone(),
@@ -259,6 +261,7 @@ mod tests {
             center_floor: Vector3::new(1.5, -0.5, 0.125),
             cut: false,
             fill: None,
+            part: false,
         }
     }
 

@@ -59,6 +59,11 @@ pub struct Offer<'a> {
     pub cost: f64,
     /// Its points, in the sensor frame.
     pub points: &'a [[f32; 3]],
+    /// A part of the robot, not all of it: it costs more than γ3 but fits inside the robot
+    /// ([`crate::Candidate::may_be_part`]). It may update a confirmed track whose gate it lies in
+    /// when its contour agrees with the track's, and nothing else: it starts, confirms and
+    /// re-initialises no track, and its cost is not in the track's mean.
+    pub part: bool,
 }
 
 /// Where a track stands in its life.
@@ -95,6 +100,8 @@ pub struct ManagedTrack {
     pub mean_cost: f64,
     /// Bit k: associated k frames ago (bit 0: this frame).
     recent: u64,
+    /// Associated frames whose candidate was the whole robot (not a part): the mean cost's count.
+    whole_hits: usize,
     start_m: Vector2<f64>,
     last_hit_s: f64,
     last_hit_m: Vector2<f64>,
@@ -160,6 +167,8 @@ struct Step {
     started: bool,
     failure: Option<TrackError>,
     contour: Contour,
+    /// A part offer the track did not take (its contour disagreed, or the update failed).
+    rejected: bool,
 }
 
 impl TrackManager {
@@ -225,11 +234,15 @@ impl TrackManager {
         for i in 0..self.tracks.len() {
             let Some(j) = self.assigned[i] else { continue };
             let step = self.update_track(i, &offers[j], stamp_s, floor);
+            if step.rejected {
+                continue;
+            }
             associations[j] = Some(self.tracks[i].id);
             steps.push((self.tracks[i].id, step));
         }
         for (j, offer) in offers.iter().enumerate() {
             if associations[j].is_none()
+                && !offer.part
                 && self.tracks.len() < self.config.manager.max_tracks
                 && !self.in_a_gate(offer)
             {
@@ -305,7 +318,11 @@ impl TrackManager {
             let s = t.estimate.pos_cov() + Matrix2::identity() * m.centre_std_m.powi(2);
             let s_inv = s.try_inverse();
             let reach_m = m.max_speed_mps * (stamp_s - t.last_hit_s) + m.speed_margin_m;
+            let takes_parts = m.parts && t.stage == TrackStage::Confirmed;
             self.costs.extend(offers.iter().map(|o| {
+                if o.part && !takes_parts {
+                    return None;
+                }
                 let z = Vector2::new(o.centre_m[0], o.centre_m[1]);
                 let e = z - p;
                 let d2 = s_inv.map(|si| (e.transpose() * si * e)[(0, 0)])?;
@@ -377,6 +394,14 @@ impl TrackManager {
                 step.points_used = up.points_used;
                 step.contour = gated;
                 Some(up.estimate)
+            }
+            // A part that the track's contour disowns, or that gives no usable update, is not the
+            // track's: it is left, and the track coasts.
+            _ if offer.part => {
+                return Step {
+                    rejected: true,
+                    ..Step::default()
+                };
             }
             _ => {
                 // The track is wrong, not the detection: start it again on the candidate.
@@ -460,6 +485,7 @@ impl TrackManager {
             moved: false,
             mean_cost: 0.0,
             recent: 0,
+            whole_hits: 0,
             start_m,
             last_hit_s: stamp_s,
             last_hit_m: start_m,
@@ -647,8 +673,11 @@ impl ManagedTrack {
         self.associated = true;
         self.recent |= 1;
         self.hits += 1;
-        self.cost_sum += offer.cost;
-        self.mean_cost = self.cost_sum / self.hits as f64;
+        if !offer.part {
+            self.whole_hits += 1;
+            self.cost_sum += offer.cost;
+            self.mean_cost = self.cost_sum / self.whole_hits as f64;
+        }
         self.last_hit_s = stamp_s;
         self.last_hit_m = self.estimate.position();
         if !self.moved && (self.last_hit_m - self.start_m).norm() >= moved_m {
@@ -705,6 +734,7 @@ mod tests {
                     centre_m: *c,
                     cost: *cost,
                     points: p,
+                    part: false,
                 })
                 .collect()
         }
@@ -712,6 +742,92 @@ mod tests {
 
     fn manager() -> TrackManager {
         TrackManager::new(&TrackerConfig::default(), &RobotModel::turtlebot4()).unwrap()
+    }
+
+    /// Offers of `scene` with the `parts` (by index) marked as parts of the robot.
+    fn with_parts<'a>(scene: &'a Scene, parts: &[usize]) -> Vec<Offer<'a>> {
+        let mut offers = scene.offers();
+        for &k in parts {
+            offers[k].part = true;
+        }
+        offers
+    }
+
+    #[test]
+    fn a_part_starts_no_track_and_does_not_confirm_one() {
+        let mut m = manager();
+        let part = Scene::at(&[([2.0, 0.0], 1.6)]);
+        for k in 0..4 {
+            let out = m
+                .step(k, k as f64 * 0.1, &with_parts(&part, &[0]), &floor())
+                .unwrap();
+            assert_eq!(out.associations, [None], "frame {k}");
+        }
+        assert!(m.tracks().is_empty());
+        // A tentative track (one whole frame) does not take a part either, so it dies unconfirmed.
+        let whole = Scene::at(&[([2.0, 0.0], 0.2)]);
+        m.step(4, 0.4, &whole.offers(), &floor()).unwrap();
+        for k in 5..8 {
+            let out = m
+                .step(k, k as f64 * 0.1, &with_parts(&part, &[0]), &floor())
+                .unwrap();
+            assert_eq!(out.associations, [None], "frame {k}");
+        }
+        assert!(m.tracks().is_empty(), "{:?}", m.tracks());
+    }
+
+    #[test]
+    fn a_part_updates_a_confirmed_track_without_moving_its_mean_cost() {
+        let mut m = manager();
+        let whole = Scene::at(&[([2.0, 0.0], 0.2)]);
+        for k in 0..4 {
+            m.step(k, k as f64 * 0.1, &whole.offers(), &floor())
+                .unwrap();
+        }
+        let part = Scene::at(&[([2.0, 0.0], 1.6)]);
+        let out = m.step(4, 0.4, &with_parts(&part, &[0]), &floor()).unwrap();
+        assert_eq!(out.associations, [Some(1)]);
+        assert_eq!(out.reported_offer, Some(0));
+        assert_eq!(out.track.status, TrackStatus::Tracking);
+        let t = &m.tracks()[0];
+        assert_eq!((t.hits, t.mean_cost), (5, 0.2));
+        // Beside a whole candidate in the same gate, the part is not taken.
+        let both = Scene::at(&[([2.0, 0.0], 0.2), ([2.05, 0.0], 1.6)]);
+        let out = m.step(5, 0.5, &with_parts(&both, &[1]), &floor()).unwrap();
+        assert_eq!(out.associations, [Some(1), None]);
+        // With `parts` off, a part reaches no track.
+        let mut config = TrackerConfig::default();
+        config.manager.parts = false;
+        let mut m = TrackManager::new(&config, &RobotModel::turtlebot4()).unwrap();
+        for k in 0..4 {
+            m.step(k, k as f64 * 0.1, &whole.offers(), &floor())
+                .unwrap();
+        }
+        let out = m.step(4, 0.4, &with_parts(&part, &[0]), &floor()).unwrap();
+        assert_eq!(out.associations, [None]);
+        assert_eq!(out.track.status, TrackStatus::Coasting);
+    }
+
+    #[test]
+    fn a_part_the_contour_disowns_is_left_and_the_track_coasts() {
+        let mut m = manager();
+        let whole = Scene::at(&[([2.0, 0.0], 0.2)]);
+        for k in 0..4 {
+            m.step(k, k as f64 * 0.1, &whole.offers(), &floor())
+                .unwrap();
+        }
+        let before = m.tracks()[0].estimate.position();
+        // A part whose box centre is in the gate but whose points lie 0.5 m behind the robot's
+        // outline: a whole candidate there would re-initialise the track; a part is left.
+        let mut part = Scene::at(&[([2.0, 0.0], 1.6)]);
+        part.points[0].0 = robot_points(2.7, 0.0);
+        let out = m.step(4, 0.4, &with_parts(&part, &[0]), &floor()).unwrap();
+        assert_eq!(out.associations, [None]);
+        assert_eq!(out.track.status, TrackStatus::Coasting);
+        assert_eq!(out.reported_offer, None);
+        let t = &m.tracks()[0];
+        assert_eq!(t.hits, 4);
+        assert!((t.estimate.position() - before).norm() < 0.01);
     }
 
     #[test]

@@ -553,6 +553,7 @@ mod tests {
                 center_floor: Vector3::zeros(),
                 cut: false,
                 fill: None,
+                part: false,
             },
             others: vec![],
         };
