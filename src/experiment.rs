@@ -16,7 +16,8 @@ use crate::eval::{self, EvalError, EvalOptions, Metrics};
 use crate::pipeline::{FrameOutput, Pipeline, PipelineError};
 use crate::robot::RobotModel;
 use crate::runfiles::{
-    self, DetectionRow, DetectionsWriter, FileError, TrackRow, TracksWriter, TruthRow, WriteError,
+    self, DetectionRow, DetectionsWriter, FileError, PersonRow, TrackRow, TracksWriter, TruthRow,
+    WriteError,
 };
 use crate::sim::{self, Scenario, SimError};
 use crate::track::TrackError;
@@ -49,6 +50,8 @@ pub struct SimulatedRun {
     pub metrics: Metrics,
     /// The fitted ground plane `[a, b, c, d]` in the sensor frame.
     pub ground_plane: Option<[f64; 4]>,
+    /// Where the scenario's walking people were, per frame they were in the room (floor frame).
+    pub people: Vec<PersonRow>,
 }
 
 /// Simulates `scenario` and runs it through a [`Pipeline`] with `config`, the tracker's prior from
@@ -82,10 +85,14 @@ pub fn run_simulated(
 ) -> Result<SimulatedRun, ExperimentError> {
     let mut pipeline = Pipeline::new(config, robot)?;
     let (mut truth, mut tracks_csv, mut detections_csv) = (Vec::new(), Vec::new(), Vec::new());
+    let mut people = Vec::new();
     {
         let mut tracks = TracksWriter::new(&mut tracks_csv, config.tracker.test_angles)?;
         let mut detections = DetectionsWriter::new(&mut detections_csv, Path::new("memory"))?;
-        for (frame, rows) in sim::run_all(scenario)? {
+        let simulator = sim::Simulator::new(scenario)?;
+        for i in 0..simulator.frame_count() {
+            let (frame, rows) = simulator.frame_all(i);
+            people.extend(simulator.people_at(i));
             let out = pipeline.step(&frame, &mut ())?;
             for track in out.track_rows() {
                 tracks.write(track)?;
@@ -114,6 +121,7 @@ pub fn run_simulated(
         detections,
         metrics,
         ground_plane: pipeline.detector().map(|d| d.plane().coefficients()),
+        people,
     })
 }
 
@@ -125,6 +133,10 @@ pub mod bank_bars {
     pub const RUN_RMSE_M: f64 = 0.05;
     /// False detections, as a fraction of a run's frames.
     pub const FALSE_FRACTION: f64 = 0.01;
+    /// A detection or reported track this near a walking person's centre, and beyond the eval gate
+    /// from every robot, is the person taken for the robot (a person is 0.35 m wide and strides
+    /// 0.7 m: their legs lie within 0.45 m of the centre). No run may have one.
+    pub const ON_PERSON_M: f64 = 0.5;
 }
 
 /// One run of the random-scene bank: a sensor in the random scene of a seed.
@@ -140,6 +152,49 @@ pub struct SceneRun {
     pub confirmed_after_s: Option<f64>,
     /// The per-run bars ([`bank_bars`]) this run fails, in words; empty when it passes.
     pub fails: Vec<String>,
+    /// With a walking person: the frames they are in the room, and the frames in which the
+    /// detection or a reported track is on them ([`on_person_frames`]). `None` without a person.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub person_frames: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub on_person_frames: Option<usize>,
+}
+
+/// The frames of `run` in which the detection or a reported track lies within
+/// [`bank_bars::ON_PERSON_M`] of a walking person's centre and farther than the eval gate from every
+/// robot's true centre: the person reported as the robot. Sorted.
+pub fn on_person_frames(run: &SimulatedRun) -> Vec<usize> {
+    let gate_m = EvalOptions::default().gate_m;
+    let on_person = |frame: usize, x: f64, y: f64| {
+        let near_person = run
+            .people
+            .iter()
+            .filter(|p| p.frame == frame)
+            .any(|p| (p.x_m - x).hypot(p.y_m - y) <= bank_bars::ON_PERSON_M);
+        let near_robot = run
+            .truth
+            .iter()
+            .filter(|t| t.frame == frame)
+            .any(|t| (t.x_m - x).hypot(t.y_m - y) <= gate_m);
+        near_person && !near_robot
+    };
+    let mut frames: Vec<usize> = run
+        .detections
+        .iter()
+        .filter(|d| d.detected)
+        .filter_map(|d| Some((d.frame, d.x_m?, d.y_m?)))
+        .chain(
+            run.tracks
+                .iter()
+                .filter(|t| t.status.has_track())
+                .filter_map(|t| Some((t.frame, t.x_m?, t.y_m?))),
+        )
+        .filter(|&(f, x, y)| on_person(f, x, y))
+        .map(|(f, _, _)| f)
+        .collect();
+    frames.sort_unstable();
+    frames.dedup();
+    frames
 }
 
 /// Runs `sensor` in the random scene of `seed` ([`sim::random_scene`]) with the configuration
@@ -149,18 +204,21 @@ pub fn run_random_scene(
     seed: u64,
     on_frame: impl FnMut(&FrameOutput, &TruthRow),
 ) -> Result<(sim::RandomScene, SceneRun), ExperimentError> {
-    run_random_scene_with(sensor, seed, 1, on_frame)
+    run_random_scene_with(sensor, seed, 1, false, on_frame)
 }
 
 /// [`run_random_scene`] with `robots` robots: with 2 or 3, the scene's path is replaced by crossing
 /// paths ([`sim::with_crossing_robots`], drawn from the same seed), the configuration's area is
 /// drawn around all of them and `target.max_robots` is `robots`; the metrics then carry
-/// `Metrics::mot` (its ID switches are bench-scenes' column). The per-run bars are robot 0's
-/// confirmation and the pooled RMSE and false detections.
+/// `Metrics::mot` (its ID switches are bench-scenes' column). With `person`, a person walks past
+/// robot 0 ([`sim::with_person`], drawn from the same seed; the configuration is unchanged: a user
+/// would not draw the operation area around passers-by). The per-run bars are robot 0's
+/// confirmation, the pooled RMSE and false detections, and with a person no frame on the person.
 pub fn run_random_scene_with(
     sensor: crate::config::Sensor,
     seed: u64,
     robots: usize,
+    person: bool,
     on_frame: impl FnMut(&FrameOutput, &TruthRow),
 ) -> Result<(sim::RandomScene, SceneRun), ExperimentError> {
     let mut scene = sim::random_scene(sensor, seed)?;
@@ -170,7 +228,16 @@ pub fn run_random_scene_with(
         scene.config = sim::scene_config(&scene.scenario, &robot);
         scene.config.target.max_robots = robots;
     }
+    if person {
+        scene.scenario = sim::with_person(scene.scenario, seed)?;
+    }
     let run = run_simulated(&scene.scenario, &scene.config, &robot, on_frame)?;
+    let on_person = person.then(|| on_person_frames(&run).len());
+    let person_frames = person.then(|| {
+        let mut f: Vec<usize> = run.people.iter().map(|p| p.frame).collect();
+        f.dedup();
+        f.len()
+    });
     let visible_s = run
         .truth
         .iter()
@@ -198,6 +265,9 @@ pub fn run_random_scene_with(
     if false_fraction > bank_bars::FALSE_FRACTION {
         fails.push(format!("{:.1} % false detections", 100.0 * false_fraction));
     }
+    if let Some(n) = on_person.filter(|&n| n > 0) {
+        fails.push(format!("{n} frames on the person"));
+    }
     let room = &scene.scenario.scene.room;
     let out = SceneRun {
         sensor,
@@ -207,6 +277,8 @@ pub fn run_random_scene_with(
         metrics: m,
         confirmed_after_s,
         fails,
+        person_frames,
+        on_person_frames: on_person,
     };
     Ok((scene, out))
 }

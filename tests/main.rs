@@ -19,6 +19,7 @@ mod mcap_lies;
 mod memory;
 mod multi_robot;
 mod peers;
+mod person;
 mod quality;
 mod robots;
 mod sim;

@@ -532,8 +532,8 @@ fn two_robots_hide_each_other_as_a_full_cast_does() {
     }
     let fast = StereoSim::new(cam.stereo.clone(), world_from_cam, &scene);
     let brute = StereoSim::new(cam.stereo.clone(), world_from_cam, &all);
-    let a = fast.frame(4, &robots, &key);
-    let b = brute.frame(4, &[], &key);
+    let a = fast.frame(4, &robots, &[], &key);
+    let b = brute.frame(4, &[], &[], &key);
     assert_eq!(a.points, b.points);
     let count = |cloud: &startrack::PointCloud, label: u8| {
         cloud
@@ -546,7 +546,7 @@ fn two_robots_hide_each_other_as_a_full_cast_does() {
     };
     let (n0, n1) = (count(&a, 1), count(&a, 2));
     // Robot 1 is seen beside robot 0, fewer of its points than if it stood alone.
-    let alone = count(&fast.frame(4, &robots[1..], &key), 1);
+    let alone = count(&fast.frame(4, &robots[1..], &[], &key), 1);
     assert!(n0 > 1000 && n1 > 100 && n1 < alone, "{n0} {n1} {alone}");
 
     // The Cube: two robots standing still, the far one behind the near one as the LiDAR sees it.
@@ -567,11 +567,14 @@ fn two_robots_hide_each_other_as_a_full_cast_does() {
     let lidar = |prims: &[startrack::internals::raycast::Primitive]| {
         startrack::internals::sim::lidar::LidarSim::new(cube.lidar.clone(), world_from_cube, prims)
     };
-    let a = lidar(&scene).frame(1, 0.0, &shape, &[&cube.trajectory, &other], &key);
-    let b = lidar(&all).frame(1, 0.0, &shape, &[], &key);
+    let a = lidar(&scene).frame(1, 0.0, &shape, &[&cube.trajectory, &other], &[], &key);
+    let b = lidar(&all).frame(1, 0.0, &shape, &[], &[], &key);
     assert_eq!(a.points, b.points);
     let (n0, n1) = (count(&a, 1), count(&a, 2));
-    let alone = count(&lidar(&scene).frame(1, 0.0, &shape, &[&other], &key), 1);
+    let alone = count(
+        &lidar(&scene).frame(1, 0.0, &shape, &[&other], &[], &key),
+        1,
+    );
     assert!(n0 > 300 && n1 > 20 && n1 < alone, "{n0} {n1} {alone}");
 }
 
@@ -594,8 +597,8 @@ fn culled_robot_recast_equals_a_full_cast_of_scene_and_robot() {
         let mut all = scene.clone();
         all.extend_from_slice(&robot.primitives);
         let brute = StereoSim::new(cam.stereo.clone(), world_from_cam, &all);
-        let a = fast.frame(7, std::slice::from_ref(&robot), &key);
-        let b = brute.frame(7, &[], &key);
+        let a = fast.frame(7, std::slice::from_ref(&robot), &[], &key);
+        let b = brute.frame(7, &[], &[], &key);
         assert_eq!(a.points, b.points, "t {t}");
         assert!(
             a.labels
@@ -622,8 +625,8 @@ fn culled_robot_recast_equals_a_full_cast_of_scene_and_robot() {
     all.extend_from_slice(&robot.primitives);
     let brute =
         startrack::internals::sim::lidar::LidarSim::new(cube.lidar.clone(), world_from_cube, &all);
-    let a = fast.frame(2, 0.0, &shape, &[&cube.trajectory], &key);
-    let b = brute.frame(2, 0.0, &shape, &[], &key);
+    let a = fast.frame(2, 0.0, &shape, &[&cube.trajectory], &[], &key);
+    let b = brute.frame(2, 0.0, &shape, &[], &[], &key);
     assert_eq!(a.points, b.points);
     assert!(
         a.labels

@@ -826,3 +826,110 @@ fn ros1_odometry_reads_and_damaged_copies_fail_on_one_line() {
         }
     }
 }
+
+/// The simulator's MCAP with several robots: `/truth` carries one Odometry per robot per frame,
+/// `child_frame_id` `robot_<id>`. Read back one robot at a time (`--truth-child-frame`), every
+/// robot's poses are its rows of truth.csv; the twist (in the body frame) is their velocity; and
+/// reading the topic without choosing a robot is a one-line error naming the robots.
+#[test]
+fn simulated_mcap_truth_of_several_robots_reads_back_as_truth_csv() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = dir.path().join("sim");
+    ok(&[
+        "simulate",
+        "--sensor",
+        "cube1",
+        "--robots",
+        "2",
+        "--seed",
+        "3",
+        "--format",
+        "mcap",
+        "--out",
+        sim.to_str().unwrap(),
+    ]);
+    let truth = startrack::runfiles::read_truth(&sim.join("truth.csv")).unwrap();
+    let bag = sim.join("run.mcap");
+    let mut read_robots = 0;
+    for k in 0..2u32 {
+        let q = PoseQuery {
+            topic: Some("/truth".into()),
+            child_frame: Some(format!("robot_{k}")),
+            ..PoseQuery::default()
+        };
+        let series = poses::read_poses(&bag, &q).unwrap();
+        assert_eq!(series.frame_id.as_deref(), Some("floor"));
+        let rows: Vec<_> = truth.iter().filter(|t| t.robot_id == k).collect();
+        assert!(rows.len() > 20, "robot {k}: {} rows", rows.len());
+        assert_eq!(series.poses.len(), rows.len(), "robot {k}");
+        for (p, t) in series.poses.iter().zip(&rows) {
+            assert!(
+                (p.stamp_s - t.stamp_s).abs() < 1e-9,
+                "robot {k} frame {}",
+                t.frame
+            );
+            assert_eq!(
+                (p.x_m, p.y_m),
+                (t.x_m, t.y_m),
+                "robot {k} frame {}",
+                t.frame
+            );
+            let dh = p.heading_rad.unwrap() - t.heading_rad;
+            assert!(dh.sin().abs() < 1e-12 && dh.cos() > 0.0, "robot {k}");
+        }
+        read_robots += 1;
+    }
+    assert_eq!(read_robots, 2);
+    // The twist: per message, the child frame and the body-frame velocity rotated back to the floor.
+    let bytes = std::fs::read(&bag).unwrap();
+    let mut twists = 0;
+    let mut per_frame: std::collections::BTreeMap<u64, Vec<String>> = Default::default();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        if m.channel.topic != "/truth" {
+            continue;
+        }
+        let mut d = startrack::internals::io::cdr::Decoder::cdr(&m.data).unwrap();
+        let (stamp_ns, _) = d.header().unwrap();
+        let child = d.string().unwrap().to_string();
+        per_frame
+            .entry(stamp_ns as u64)
+            .or_default()
+            .push(child.clone());
+        let id: u32 = child.strip_prefix("robot_").unwrap().parse().unwrap();
+        let t = truth
+            .iter()
+            .find(|t| t.robot_id == id && ((t.stamp_s * 1e9).round() as i64 - stamp_ns).abs() <= 1)
+            .unwrap();
+        for _ in 0..(7 + 36) {
+            d.f64().unwrap();
+        }
+        let (fwd, left) = (d.f64().unwrap(), d.f64().unwrap());
+        let (s, c) = t.heading_rad.sin_cos();
+        assert!((c * fwd - s * left - t.vx_mps).abs() < 1e-9, "{child}");
+        assert!((s * fwd + c * left - t.vy_mps).abs() < 1e-9, "{child}");
+        twists += 1;
+    }
+    assert_eq!(twists, truth.len());
+    assert!(
+        per_frame.values().all(|c| c == &["robot_0", "robot_1"]),
+        "one message per robot per frame, by id"
+    );
+    // Without a choice: an error naming both robots and the option.
+    let q = PoseQuery {
+        topic: Some("/truth".into()),
+        ..PoseQuery::default()
+    };
+    let e = poses::read_poses(&bag, &q).unwrap_err().to_string();
+    assert!(
+        e.contains("robot_0, robot_1") && e.contains("--truth-child-frame"),
+        "{e}"
+    );
+    let q = PoseQuery {
+        topic: Some("/truth".into()),
+        child_frame: Some("robot_7".into()),
+        ..PoseQuery::default()
+    };
+    let e = poses::read_poses(&bag, &q).unwrap_err().to_string();
+    assert!(e.contains("robot_7"), "{e}");
+}

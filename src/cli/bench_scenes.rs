@@ -38,6 +38,11 @@ pub struct Args {
     /// fills the ID switches column.
     #[arg(long, default_value_t = 1)]
     pub robots: usize,
+    /// A person walks past robot 0 in every scene (docs/simulator.md, "A walking person"); the
+    /// table then counts the frames with the person in the room and those in which the detection
+    /// or a track is on the person (a per-run bar: none).
+    #[arg(long)]
+    pub person: bool,
 }
 
 #[derive(Serialize)]
@@ -69,7 +74,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "--robots must be 1, 2 or 3, got {}",
         args.robots
     );
-    let (runs, aggregate) = run_bank(args.seed, last, &sensors, args.robots, out)?;
+    let (runs, aggregate) = run_bank(args.seed, last, &sensors, args.robots, args.person, out)?;
     let table = table(&runs, &aggregate);
     outln!("{table}");
     let report = out.join("report.md");
@@ -92,13 +97,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Runs the bank's scenes `first..=last` for `sensors`, writing each run's folder under `out`, with
+/// Runs the bank's scenes `first..=last` for `sensors` (with `robots` robots, and a walking person
+/// when `person`), writing each run's folder under `out`, with
 /// a progress bar on a terminal; gives the runs (Cube 1 first, by seed) and each sensor's aggregate.
 pub(crate) fn run_bank(
     first: u64,
     last: u64,
     sensors: &[Sensor],
     robots: usize,
+    person: bool,
     out: &Path,
 ) -> anyhow::Result<(Vec<SceneRun>, Vec<BankAggregate>)> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
@@ -121,7 +128,7 @@ pub(crate) fn run_bank(
     let results: Vec<anyhow::Result<SceneRun>> = jobs
         .par_iter()
         .map(|&(sensor, seed)| {
-            let (scene, run) = run_random_scene_with(sensor, seed, robots, |_, _| {})
+            let (scene, run) = run_random_scene_with(sensor, seed, robots, person, |_, _| {})
                 .with_context(|| format!("random scene {seed}, {sensor}"))?;
             let dir = out.join(format!("{sensor}_{seed}"));
             std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -165,14 +172,30 @@ fn percent(v: Option<f64>) -> String {
 
 /// The per-run table and the aggregate lines below it (markdown).
 pub(crate) fn table(runs: &[SceneRun], aggregate: &[BankAggregate]) -> String {
-    let mut s = String::from(
-        "| scene | sensor | room (m) | objects | frames | detection rate | false | position RMSE (cm) | heading RMSE (rad) | mean IoU | mean NEES | confirmed after (s) | ID switches | fails |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+    // With a walking person, a column of the frames they are in and those taken for the robot.
+    let person = runs.iter().any(|r| r.person_frames.is_some());
+    let (person_head, person_rule) = if person {
+        (" person frames (on person) |", "---|")
+    } else {
+        ("", "")
+    };
+    let mut s = format!(
+        "| scene | sensor | room (m) | objects | frames | detection rate | false | position RMSE (cm) | heading RMSE (rad) | mean IoU | mean NEES | confirmed after (s) | ID switches |{person_head} fails |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|---|{person_rule}---|\n",
     );
     for r in runs {
         let m = &r.metrics;
+        let person_cell = if person {
+            format!(
+                " {} ({}) |",
+                r.person_frames.unwrap_or(0),
+                r.on_person_frames.unwrap_or(0)
+            )
+        } else {
+            String::new()
+        };
         s += &format!(
-            "| {} | {} | {:.1} × {:.1} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            "| {} | {} | {:.1} × {:.1} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |{person_cell} {} |\n",
             r.seed,
             r.sensor,
             r.room_m[0],
@@ -230,7 +253,8 @@ fn report_md(args: &Args, table: &str) -> String {
         "# Random-scene bank\n\n`startrack bench-scenes --scenes {} --seed {}{}{}`: the random scenes of seeds {} to {}, \
          each sensor with the configuration drawn for its room and mount (docs/simulator.md, \"The scene bank\").\n\n\
          Per-run bars: a confirmed track within {} s of the robot showing 50 points, position RMSE ≤ {} cm, \
-         false detections ≤ {} % of the frames. ID switches are counted with `--robots 2` or `3` (– with one robot).\n\n{table}",
+         false detections ≤ {} % of the frames, and with `--person` no frame with the detection or a track on the walking person. \
+         ID switches are counted with `--robots 2` or `3` (– with one robot).\n\n{table}",
         args.scenes,
         args.seed,
         args.sensor
@@ -239,7 +263,7 @@ fn report_md(args: &Args, table: &str) -> String {
             format!(" --robots {}", args.robots)
         } else {
             String::new()
-        },
+        } + if args.person { " --person" } else { "" },
         args.seed,
         args.seed + args.scenes - 1,
         bank_bars::CONFIRM_S,

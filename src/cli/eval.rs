@@ -62,7 +62,9 @@ pub struct TruthArgs {
     /// For a /tf topic: the transform's parent frame (e.g. odom).
     #[arg(long, value_name = "FRAME")]
     pub truth_frame: Option<String>,
-    /// For a /tf topic: the transform's child frame (e.g. base_link).
+    /// For a /tf topic: the transform's child frame (e.g. base_link). For an Odometry topic that
+    /// carries several bodies (the simulator's /truth with several robots: robot_0, robot_1, …):
+    /// the child_frame_id of the one to read.
     #[arg(long, value_name = "FRAME")]
     pub truth_child_frame: Option<String>,
     /// How the truth poses meet the floor frame: se2 (one transform and clock offset, estimated;

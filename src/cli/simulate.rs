@@ -9,7 +9,10 @@
 //! `--robots N` (2 or 3) puts N robots on crossing paths (`sim::with_crossing_robots`), in the
 //! preset's room or a random one; truth.csv then has one row per robot per frame (`robot_id`), and
 //! `DIR/config.toml` is written with `target.max_robots = N` and the operation area and initial
-//! ground plane for the paths and the mount (`sim::scene_config`).
+//! ground plane for the paths and the mount (`sim::scene_config`). `--person` adds a person walking
+//! past robot 0 (`sim::with_person`), whose floor-frame path goes to `DIR/person.csv`. With
+//! `--format mcap`, `/truth` carries one Odometry per robot per frame (`child_frame_id` `robot`, or
+//! `robot_<id>` with several).
 
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -18,7 +21,7 @@ use anyhow::Context;
 use rayon::prelude::*;
 use startrack::Sensor;
 use startrack::io::{McapRecorder, OdometryData, Recorder, StampRow, topics, write_timestamps};
-use startrack::runfiles::{TruthRow, write_truth};
+use startrack::runfiles::{TruthRow, write_people, write_truth};
 use startrack::sim::{Resolution, Scenario, Scene, Simulator, StereoModel, Trajectory};
 
 use super::common::parse_sensor;
@@ -58,9 +61,16 @@ pub struct Args {
     /// D435i: keep invalid pixels as NaN points (an organized width × height cloud).
     #[arg(long)]
     pub organized: bool,
+    /// A person walks past robot 0 (legs, torso, head; drawn from the seed: docs/simulator.md, "A
+    /// walking person"): clutter both sensors see, which the detector must not take for the robot.
+    /// Saved in scenario.toml (`[[people]]`); where they walk, per frame in the floor frame, goes
+    /// to DIR/person.csv; truth.csv stays the robots'.
+    #[arg(long)]
+    pub person: bool,
     /// Output format: `pcd` (DIR/frames/NNNNNN.pcd) or `mcap` (DIR/run.mcap, a rosbag2 MCAP with the
     /// points as sensor_msgs/msg/PointCloud2 on /points, in the sensor frame, and the truth as
-    /// nav_msgs/msg/Odometry on /truth, in the floor frame).
+    /// nav_msgs/msg/Odometry on /truth, in the floor frame: per frame one message per robot,
+    /// child_frame_id `robot` for a single robot, `robot_<id>` with several).
     #[arg(long, value_enum, default_value_t = Format::Pcd)]
     pub format: Format,
     /// Rerun a saved `scenario.toml` (the options above then override its values).
@@ -147,7 +157,8 @@ fn build_scenario(args: &Args) -> anyhow::Result<(Scenario, Option<startrack::Co
     Ok((s, config))
 }
 
-/// The options that change any scenario: duration, resolution, organized clouds.
+/// The options that change any scenario: duration, resolution, organized clouds, a person (drawn
+/// last, for the final duration and paths).
 fn adjust(s: &mut Scenario, args: &Args) -> anyhow::Result<()> {
     if let Some(d) = args.duration_s {
         s.duration_s = d;
@@ -161,6 +172,9 @@ fn adjust(s: &mut Scenario, args: &Args) -> anyhow::Result<()> {
     if args.organized {
         s.stereo.organized = true;
     }
+    if args.person {
+        *s = startrack::sim::with_person(s.clone(), s.seed)?;
+    }
     s.validate()?;
     Ok(())
 }
@@ -169,8 +183,9 @@ fn adjust(s: &mut Scenario, args: &Args) -> anyhow::Result<()> {
 /// when it goes to the MCAP rather than a file.
 type SimulatedFrame = (StampRow, Vec<TruthRow>, Option<startrack::PointCloud>);
 
-/// The truth as Odometry: pose and twist in the floor frame, no covariance (it is exact).
-fn truth_odometry(t: &TruthRow) -> OdometryData {
+/// The truth as Odometry: pose and twist in the floor frame, no covariance (it is exact);
+/// `child_frame_id` names the robot: `robot` when it is the only one, else `robot_<id>`.
+fn truth_odometry(t: &TruthRow, robots: usize) -> OdometryData {
     OdometryData {
         x_m: t.x_m,
         y_m: t.y_m,
@@ -179,7 +194,11 @@ fn truth_odometry(t: &TruthRow) -> OdometryData {
         vy_mps: t.vy_mps,
         yaw_rate_rps: 0.0,
         position_cov_m2: None,
-        child_frame_id: "robot".into(),
+        child_frame_id: if robots == 1 {
+            "robot".into()
+        } else {
+            format!("robot_{}", t.robot_id)
+        },
     }
 }
 
@@ -208,6 +227,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
 
     let n = sim.frame_count();
+    let robots = scenario.robots().len();
     let bar = if std::io::stderr().is_terminal() {
         indicatif::ProgressBar::new(n as u64)
     } else {
@@ -242,8 +262,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             let (s, t, cloud) = r?;
             if let (Some(m), Some(cloud)) = (&mut mcap, cloud) {
                 m.write_cloud(topics::POINTS, frame_id, s.stamp_s, &cloud)?;
-                // Robot 0's truth on /truth (the only robot of a single-robot run).
-                m.write_odometry(topics::TRUTH, "floor", t[0].stamp_s, &truth_odometry(&t[0]))?;
+                // Every robot's truth on /truth, by robot id.
+                for row in &t {
+                    m.write_odometry(
+                        topics::TRUTH,
+                        "floor",
+                        row.stamp_s,
+                        &truth_odometry(row, robots),
+                    )?;
+                }
             }
             stamps.push(s);
             truth.extend(t);
@@ -257,7 +284,21 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         write_timestamps(&args.out.join("timestamps.csv"), &stamps)?;
     }
     write_truth(&args.out.join("truth.csv"), &truth)?;
-    let robots = scenario.robots().len();
+    if !scenario.people.is_empty() {
+        let rows: Vec<_> = (0..n).flat_map(|i| sim.people_at(i)).collect();
+        write_people(&args.out.join("person.csv"), &rows)?;
+        for (k, person) in scenario.people.iter().enumerate() {
+            let frames = rows.iter().filter(|r| r.person_id == k as u32).count();
+            match startrack::sim::person_approach(&scenario, person, 0) {
+                Some((d, t)) => outln!(
+                    "person {k}: {:.2} m tall at {:.2} m/s, in {frames} frames, closest to robot 0 {d:.2} m at {t:.1} s",
+                    person.height_m,
+                    person.speed_mps
+                ),
+                None => outln!("person {k}: not in the room during the run"),
+            }
+        }
+    }
     let visible = truth.iter().filter(|t| t.visible_points >= 50).count();
     if robots == 1 {
         outln!(

@@ -33,7 +33,8 @@ pub struct PoseQuery {
     /// The topic (`/odom`); for a CSV file, must be `None`.
     pub topic: Option<String>,
     /// For `tf2_msgs/TFMessage` topics: the transform's parent frame (`header.frame_id`) and child
-    /// frame (`child_frame_id`), both required there.
+    /// frame (`child_frame_id`), both required there. For `nav_msgs/Odometry` topics `child_frame`
+    /// alone picks the messages of one body (`child_frame_id`), required when the topic has several.
     pub frame: Option<String>,
     pub child_frame: Option<String>,
 }
@@ -198,13 +199,21 @@ pub fn read_store(
             ));
         }
         (_, None, None) => None,
+        (PoseType::Odometry, None, Some(_)) => None,
         _ => {
             return Err(topic_error(format!(
-                "--truth-frame/--truth-child-frame apply to tf2_msgs/TFMessage topics, not {}",
+                "--truth-frame/--truth-child-frame apply to tf2_msgs/TFMessage topics (and \
+                 --truth-child-frame alone to nav_msgs/Odometry), not {}",
                 topic.type_name
             )));
         }
     };
+    // An Odometry topic may carry several bodies (the simulator's /truth with several robots), told
+    // apart by child_frame_id: one is chosen, and mixing them is an error.
+    let odometry_child = (kind == PoseType::Odometry)
+        .then(|| query.child_frame.clone())
+        .flatten();
+    let mut children: std::collections::BTreeSet<String> = std::collections::BTreeSet::new();
     let source = format!("topic {name} ({}) of {}", topic.type_name, path.display());
     let mut wanted = vec![false; topics.len()];
     wanted[index] = true;
@@ -225,7 +234,18 @@ pub fn read_store(
         };
         let mut d = Decoder::new(&msg.data, encoding).map_err(malformed)?;
         let found = match &tf_frames {
-            None => Some(decode_pose(&mut d, kind).map_err(malformed)?),
+            None => {
+                let (pose, child) = decode_pose(&mut d, kind).map_err(malformed)?;
+                match (&odometry_child, child) {
+                    (Some(want), Some(child)) if *want != child => None,
+                    (_, child) => {
+                        if children.len() < 64 {
+                            children.extend(child);
+                        }
+                        Some(pose)
+                    }
+                }
+            }
             Some((parent, child)) => decode_tf(&mut d, parent, child).map_err(malformed)?,
         };
         let Some((stamp_ns, frame_id, x, y, yaw)) = found else {
@@ -248,11 +268,23 @@ pub fn read_store(
         });
     }
     if series.poses.is_empty() {
-        let what = match &tf_frames {
-            Some((p, c)) => format!("no transform from `{p}` to `{c}` in {messages} messages"),
-            None => "no messages".into(),
+        let what = match (&tf_frames, &odometry_child) {
+            (Some((p, c)), _) => format!("no transform from `{p}` to `{c}` in {messages} messages"),
+            (None, Some(c)) => {
+                format!("no Odometry with child_frame_id `{c}` in {messages} messages")
+            }
+            (None, None) => "no messages".into(),
         };
         return Err(topic_error(what));
+    }
+    if odometry_child.is_none() && children.len() > 1 {
+        let list: Vec<&str> = children.iter().map(String::as_str).collect();
+        return Err(topic_error(format!(
+            "its Odometry messages are of {} bodies (child_frame_id {}): choose one with \
+             --truth-child-frame",
+            list.len(),
+            list.join(", ")
+        )));
     }
     series.poses.sort_by(|a, b| a.stamp_s.total_cmp(&b.stamp_s));
     Ok(series)
@@ -261,15 +293,17 @@ pub fn read_store(
 /// (stamp ns, frame_id, x, y, yaw) of one pose message.
 type Decoded = (i64, String, f64, f64, f64);
 
-/// A `std_msgs/Header`, then for Odometry the child frame, then a `geometry_msgs/Pose`.
-fn decode_pose(d: &mut Decoder, kind: PoseType) -> Result<Decoded, DecodeError> {
+/// A `std_msgs/Header`, then for Odometry the child frame (returned), then a `geometry_msgs/Pose`.
+fn decode_pose(d: &mut Decoder, kind: PoseType) -> Result<(Decoded, Option<String>), DecodeError> {
     let (stamp_ns, frame_id) = d.header()?;
     let frame_id = frame_id.to_string();
-    if kind == PoseType::Odometry {
-        d.string()?;
-    }
+    let child = if kind == PoseType::Odometry {
+        Some(d.string()?.to_string())
+    } else {
+        None
+    };
     let (x, y, yaw) = planar(d)?;
-    Ok((stamp_ns, frame_id, x, y, yaw))
+    Ok(((stamp_ns, frame_id, x, y, yaw), child))
 }
 
 /// The first transform of a `tf2_msgs/TFMessage` from `parent` to `child`, if any.
@@ -402,7 +436,7 @@ pub fn decode_one(data: &[u8], encoding: Encoding, type_name: &str) -> Result<Po
         what: format!("{type_name} is not a pose message type"),
     })?;
     let mut d = Decoder::new(data, encoding)?;
-    let (stamp_ns, _, x, y, yaw) = decode_pose(&mut d, kind)?;
+    let ((stamp_ns, _, x, y, yaw), _) = decode_pose(&mut d, kind)?;
     Ok(Pose2 {
         stamp_s: stamp_ns as f64 / 1e9,
         x_m: x,

@@ -8,6 +8,7 @@
 //! | `candidates.csv` | [`CandidatesWriter`] | |
 //! | `tracks.csv` | [`TracksWriter`] | [`read_tracks`] → [`TrackRow`] |
 //! | `truth.csv` | [`write_truth`] ← [`TruthRow`] | [`read_truth`] |
+//! | `person.csv` | [`write_people`] ← [`PersonRow`] | |
 //! | `summary.json` | [`Summary::write`] | [`read_summary`] → [`Summary`] |
 //! | `filter`'s measurements | | [`MeasurementReader`] |
 //!
@@ -27,6 +28,7 @@
 
 mod detections;
 mod measurements;
+mod people;
 mod summary;
 mod table;
 mod tracks;
@@ -39,6 +41,7 @@ pub use detections::{
     DetectionsWriter, read_detections, read_detections_from,
 };
 pub use measurements::{MeasurementFrame, MeasurementReader};
+pub use people::{PERSON_COLUMNS, PersonRow, write_people};
 pub use summary::{LatencyStats, Summary, parse_summary, read_summary};
 pub use tracks::{
     TRACK_ID_COLUMN, TRACKS_COLUMNS, TrackRow, TracksWriter, read_tracks, read_tracks_from,

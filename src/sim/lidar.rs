@@ -20,6 +20,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::noise::{Channel, NoiseKey};
+use super::person::Person;
 use super::robot::{FloorPose, RobotShape, ray_meets_box, robot_label};
 use super::trajectory::Trajectory;
 use crate::cloud::PointCloud;
@@ -187,22 +188,28 @@ impl LidarSim {
         self.pulses.len()
     }
 
-    /// The Cube frame `frame` starting at `start_s`, robot k (of `shape`) driving `robots[k]`. Robot
-    /// k's points carry label 1 + k (each pulse sees the nearest robot, so robots hide one another);
-    /// the simulator counts them per robot and then labels every robot point 1.
+    /// The Cube frame `frame` starting at `start_s`, robot k (of `shape`) driving `robots[k]`, the
+    /// `people` walking. Robot k's points carry label 1 + k (each pulse sees the nearest robot or
+    /// person, so they hide one another), a person's 0; the simulator counts the robots' points per
+    /// robot and then labels every robot point 1.
     pub fn frame(
         &self,
         frame: u64,
         start_s: f64,
         shape: &RobotShape,
         robots: &[&Trajectory],
+        people: &[Person],
         key: &NoiseKey,
     ) -> PointCloud {
         let m = &self.model;
-        // The box each robot sweeps during the scan, to skip pulses that cannot reach it.
+        // The box each robot and person sweeps during the scan, to skip pulses that cannot reach it.
         let swept: Vec<(Vector3<f64>, Vector3<f64>)> = robots
             .iter()
             .map(|traj| swept_box(m, shape, traj, start_s))
+            .collect();
+        let walking: Vec<(&Person, (Vector3<f64>, Vector3<f64>))> = people
+            .iter()
+            .filter_map(|p| Some((p, p.swept_bounds(start_s, start_s + m.scan_s())?)))
             .collect();
         let mut prims: Vec<Primitive> = Vec::new();
         let noise = key.frame(frame);
@@ -229,6 +236,16 @@ impl LidarSim {
                 {
                     range = t;
                     label = robot_label(k);
+                }
+            }
+            for (person, (lo, hi)) in &walking {
+                if ray_meets_box(&ray, lo, hi)
+                    && person.parts_into(start_s + p.offset_s, &mut prims)
+                    && let Some((t, _)) = nearest_hit(&ray, &prims)
+                    && t < range
+                {
+                    range = t;
+                    label = 0;
                 }
             }
             if !(range >= m.min_range_m && range <= m.max_range_m) {

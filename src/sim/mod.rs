@@ -22,6 +22,7 @@ mod as_built;
 mod crossing;
 pub(crate) mod lidar;
 pub(crate) mod noise;
+mod person;
 mod pose;
 mod random;
 pub(crate) mod robot;
@@ -30,6 +31,7 @@ pub(crate) mod scene;
 mod simulator;
 pub(crate) mod stereo;
 pub(crate) mod trajectory;
+mod walker;
 
 use std::path::PathBuf;
 
@@ -39,6 +41,7 @@ pub use crossing::{
     crossing_paths, crossings, whole_robot_range_m, with_crossing_robots,
 };
 pub use lidar::LidarModel;
+pub use person::{Person, PersonPose};
 pub use pose::SensorPose;
 pub use random::{MIN_VISIBLE_AREA_M2, RandomScene, RangeLimits, random_scene, scene_config};
 pub use scenario::{RobotSpec, Scenario, SensorSetup};
@@ -46,6 +49,7 @@ pub use scene::{Object, Room, Scene, SceneError};
 pub use simulator::Simulator;
 pub use stereo::{Resolution, StereoModel};
 pub use trajectory::{Segment, Trajectory, TrajectoryError, WaypointPath};
+pub use walker::{PERSON_APPROACH_M, person_approach, with_person};
 
 use crate::cloud::Frame;
 use crate::runfiles::TruthRow;

@@ -142,6 +142,7 @@ pub fn random_scene(sensor: Sensor, seed: u64) -> Result<RandomScene, SimError> 
             lidar: lidar.clone(),
             scene: Scene { room, objects },
             other_robots: Vec::new(),
+            people: Vec::new(),
         };
         scenario.validate()?;
         let config = scene_config(&scenario, &robot);
@@ -258,7 +259,7 @@ impl View<'_> {
     /// A sensor-frame point inside the field of view: the D435i's image 16 px in from its edges
     /// (and right of the left imager's invalid band), the Cube 1's scan 2° in from its azimuth edges
     /// and 1° in from its elevation envelope.
-    fn in_view(&self, q: &Point3<f64>) -> bool {
+    pub(super) fn in_view(&self, q: &Point3<f64>) -> bool {
         match self.kind {
             Sensor::D435i => {
                 let m = self.stereo;

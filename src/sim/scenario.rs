@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 use super::SimError;
 use super::as_built::AsBuilt;
 use super::lidar::LidarModel;
+use super::person::Person;
 use super::pose::SensorPose;
 use super::scene::Scene;
 use super::stereo::StereoModel;
@@ -42,6 +43,10 @@ pub struct Scenario {
     /// driving its own path (`sim::crossing_paths` draws crossing ones). Empty: one robot.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub other_robots: Vec<Trajectory>,
+    /// People walking through the room (`[[people]]`; `sim::with_person` draws one crossing near
+    /// robot 0): moving clutter both sensors see, not in the truth. Empty: nobody.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub people: Vec<Person>,
 }
 
 /// The sensor: which preset, and where it stands.
@@ -122,6 +127,7 @@ impl Scenario {
             lidar: LidarModel::default(),
             scene: Scene::default(),
             other_robots: Vec::new(),
+            people: Vec::new(),
         }
     }
 
@@ -167,6 +173,10 @@ impl Scenario {
                 "other_robots",
                 format!("at most {} robots, got {}", u8::MAX, self.robots().len()),
             ));
+        }
+        for (i, p) in self.people.iter().enumerate() {
+            let key = format!("people[{i}]");
+            p.check(&key).map_err(|m| bad(&key, m))?;
         }
         self.scene.validate()?;
         Ok(())

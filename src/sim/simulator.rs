@@ -19,7 +19,7 @@ use super::stereo::StereoSim;
 use crate::cloud::Frame;
 use crate::config::Sensor;
 use crate::geometry::FloorFrame;
-use crate::runfiles::TruthRow;
+use crate::runfiles::{PersonRow, TruthRow};
 
 /// The sensor being simulated, with its static scene cast.
 #[derive(Debug, Clone)]
@@ -131,11 +131,24 @@ impl Simulator {
                     .iter()
                     .map(|traj| self.shape.pose(&traj.state_at(stamp_s).pose))
                     .collect();
-                s.frame(i as u64, &posed, &self.key)
+                let people: Vec<_> = self
+                    .scenario
+                    .people
+                    .iter()
+                    .filter_map(|p| p.posed(stamp_s))
+                    .collect();
+                s.frame(i as u64, &posed, &people, &self.key)
             }
             SensorSim::Lidar(l) => {
                 let (period, _) = self.timing();
-                l.frame(i as u64, i as f64 * period, &self.shape, &robots, &self.key)
+                l.frame(
+                    i as u64,
+                    i as f64 * period,
+                    &self.shape,
+                    &robots,
+                    &self.scenario.people,
+                    &self.key,
+                )
             }
         };
         // Robot k's points were labelled 1 + k: count them, then label every robot point 1.
@@ -183,6 +196,34 @@ impl Simulator {
             visible_points,
             robot_id: k as u32,
         }
+    }
+}
+
+impl Simulator {
+    /// Where each person of the scenario who is in the room at frame `frame` stands, in the floor
+    /// frame (by person index).
+    pub fn people_at(&self, frame: usize) -> Vec<PersonRow> {
+        let stamp_s = self.stamp_s(frame);
+        let r = self.floor_from_world.rotation;
+        self.scenario
+            .people
+            .iter()
+            .enumerate()
+            .filter_map(|(k, person)| {
+                let pose = person.pose_at(stamp_s)?;
+                let c =
+                    self.floor_from_world * Point3::new(pose.centre_m[0], pose.centre_m[1], 0.0);
+                let h = r * Vector3::new(pose.heading_rad.cos(), pose.heading_rad.sin(), 0.0);
+                Some(PersonRow {
+                    frame,
+                    stamp_s,
+                    person_id: k as u32,
+                    x_m: c.x,
+                    y_m: c.y,
+                    heading_rad: h.y.atan2(h.x),
+                })
+            })
+            .collect()
     }
 }
 

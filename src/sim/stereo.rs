@@ -233,22 +233,30 @@ impl StereoSim {
         &self.model
     }
 
-    /// The frame with index `frame` with the robots (none, one or several) posed as given. Robot k's
-    /// points carry label 1 + k (each ray sees the nearest robot, so robots hide one another);
-    /// the simulator counts them per robot and then labels every robot point 1.
-    pub fn frame(&self, frame: u64, robots: &[PosedRobot], key: &NoiseKey) -> PointCloud {
+    /// The frame with index `frame` with the robots (none, one or several) and the walking
+    /// `people` posed as given. Robot k's points carry label 1 + k (each ray sees the nearest robot
+    /// or person, so they hide one another), a person's 0; the simulator counts the robots' points
+    /// per robot and then labels every robot point 1.
+    pub fn frame(
+        &self,
+        frame: u64,
+        robots: &[PosedRobot],
+        people: &[PosedRobot],
+        key: &NoiseKey,
+    ) -> PointCloud {
         let m = &self.model;
         let (w, h) = (m.width_px as usize, m.height_px as usize);
-        // Rows/columns the robots can cover: their world boxes projected into the image.
+        // Rows/columns the robots and people can cover: their world boxes projected into the image.
         let rect = robots
             .iter()
+            .chain(people)
             .filter_map(|r| self.robot_rect(r))
             .reduce(|a, b| (a.0.min(b.0), a.1.max(b.1), a.2.min(b.2), a.3.max(b.3)));
         let (v0, v1) = rect.map_or((0, 0), |r| (r.2, r.3));
         let mut depth: Vec<f32> = Vec::new();
         let mut label: Vec<u8> = Vec::new();
         if let Some(rect) = rect {
-            self.cast_robots(robots, rect, &mut depth, &mut label);
+            self.cast_robots(robots, people, rect, &mut depth, &mut label);
         }
         let row = |v: usize| -> (&[f32], Option<&[u8]>) {
             if v >= v0 && v < v1 {
@@ -298,11 +306,13 @@ impl StereoSim {
         cloud
     }
 
-    /// Casts the robots over the rows and columns of `rect`: `depth` and `label` become the static
-    /// rows `v0..v1` with the robots' nearer hits written in (label 1 + the robot's index).
+    /// Casts the robots and people over the rows and columns of `rect`: `depth` and `label` become
+    /// the static rows `v0..v1` with the nearer hits written in (label 1 + the robot's index, 0 for
+    /// a person).
     fn cast_robots(
         &self,
         robots: &[PosedRobot],
+        people: &[PosedRobot],
         (u0, u1, v0, v1): (usize, usize, usize, usize),
         depth: &mut Vec<f32>,
         label: &mut Vec<u8>,
@@ -323,6 +333,14 @@ impl StereoSim {
                     {
                         depth[i] = t as f32;
                         label[i] = robot_label(k);
+                    }
+                }
+                for person in people {
+                    if let Some(t) = person.intersect(&ray)
+                        && (t as f32) < depth[i]
+                    {
+                        depth[i] = t as f32;
+                        label[i] = 0;
                     }
                 }
             }
@@ -548,7 +566,7 @@ mod tests {
             block_hole_probability: 0.0,
             ..StereoModel::default()
         });
-        let cloud = sim.frame(0, &[], &NoiseKey { seed: 1 });
+        let cloud = sim.frame(0, &[], &[], &NoiseKey { seed: 1 });
         let n = cloud.len() as f64;
         let mean = cloud.points.iter().map(|p| p[2] as f64).sum::<f64>() / n;
         let var = cloud
@@ -605,7 +623,7 @@ mod tests {
             pose.world_from_sensor(crate::config::Sensor::D435i),
             &[wall, b],
         );
-        let cloud = sim.frame(0, &[], &NoiseKey { seed: 2 });
+        let cloud = sim.frame(0, &[], &[], &NoiseKey { seed: 2 });
         assert_eq!(cloud.len(), 848 * 480);
         assert_eq!(cloud.organized, Some((848, 480)));
         let row = 239 * 848;
