@@ -370,3 +370,51 @@ impl BankAggregate {
             && self.failing_runs == 0
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::track::TrackStatus;
+
+    /// A track on the person counts, one on the robot beside the person does not, and neither does
+    /// one near the person's position of another frame.
+    #[test]
+    fn a_track_on_the_person_and_not_on_the_robot_is_counted() {
+        let truth = |frame: usize| TruthRow {
+            frame,
+            x_m: 2.0,
+            y_m: 0.0,
+            visible_points: 100,
+            ..TruthRow::default()
+        };
+        let track = |frame: usize, x: f64, y: f64| TrackRow {
+            status: TrackStatus::Tracking,
+            x_m: Some(x),
+            y_m: Some(y),
+            ..TrackRow::none(frame, 0.0)
+        };
+        let run = SimulatedRun {
+            truth: (0..4).map(truth).collect(),
+            tracks: vec![
+                track(0, 2.0, 0.0),
+                track(1, 2.0, 0.6),
+                track(2, 2.1, 0.45),
+                track(3, 2.0, 0.7),
+            ],
+            detections: Vec::new(),
+            metrics: Metrics::default(),
+            ground_plane: None,
+            people: [0, 1, 2]
+                .map(|frame| PersonRow {
+                    frame,
+                    x_m: 2.0,
+                    y_m: 0.8,
+                    ..PersonRow::default()
+                })
+                .to_vec(),
+        };
+        // Frame 0: on the robot. Frame 1: 0.2 m from the person, 0.6 m from the robot. Frame 2:
+        // 0.36 m from the person and 0.46 m from the robot. Frame 3: the person has left.
+        assert_eq!(on_person_frames(&run), vec![1, 2]);
+    }
+}

@@ -39,6 +39,7 @@ fn drawn_walks_pass_the_robot_in_view_and_rerun_from_toml() {
         for seed in 0..4 {
             let (plain, with, _) = scene_with_person(sensor, seed);
             assert_eq!(with.people.len(), 1);
+            assert!(!plain.to_toml().contains("people"));
             // Everything else is the scenario without the person.
             assert_eq!(
                 Scenario {
@@ -327,4 +328,85 @@ fn the_person_is_cast_as_a_full_cast_of_scene_and_person_does() {
         count(&a, 1),
         count(&alone, 1)
     );
+}
+
+/// Through the binary: `simulate --person` writes person.csv and a scenario.toml that reruns to the
+/// same frames and person.csv; `bench-scenes --person` puts the person column in the table and the
+/// counts in summary.json.
+#[test]
+fn simulate_and_bench_scenes_take_a_person() {
+    use crate::cli::ok;
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    let out = ok(&[
+        "simulate",
+        "--sensor",
+        "cube1",
+        "--trajectory",
+        "straight",
+        "--duration-s",
+        "4",
+        "--seed",
+        "2",
+        "--person",
+        "--out",
+        a.to_str().unwrap(),
+    ]);
+    assert!(
+        out.contains("person 0:") && out.contains("closest to robot 0"),
+        "{out}"
+    );
+    let scenario = a.join("scenario.toml");
+    ok(&[
+        "simulate",
+        "--scenario",
+        scenario.to_str().unwrap(),
+        "--out",
+        b.to_str().unwrap(),
+    ]);
+    let people = std::fs::read_to_string(a.join("person.csv")).unwrap();
+    assert!(people.starts_with("frame,stamp_s,person_id,x_m,y_m,heading_rad\n"));
+    assert!(people.lines().count() > 3, "{people}");
+    for f in [
+        "person.csv",
+        "truth.csv",
+        "frames/000005.pcd",
+        "scenario.toml",
+    ] {
+        assert_eq!(
+            std::fs::read(a.join(f)).unwrap(),
+            std::fs::read(b.join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    // The truth is the robot's alone: one row per frame.
+    let truth = startrack::runfiles::read_truth(&a.join("truth.csv")).unwrap();
+    assert!(
+        truth
+            .iter()
+            .enumerate()
+            .all(|(i, t)| t.frame == i && t.robot_id == 0)
+    );
+
+    let bank = dir.path().join("bank");
+    let table = ok(&[
+        "bench-scenes",
+        "--scenes",
+        "1",
+        "--seed",
+        "1",
+        "--sensor",
+        "cube1",
+        "--person",
+        "--out",
+        bank.to_str().unwrap(),
+    ]);
+    assert!(table.contains("person frames (on person)"), "{table}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(bank.join("summary.json")).unwrap()).unwrap();
+    let run = &summary["runs"][0];
+    assert!(run["person_frames"].as_u64().unwrap() > 0, "{run}");
+    assert_eq!(run["on_person_frames"], 0, "{run}");
+    let scene = std::fs::read_to_string(bank.join("cube1_1").join("scenario.toml")).unwrap();
+    assert!(scene.contains("[[people]]"));
 }

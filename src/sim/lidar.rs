@@ -138,6 +138,9 @@ impl LidarModel {
     }
 }
 
+/// A world-frame box `(min, max)`.
+type Bounds = (Vector3<f64>, Vector3<f64>);
+
 /// One pulse of the scan pattern.
 #[derive(Debug, Clone, Copy)]
 struct Pulse {
@@ -203,11 +206,11 @@ impl LidarSim {
     ) -> PointCloud {
         let m = &self.model;
         // The box each robot and person sweeps during the scan, to skip pulses that cannot reach it.
-        let swept: Vec<(Vector3<f64>, Vector3<f64>)> = robots
+        let swept: Vec<Bounds> = robots
             .iter()
             .map(|traj| swept_box(m, shape, traj, start_s))
             .collect();
-        let walking: Vec<(&Person, (Vector3<f64>, Vector3<f64>))> = people
+        let walking: Vec<(&Person, Bounds)> = people
             .iter()
             .filter_map(|p| Some((p, p.swept_bounds(start_s, start_s + m.scan_s())?)))
             .collect();

@@ -329,7 +329,6 @@ mod tests {
                 },
                 &prims,
             )
-            .map(|(t, i)| (t, i))
         };
         // From above: the head's top at 1.75 m.
         let (d, i) = hit([c[0], c[1], 3.0], [0.0, 0.0, -1.0]).unwrap();

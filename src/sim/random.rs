@@ -22,7 +22,8 @@
 //!   least 10 cm from it, none on the path, none within 0.5 m of the sensor, none hiding the
 //!   robot's centre from the sensor along more than a tenth of the path.
 //!
-//! Not drawn yet: walking people, and several robots.
+//! A walking person (`sim::with_person`) and several robots (`sim::with_crossing_robots`) are drawn
+//! on top of a scene, each from its own stream, so the scene stays the one of its seed.
 
 use nalgebra::{Isometry3, Point3};
 use rand::{RngExt, SeedableRng};

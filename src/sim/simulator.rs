@@ -197,9 +197,7 @@ impl Simulator {
             robot_id: k as u32,
         }
     }
-}
 
-impl Simulator {
     /// Where each person of the scenario who is in the room at frame `frame` stands, in the floor
     /// frame (by person index).
     pub fn people_at(&self, frame: usize) -> Vec<PersonRow> {
