@@ -6,7 +6,8 @@
 //! recasting only the rays that can reach the robot. [`run`] streams `(Frame, TruthRow)` pairs in
 //! memory; `startrack simulate` writes them to files. Frames are in the sensor frame (label 1 = robot),
 //! truth in the floor frame (docs/design.md, "Frames and units"). Noise is keyed by (seed, frame, ray),
-//! so the output does not depend on the thread count.
+//! so the output does not depend on the thread count. A scenario's `people` ([`Person`]) walk
+//! through the room as moving clutter: cast with the robots, labelled 0, not in the truth.
 //!
 //! ```
 //! use startrack::sim::{self, Scenario, Trajectory};
