@@ -6,7 +6,8 @@
 //! recasting only the rays that can reach the robot. [`run`] streams `(Frame, TruthRow)` pairs in
 //! memory; `startrack simulate` writes them to files. Frames are in the sensor frame (label 1 = robot),
 //! truth in the floor frame (docs/design.md, "Frames and units"). Noise is keyed by (seed, frame, ray),
-//! so the output does not depend on the thread count.
+//! so the output does not depend on the thread count. A scenario's `people` ([`Person`]) walk
+//! through the room as moving clutter: cast with the robots, labelled 0, not in the truth.
 //!
 //! ```
 //! use startrack::sim::{self, Scenario, Trajectory};
@@ -22,6 +23,7 @@ mod as_built;
 mod crossing;
 pub(crate) mod lidar;
 pub(crate) mod noise;
+mod person;
 mod pose;
 mod random;
 pub(crate) mod robot;
@@ -30,6 +32,7 @@ pub(crate) mod scene;
 mod simulator;
 pub(crate) mod stereo;
 pub(crate) mod trajectory;
+mod walker;
 
 use std::path::PathBuf;
 
@@ -39,6 +42,7 @@ pub use crossing::{
     crossing_paths, crossings, whole_robot_range_m, with_crossing_robots,
 };
 pub use lidar::LidarModel;
+pub use person::{Person, PersonPose};
 pub use pose::SensorPose;
 pub use random::{MIN_VISIBLE_AREA_M2, RandomScene, RangeLimits, random_scene, scene_config};
 pub use scenario::{RobotSpec, Scenario, SensorSetup};
@@ -46,6 +50,7 @@ pub use scene::{Object, Room, Scene, SceneError};
 pub use simulator::Simulator;
 pub use stereo::{Resolution, StereoModel};
 pub use trajectory::{Segment, Trajectory, TrajectoryError, WaypointPath};
+pub use walker::{PERSON_APPROACH_M, person_approach, with_person};
 
 use crate::cloud::Frame;
 use crate::runfiles::TruthRow;
