@@ -39,6 +39,8 @@ pub enum ExperimentError {
     Read(#[from] FileError),
     #[error(transparent)]
     Eval(#[from] EvalError),
+    #[error(transparent)]
+    Config(#[from] crate::config::ConfigError),
 }
 
 /// One simulated run: what the run files would hold, and its metrics.
@@ -204,7 +206,7 @@ pub fn run_random_scene(
     seed: u64,
     on_frame: impl FnMut(&FrameOutput, &TruthRow),
 ) -> Result<(sim::RandomScene, SceneRun), ExperimentError> {
-    run_random_scene_with(sensor, seed, 1, false, on_frame)
+    run_random_scene_with(sensor, seed, 1, false, None, on_frame)
 }
 
 /// [`run_random_scene`] with `robots` robots: with 2 or 3, the scene's path is replaced by crossing
@@ -212,13 +214,16 @@ pub fn run_random_scene(
 /// drawn around all of them and `target.max_robots` is `robots`; the metrics then carry
 /// `Metrics::mot` (its ID switches are bench-scenes' column). With `person`, a person walks past
 /// robot 0 ([`sim::with_person`], drawn from the same seed; the configuration is unchanged: a user
-/// would not draw the operation area around passers-by). The per-run bars are robot 0's
+/// would not draw the operation area around passers-by). With `overlay`, the keys of that TOML file
+/// are merged over the configuration drawn for the room ([`crate::Config::load_over`]), as a user
+/// would set their own options in their room. The per-run bars are robot 0's
 /// confirmation, the pooled RMSE and false detections, and with a person no frame on the person.
 pub fn run_random_scene_with(
     sensor: crate::config::Sensor,
     seed: u64,
     robots: usize,
     person: bool,
+    overlay: Option<&std::path::Path>,
     on_frame: impl FnMut(&FrameOutput, &TruthRow),
 ) -> Result<(sim::RandomScene, SceneRun), ExperimentError> {
     let mut scene = sim::random_scene(sensor, seed)?;
@@ -230,6 +235,9 @@ pub fn run_random_scene_with(
     }
     if person {
         scene.scenario = sim::with_person(scene.scenario, seed)?;
+    }
+    if overlay.is_some() {
+        scene.config = crate::Config::load_over(scene.config, overlay)?;
     }
     let run = run_simulated(&scene.scenario, &scene.config, &robot, on_frame)?;
     let on_person = person.then(|| on_person_frames(&run).len());

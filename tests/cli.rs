@@ -703,4 +703,40 @@ fn bench_scenes_prints_the_table_and_writes_the_report() {
         out.to_str().unwrap(),
     ]);
     assert!(!o.status.success());
+    // `--config`: its keys go over each room's drawn configuration, which config.toml records; a
+    // bad key is an error naming the file and the key before any scene runs.
+    let overlay = dir.path().join("mine.toml");
+    std::fs::write(&overlay, "[tracker.manager]\nunmoved = \"lowest_cost\"\n").unwrap();
+    let mine = dir.path().join("mine");
+    ok(&[
+        "bench-scenes",
+        "--scenes",
+        "1",
+        "--seed",
+        "5",
+        "--sensor",
+        "cube1",
+        "--config",
+        overlay.to_str().unwrap(),
+        "--out",
+        mine.to_str().unwrap(),
+    ]);
+    let written = std::fs::read_to_string(mine.join("cube1_5").join("config.toml")).unwrap();
+    assert!(written.contains("unmoved = \"lowest_cost\""), "{written}");
+    std::fs::write(&overlay, "[tracker.manager]\nunmoved = \"guess\"\n").unwrap();
+    let o = startrack(&[
+        "bench-scenes",
+        "--scenes",
+        "1",
+        "--config",
+        overlay.to_str().unwrap(),
+        "--out",
+        mine.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(
+        err.contains("mine.toml") && err.contains("unmoved"),
+        "{err}"
+    );
 }

@@ -258,8 +258,12 @@ fn over_all_seeds_the_robot_is_found() {
 
 /// A static bin of the robot's radius and height stands 0.9 m from the `straight` path, in view
 /// from the first frame, while a low wall hides the robot's first frames in part: the bin's track
-/// is confirmed first and reported, but from the frame the robot has moved 0.2 m on from where a
-/// track first took it, the reported robot is the moving one whenever it is visible.
+/// may be confirmed first and reported while it is the only one (with the robot's track beside
+/// it, neither is reported until one moves: `tracker.manager.unmoved = "alone"`), and from the
+/// frame the robot has moved 0.25 m on from where a track first took it, the reported robot is the
+/// moving one whenever it is visible. The manager measures the 0.2 m of `moved_m` on its own
+/// estimate, whose start on a one-sided view can sit a few centimetres off the truth: 0.05 m more
+/// on the truth covers that.
 #[test]
 fn a_static_look_alike_does_not_keep_the_track() {
     let edges = RobotModel::turtlebot4().box_edges();
@@ -325,12 +329,12 @@ fn a_static_look_alike_does_not_keep_the_track() {
             late_s <= 1.0,
             "{sensor} seed {seed}: the robot was offered at frame {offered} but tracked only at {first}"
         );
-        // The robot has moved 0.2 m from where a track could first see it.
+        // The robot has moved 0.25 m from where a track could first see it.
         let (x0, y0) = (run.truth[first].x_m, run.truth[first].y_m);
         let moved = first
             + run.truth[first..]
                 .iter()
-                .position(|t| (t.x_m - x0).hypot(t.y_m - y0) >= 0.2)
+                .position(|t| (t.x_m - x0).hypot(t.y_m - y0) >= 0.25)
                 .expect("the robot drives 2.2 m");
         let off = |i: usize| {
             let (t, row) = (&run.truth[i], &run.tracks[i]);
@@ -353,7 +357,7 @@ fn a_static_look_alike_does_not_keep_the_track() {
         );
         eprintln!(
             "{sensor} seed {seed}: robot first offered at frame {offered}, tracked at {first}, moved \
-             0.2 m at {moved}, the bin offered in {bin_offered} frames and reported in {bin_before} \
+             0.25 m at {moved}, the bin offered in {bin_offered} frames and reported in {bin_before} \
              before"
         );
         assert!(

@@ -43,6 +43,10 @@ pub struct Args {
     /// or a track is on the person (a per-run bar: none).
     #[arg(long)]
     pub person: bool,
+    /// A TOML file whose keys are merged over each room's drawn configuration (e.g.
+    /// `[tracker.manager] unmoved = "lowest_cost"`): the bank with your own options.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
 }
 
 #[derive(Serialize)]
@@ -74,7 +78,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "--robots must be 1, 2 or 3, got {}",
         args.robots
     );
-    let (runs, aggregate) = run_bank(args.seed, last, &sensors, args.robots, args.person, out)?;
+    if let Some(file) = &args.config {
+        // A bad file is an error before any scene runs.
+        startrack::Config::load_over(startrack::Config::preset(sensors[0]), Some(file))?;
+    }
+    let (runs, aggregate) = run_bank(
+        args.seed,
+        last,
+        &sensors,
+        args.robots,
+        args.person,
+        args.config.as_deref(),
+        out,
+    )?;
     let table = table(&runs, &aggregate);
     outln!("{table}");
     let report = out.join("report.md");
@@ -106,6 +122,7 @@ pub(crate) fn run_bank(
     sensors: &[Sensor],
     robots: usize,
     person: bool,
+    overlay: Option<&Path>,
     out: &Path,
 ) -> anyhow::Result<(Vec<SceneRun>, Vec<BankAggregate>)> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
@@ -128,8 +145,9 @@ pub(crate) fn run_bank(
     let results: Vec<anyhow::Result<SceneRun>> = jobs
         .par_iter()
         .map(|&(sensor, seed)| {
-            let (scene, run) = run_random_scene_with(sensor, seed, robots, person, |_, _| {})
-                .with_context(|| format!("random scene {seed}, {sensor}"))?;
+            let (scene, run) =
+                run_random_scene_with(sensor, seed, robots, person, overlay, |_, _| {})
+                    .with_context(|| format!("random scene {seed}, {sensor}"))?;
             let dir = out.join(format!("{sensor}_{seed}"));
             std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
             for (name, text) in [

@@ -160,8 +160,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     );
     let mut bank = Vec::new();
     if args.bank > 0 {
-        let (_, aggregate) =
-            bench_scenes::run_bank(0, args.bank - 1, &Sensor::ALL, 1, false, &out.join("bank"))?;
+        let (_, aggregate) = bench_scenes::run_bank(
+            0,
+            args.bank - 1,
+            &Sensor::ALL,
+            1,
+            false,
+            None,
+            &out.join("bank"),
+        )?;
         table += &format!(
             "\nOn {} random scenes nobody tuned on (`startrack bench-scenes --scenes {}`; runs in bank/):\n\n",
             args.bank, args.bank

@@ -112,6 +112,21 @@ pub enum Motion {
     CoordinatedTurn,
 }
 
+/// Which track is reported while no confirmed track has moved `moved_m` (`docs/tracker.md`, "Track
+/// management", step 6).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Unmoved {
+    /// Only when it is unambiguous: the confirmed tracks that have not moved are reported only
+    /// when there are no more of them than robots left to report. The robot beside a static
+    /// look-alike is reported once it moves, and nothing before (shape alone cannot tell them).
+    #[default]
+    Alone,
+    /// The unmoved tracks with the lowest mean cost fill the report: a static look-alike that
+    /// scores better than the robot is reported until the robot moves.
+    LowestCost,
+}
+
 /// Where the contour's height band comes from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -386,6 +401,8 @@ pub struct ManagerConfig {
     /// A track has moved once its centre has been this far from where it started, in metres; the
     /// reported robot is the confirmed track with the most associated frames since it moved.
     pub moved_m: f64,
+    /// Which unmoved tracks are reported: `alone` (the default) or `lowest_cost`.
+    pub unmoved: Unmoved,
     /// At most this many tracks at once (tentative ones included); further candidates start none.
     pub max_tracks: usize,
     /// Offer parts of the robot to confirmed tracks: a candidate that costs more than γ3 but fits
@@ -407,6 +424,7 @@ impl Default for ManagerConfig {
             speed_margin_m: 0.15,
             replace_after_s: 1.0,
             moved_m: 0.2,
+            unmoved: Unmoved::Alone,
             max_tracks: 16,
             parts: true,
         }

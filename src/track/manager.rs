@@ -22,9 +22,9 @@
 //!    cannot be. A confirmed track that has missed for `replace_after_s` while another confirmed
 //!    track is being seen is deleted.
 //! 6. **Report** the robot: the confirmed track with the most associated frames since it first moved
-//!    `moved_m` from where it started; before any has moved, the one with the lowest mean cost. A
-//!    robot that never moves cannot be told from a static look-alike by shape alone: until it moves,
-//!    the better-scoring of the two is reported.
+//!    `moved_m` from where it started. Before any has moved, the one confirmed track, or none when
+//!    there are several (`unmoved = "alone"`; with `"lowest_cost"`, the one with the lowest mean
+//!    cost): a robot that has not moved cannot be told from a static look-alike by shape alone.
 //!
 //! With several robots (`target.max_robots` = N > 1, [`TrackManager::with_max_robots`]) the
 //! confirmed tracks are ranked by the same rule and the first N are reported, each with its id
@@ -46,7 +46,7 @@ use super::contour::{Contour, ContourExtractor};
 use super::iekf::{IekfOptions, update_with_noise};
 use super::model::{Estimate, Model, predict};
 use super::tracker::{Facing, TrackOutput, TrackStatus, advance_clock};
-use crate::config::TrackerConfig;
+use crate::config::{TrackerConfig, Unmoved};
 use crate::geometry::FloorFrame;
 use crate::robot::RobotModel;
 
@@ -541,8 +541,8 @@ impl TrackManager {
 
     /// The reported robots, best first, at most `max_robots`: the confirmed tracks that have moved,
     /// most associated frames since they moved first, then those that have not, lowest mean cost
-    /// first. The first is the single-robot rule's robot: the confirmed track with the most
-    /// associated frames since it moved; before any has moved, the one with the lowest mean cost.
+    /// first — these only while they do not outnumber the places left (`unmoved = "alone"`). The
+    /// first is the single-robot rule's robot.
     fn pick_robots(&self) -> Vec<u64> {
         let mut confirmed: Vec<&ManagedTrack> = self
             .tracks
@@ -563,11 +563,17 @@ impl TrackManager {
                 })
                 .then_with(|| a.mean_cost.total_cmp(&b.mean_cost))
         });
-        confirmed
-            .iter()
-            .take(self.max_robots)
-            .map(|t| t.id)
-            .collect()
+        // Unmoved tracks fill the places the moved ones leave only when they do not outnumber
+        // them (with `unmoved = "alone"`): more, and shape alone cannot say which is a robot.
+        let moved = confirmed.iter().filter(|t| t.moved).count();
+        let free = self.max_robots.saturating_sub(moved);
+        let ambiguous = confirmed.len() - moved > free;
+        let take = if ambiguous && self.config.manager.unmoved == Unmoved::Alone {
+            moved
+        } else {
+            self.max_robots
+        };
+        confirmed.iter().take(take).map(|t| t.id).collect()
     }
 
     /// The output of reported track `id` (not the first) with its update `step` of this frame.
@@ -911,7 +917,9 @@ mod tests {
 
     #[test]
     fn a_static_look_alike_is_reported_until_the_robot_moves_and_then_never() {
-        let mut m = manager();
+        let mut config = TrackerConfig::default();
+        config.manager.unmoved = Unmoved::LowestCost;
+        let mut m = TrackManager::new(&config, &RobotModel::turtlebot4()).unwrap();
         let bin = ([1.5, 1.0], 0.1);
         let mut moved_at = None;
         for k in 0..40usize {
@@ -942,12 +950,62 @@ mod tests {
     }
 
     #[test]
+    fn beside_a_static_look_alike_nothing_is_reported_until_the_robot_moves() {
+        // The default (`unmoved = "alone"`): two unmoved confirmed tracks, one robot to report.
+        let mut m = manager();
+        let bin = ([1.5, 1.0], 0.1);
+        let mut first = None;
+        for k in 0..40usize {
+            let t = k as f64 * 0.1;
+            let robot = ([2.5, -1.0 + 0.2 * t], 0.4);
+            let out = m
+                .step(k, t, &Scene::at(&[bin, robot]).offers(), &floor())
+                .unwrap();
+            let Some(e) = out.track.estimate.as_ref() else {
+                assert!(out.reported_id.is_none() && out.reported.is_empty());
+                continue;
+            };
+            first.get_or_insert(k);
+            let p = e.position();
+            assert!(
+                (p.x - 2.5).abs() < 0.15 && (p.y - robot.0[1]).abs() < 0.15,
+                "frame {k}: {p}"
+            );
+        }
+        // Reported from the frame its track has moved 0.2 m (0.2 m/s, from frame 0).
+        let first = first.expect("the robot is reported once it moves");
+        assert!(
+            (10..=13).contains(&first),
+            "first reported in frame {first}"
+        );
+        // A bin alone is reported: it is the one confirmed track, and nothing says it is not the
+        // robot.
+        let mut m = manager();
+        let lone = Scene::at(&[bin]);
+        let out = (0..4)
+            .map(|k| m.step(k, k as f64 * 0.1, &lone.offers(), &floor()).unwrap())
+            .last()
+            .unwrap();
+        assert!(out.reported_id.is_some());
+    }
+
+    #[test]
     fn a_look_alike_that_never_moves_keeps_the_report_by_its_cost() {
-        // Neither object moves: the lower mean cost is the robot, whatever the order of the offers.
+        // Neither object moves: with `unmoved = "lowest_cost"` the lower mean cost is the robot,
+        // whatever the order of the offers; with the default, neither is reported.
+        let mut config = TrackerConfig::default();
+        config.manager.unmoved = Unmoved::LowestCost;
         for order in [[0, 1], [1, 0]] {
             let objects = [([1.5, 1.0], 0.5), ([2.5, -0.5], 0.2)];
             let scene = Scene::at(&[objects[order[0]], objects[order[1]]]);
-            let mut m = manager();
+            let mut alone = manager();
+            for k in 0..10 {
+                let out = alone
+                    .step(k, k as f64 * 0.1, &scene.offers(), &floor())
+                    .unwrap();
+                assert!(out.reported_id.is_none(), "frame {k}");
+            }
+            let mut m = TrackManager::new(&config, &RobotModel::turtlebot4()).unwrap();
             let mut out = None;
             for k in 0..10 {
                 out = Some(
