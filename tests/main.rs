@@ -21,6 +21,7 @@ mod multi_robot;
 mod peers;
 mod quality;
 mod robots;
+mod silhouette;
 mod sim;
 mod soak;
 mod soak_pipeline;

@@ -192,7 +192,7 @@ fn see_through(
     };
     let cell = fill_cell_rad(sensor, range_m);
     let margin = edge_tolerance_m(sensor, range_m);
-    match silhouette.fill(points, frame, up, cell, margin) {
+    match silhouette.fill_frame(points, frame, up, cell, margin) {
         Some(f) => (fill_excess(&f, view_fill), f.ratio()),
         None => (0.0, None),
     }
@@ -380,6 +380,7 @@ impl Detector {
     fn score(&mut self, clusters: usize, frame: &[[f32; 3]]) -> Vec<Candidate> {
         let mut scored: Vec<(Candidate, std::ops::Range<usize>)> = Vec::with_capacity(clusters);
         self.cluster_points.clear();
+        self.silhouette.new_frame();
         self.group_stacked(clusters);
         for g in 0..self.stacker.len() {
             let start = self.cluster_points.len();
