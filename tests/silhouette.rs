@@ -3,11 +3,8 @@
 //! bench's camera and Cube frames: the detector's candidates, and the same candidates with a gap cut
 //! through them so that rays pass through to the wall behind.
 
-#[path = "support/detect_scene.rs"]
-pub(crate) mod scene;
-
+use crate::detect::scene::{bench_camera_frame, bench_cube_frame};
 use nalgebra::Vector3;
-use scene::{bench_camera_frame, bench_cube_frame};
 use startrack::internals::detect::silhouette::Silhouette;
 use startrack::internals::detect::views::{edge_tolerance_m, fill_cell_rad};
 use startrack::{Config, Detector, Sensor};
