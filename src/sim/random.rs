@@ -22,7 +22,8 @@
 //!   least 10 cm from it, none on the path, none within 0.5 m of the sensor, none hiding the
 //!   robot's centre from the sensor along more than a tenth of the path.
 //!
-//! Not drawn yet: walking people, and several robots.
+//! A walking person (`sim::with_person`) and several robots (`sim::with_crossing_robots`) are drawn
+//! on top of a scene, each from its own stream, so the scene stays the one of its seed.
 
 use nalgebra::{Isometry3, Point3};
 use rand::{RngExt, SeedableRng};
@@ -142,6 +143,7 @@ pub fn random_scene(sensor: Sensor, seed: u64) -> Result<RandomScene, SimError> 
             lidar: lidar.clone(),
             scene: Scene { room, objects },
             other_robots: Vec::new(),
+            people: Vec::new(),
         };
         scenario.validate()?;
         let config = scene_config(&scenario, &robot);
@@ -258,7 +260,7 @@ impl View<'_> {
     /// A sensor-frame point inside the field of view: the D435i's image 16 px in from its edges
     /// (and right of the left imager's invalid band), the Cube 1's scan 2° in from its azimuth edges
     /// and 1° in from its elevation envelope.
-    fn in_view(&self, q: &Point3<f64>) -> bool {
+    pub(super) fn in_view(&self, q: &Point3<f64>) -> bool {
         match self.kind {
             Sensor::D435i => {
                 let m = self.stereo;
