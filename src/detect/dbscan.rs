@@ -103,7 +103,7 @@ fn sort_by_key_radix(
             *c = total;
             total += n;
         }
-        scratch.clear();
+        // Every slot is written below (the pass is a permutation): no need to clear it first.
         scratch.resize(pairs.len(), (0, 0));
         for &(k, v) in pairs.iter() {
             let slot = &mut counts[((k >> shift) & AXIS_MASK) as usize];
@@ -498,7 +498,8 @@ impl Dbscan {
             &mut self.order_scratch,
             &mut self.radix_counts,
         );
-        self.rank.clear();
+        // `rank`, `sorted`, the columns and `sorted_index` are permutations written in full
+        // below: resized, not cleared, so that a frame does not first zero them.
         self.rank.resize(cells, 0);
         self.keys.clear();
         self.start.clear();
@@ -512,13 +513,10 @@ impl Dbscan {
         }
         self.cursor.clear();
         self.cursor.extend_from_slice(&self.start[..cells]);
-        self.sorted.clear();
         self.sorted.resize(points.len(), [0.0; 3]);
         for column in [&mut self.sx, &mut self.sy, &mut self.sz] {
-            column.clear();
             column.resize(points.len(), 0.0);
         }
-        self.sorted_index.clear();
         self.sorted_index.resize(points.len(), 0);
         for (i, p) in points.iter().enumerate() {
             let r = self.rank[self.cell_of[i] as usize] as usize;

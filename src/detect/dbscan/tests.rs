@@ -242,7 +242,20 @@ fn buffers_are_reused_across_frames() {
         d.nbrs.capacity(),
         d.table.slots.capacity(),
     );
-    d.cluster(&small).unwrap();
+    // A frame after a larger one finds the buffers holding the larger frame's values: the result
+    // is still that of a fresh clusterer.
+    let surface = {
+        let mut s = random_cloud(4, 3, 300, 100);
+        s.truncate(700);
+        s
+    };
+    for cloud in [&small, &big, &surface, &small] {
+        let k = d.cluster(cloud).unwrap();
+        let mut fresh = Dbscan::new(0.03, 10).unwrap();
+        assert_eq!(fresh.cluster(cloud).unwrap(), k);
+        assert_eq!(fresh.labels(), d.labels());
+        assert_eq!(fresh.is_core(), d.is_core());
+    }
     d.cluster(&big).unwrap();
     assert_eq!(
         cap,
