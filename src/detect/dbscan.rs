@@ -437,8 +437,14 @@ impl Dbscan {
         for p in points {
             for i in 0..3 {
                 let v = f64::from(p[i]);
-                lo[i] = lo[i].min(v);
-                hi[i] = hi[i].max(v);
+                // Plain comparisons, not `f64::min`'s NaN handling: the same bounds (a NaN
+                // is left out either way, and fails the extent test below).
+                if v < lo[i] {
+                    lo[i] = v;
+                }
+                if v > hi[i] {
+                    hi[i] = v;
+                }
             }
         }
         let max_cells = (AXIS_MASK as i64 - 2 * PAD - 1) as f64;

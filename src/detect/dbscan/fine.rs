@@ -79,7 +79,7 @@ impl Dbscan {
             let (lo, hi) = &self.core_bounds[b];
             let gap2: f64 = (0..3)
                 .map(|k| {
-                    let g = (lo[k] - p[k]).max(p[k] - hi[k]).max(0.0);
+                    let g = positive_gap(lo[k] - p[k], p[k] - hi[k]);
                     g * g
                 })
                 .sum();
@@ -98,7 +98,7 @@ impl Dbscan {
         let ((alo, ahi), (blo, bhi)) = (&self.core_bounds[a], &self.core_bounds[b]);
         (0..3)
             .map(|i| {
-                let gap = (blo[i] - ahi[i]).max(alo[i] - bhi[i]).max(0.0);
+                let gap = positive_gap(blo[i] - ahi[i], alo[i] - bhi[i]);
                 gap * gap
             })
             .sum()
@@ -116,8 +116,12 @@ impl Dbscan {
                     if self.sorted_core[j] {
                         let p = self.point(j);
                         for i in 0..3 {
-                            lo[i] = lo[i].min(p[i]);
-                            hi[i] = hi[i].max(p[i]);
+                            if p[i] < lo[i] {
+                                lo[i] = p[i];
+                            }
+                            if p[i] > hi[i] {
+                                hi[i] = p[i];
+                            }
                         }
                     }
                 }
@@ -205,4 +209,12 @@ impl Dbscan {
         self.labels = labels;
         self.core = core;
     }
+}
+
+/// The larger of two gaps and zero, by plain comparisons (the points are finite, so no NaN arrives;
+/// only the sign of a zero can differ from `f64::max`, and the gap is squared).
+#[inline]
+fn positive_gap(a: f64, b: f64) -> f64 {
+    let g = if a > b { a } else { b };
+    if g > 0.0 { g } else { 0.0 }
 }
