@@ -7,7 +7,7 @@ use crate::detect::{DetectError, Detector, FrameDetection};
 use crate::geometry::FloorFrame;
 use crate::robot::RobotModel;
 use crate::runfiles::CandidateFate;
-use crate::track::{Contour, Offer, TrackError, TrackManager, TrackOutput};
+use crate::track::{Contour, Offer, TrackError, TrackManager, TrackOutput, TrackStage};
 
 /// A stage of [`Pipeline::step`], reported to the caller's [`StageClock`] as it ends.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -254,10 +254,16 @@ impl Pipeline {
             for (k, &i) in offered.iter().enumerate() {
                 output.associations[i] = managed.associations[k];
             }
-            // With a confirmed track the robot is its candidate. Before, the detector's choice
-            // stands only when it was the one whole candidate offered: with two, the lower cost alone
-            // cannot tell the robot from clutter, and the tracks will.
-            if managed.reported_id.is_some() || whole != 1 {
+            // With a confirmed track the robot is the reported track's candidate (none while the
+            // confirmed tracks cannot tell the robot from a look-alike: `unmoved = "alone"`).
+            // Before any is confirmed, the detector's choice stands only when it was the one whole
+            // candidate offered: with two, the lower cost alone cannot tell the robot from clutter,
+            // and the tracks will.
+            let confirmed = manager
+                .tracks()
+                .iter()
+                .any(|t| t.stage == TrackStage::Confirmed);
+            if managed.reported_id.is_some() || confirmed || whole != 1 {
                 output.robot = managed.reported_offer.map(|k| offered[k]);
             }
             output.contour = managed.contour;

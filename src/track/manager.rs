@@ -569,7 +569,7 @@ impl TrackManager {
         let free = self.max_robots.saturating_sub(moved);
         let ambiguous = confirmed.len() - moved > free;
         let take = if ambiguous && self.config.manager.unmoved == Unmoved::Alone {
-            moved
+            moved.min(self.max_robots)
         } else {
             self.max_robots
         };
@@ -987,6 +987,26 @@ mod tests {
             .last()
             .unwrap();
         assert!(out.reported_id.is_some());
+    }
+
+    #[test]
+    fn one_robot_is_reported_however_many_tracks_have_moved() {
+        // Two moving objects and a static bin, one robot to report: the moved track with the most
+        // associated frames since it moved, and no other.
+        let mut m = manager();
+        for k in 0..30usize {
+            let t = k as f64 * 0.1;
+            let scene = Scene::at(&[
+                ([1.5, 1.0], 0.1),
+                ([2.5, -1.0 + 0.2 * t], 0.4),
+                ([3.5, 1.0 - 0.2 * t], 0.3),
+            ]);
+            let out = m.step(k, t, &scene.offers(), &floor()).unwrap();
+            assert!(out.reported.len() <= 1, "frame {k}: {:?}", out.reported);
+            if k >= 15 {
+                assert!(out.reported_id.is_some(), "frame {k}");
+            }
+        }
     }
 
     #[test]
