@@ -263,7 +263,7 @@ impl Pipeline {
                 .tracks()
                 .iter()
                 .any(|t| t.stage == TrackStage::Confirmed);
-            if managed.reported_id.is_some() || confirmed || whole != 1 {
+            if confirmed || whole != 1 {
                 output.robot = managed.reported_offer.map(|k| offered[k]);
             }
             output.contour = managed.contour;

@@ -30,20 +30,5 @@ pub struct PersonRow {
 
 /// Writes `person.csv` (a header row, then the rows).
 pub fn write_people(path: &Path, rows: &[PersonRow]) -> Result<(), WriteError> {
-    let error = |e: csv::Error| WriteError {
-        path: path.to_path_buf(),
-        source: std::io::Error::other(e),
-    };
-    let mut w = csv::WriterBuilder::new()
-        .has_headers(false)
-        .from_path(path)
-        .map_err(error)?;
-    w.write_record(PERSON_COLUMNS).map_err(error)?;
-    for r in rows {
-        w.serialize(r).map_err(error)?;
-    }
-    w.flush().map_err(|source| WriteError {
-        path: path.to_path_buf(),
-        source,
-    })
+    super::table::write_rows(path, &PERSON_COLUMNS, rows)
 }

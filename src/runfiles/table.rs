@@ -6,7 +6,34 @@
 use std::io::Read;
 use std::path::{Path, PathBuf};
 
-use super::FileError;
+use serde::Serialize;
+
+use super::{FileError, WriteError};
+
+/// Writes a CSV file at `path`: the header row `columns`, then one row per element of `rows`
+/// (serialised by field, in the order `columns` names them).
+pub(super) fn write_rows<T: Serialize>(
+    path: &Path,
+    columns: &[&str],
+    rows: &[T],
+) -> Result<(), WriteError> {
+    let error = |e: csv::Error| WriteError {
+        path: path.to_path_buf(),
+        source: std::io::Error::other(e),
+    };
+    let mut w = csv::WriterBuilder::new()
+        .has_headers(false)
+        .from_path(path)
+        .map_err(error)?;
+    w.write_record(columns).map_err(error)?;
+    for r in rows {
+        w.serialize(r).map_err(error)?;
+    }
+    w.flush().map_err(|source| WriteError {
+        path: path.to_path_buf(),
+        source,
+    })
+}
 
 pub(super) fn open(path: &Path) -> Result<std::fs::File, FileError> {
     std::fs::File::open(path).map_err(|source| FileError::Io {

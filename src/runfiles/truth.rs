@@ -47,22 +47,7 @@ pub struct TruthRow {
 
 /// Writes `truth.csv` (a header row, then one row per frame).
 pub fn write_truth(path: &Path, rows: &[TruthRow]) -> Result<(), WriteError> {
-    let error = |e: csv::Error| WriteError {
-        path: path.to_path_buf(),
-        source: std::io::Error::other(e),
-    };
-    let mut w = csv::WriterBuilder::new()
-        .has_headers(false)
-        .from_path(path)
-        .map_err(error)?;
-    w.write_record(TRUTH_COLUMNS).map_err(error)?;
-    for r in rows {
-        w.serialize(r).map_err(error)?;
-    }
-    w.flush().map_err(|source| WriteError {
-        path: path.to_path_buf(),
-        source,
-    })
+    super::table::write_rows(path, &TRUTH_COLUMNS, rows)
 }
 
 /// Reads `truth.csv`.

@@ -747,7 +747,11 @@ mod tests {
     }
 
     fn manager() -> TrackManager {
-        TrackManager::new(&TrackerConfig::default(), &RobotModel::turtlebot4()).unwrap()
+        manager_with(&TrackerConfig::default())
+    }
+
+    fn manager_with(config: &TrackerConfig) -> TrackManager {
+        TrackManager::new(config, &RobotModel::turtlebot4()).unwrap()
     }
 
     /// Offers of `scene` with the `parts` (by index) marked as parts of the robot.
@@ -804,7 +808,7 @@ mod tests {
         // With `parts` off, a part reaches no track.
         let mut config = TrackerConfig::default();
         config.manager.parts = false;
-        let mut m = TrackManager::new(&config, &RobotModel::turtlebot4()).unwrap();
+        let mut m = manager_with(&config);
         for k in 0..4 {
             m.step(k, k as f64 * 0.1, &whole.offers(), &floor())
                 .unwrap();
@@ -919,7 +923,7 @@ mod tests {
     fn a_static_look_alike_is_reported_until_the_robot_moves_and_then_never() {
         let mut config = TrackerConfig::default();
         config.manager.unmoved = Unmoved::LowestCost;
-        let mut m = TrackManager::new(&config, &RobotModel::turtlebot4()).unwrap();
+        let mut m = manager_with(&config);
         let bin = ([1.5, 1.0], 0.1);
         let mut moved_at = None;
         for k in 0..40usize {
@@ -1025,7 +1029,7 @@ mod tests {
                     .unwrap();
                 assert!(out.reported_id.is_none(), "frame {k}");
             }
-            let mut m = TrackManager::new(&config, &RobotModel::turtlebot4()).unwrap();
+            let mut m = manager_with(&config);
             let mut out = None;
             for k in 0..10 {
                 out = Some(
