@@ -464,7 +464,7 @@ fn missed_frame(
     }
     let describe = |c: &Candidate| {
         format!(
-            "[{} pts {:.2}x{:.2}x{:.2} J {:.2} fill {} d {:.2} at ({:.2},{:.2},{:.2})]",
+            "[{} pts {:.2}x{:.2}x{:.2} J {:.2} fill {} d {:.2} at ({:.2},{:.2},{:.2}){}{}]",
             c.points,
             c.obb.edges_m[0],
             c.obb.edges_m[1],
@@ -474,7 +474,9 @@ fn missed_frame(
             dist(c),
             c.center_floor.x,
             c.center_floor.y,
-            c.center_floor.z
+            c.center_floor.z,
+            if c.cut { " CUT" } else { "" },
+            if c.part { " part" } else { "" }
         )
     };
     let near: Vec<String> = out

@@ -150,6 +150,11 @@ const ACCEPTED: &[(&str, &str, &str)] = &[
         "zero",
         "0: any confirmed track may be the robot",
     ),
+    (
+        "tracker.manager.start_moved_m",
+        "zero",
+        "0: no start rule, a track must move `moved_m` to be told from a look-alike",
+    ),
 ];
 
 fn perturbations(value: &toml::Value) -> Vec<Perturbation> {

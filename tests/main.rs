@@ -2,6 +2,7 @@
 //! instead of one per file, which is what dominates building the tests on two cores. Run one area
 //! with `cargo test --release --test integration quality::`.
 
+mod bank;
 mod cli;
 mod config_table;
 mod detect;

@@ -401,6 +401,11 @@ pub struct ManagerConfig {
     /// A track has moved once its centre has been this far from where it started, in metres; the
     /// reported robot is the confirmed track with the most associated frames since it moved.
     pub moved_m: f64,
+    /// Before any track of the run has moved `moved_m`, a confirmed track whose centre is this far
+    /// from where it started, by more than the 99.9 % χ² gate of its start and current position
+    /// covariances, is *starting to move*; when it is the only robot-like object in view doing so,
+    /// it is reported (`docs/tracker.md`, "Track management", step 6), in metres. 0 turns it off.
+    pub start_moved_m: f64,
     /// Which unmoved tracks are reported: `alone` (the default) or `lowest_cost`.
     pub unmoved: Unmoved,
     /// At most this many tracks at once (tentative ones included); further candidates start none.
@@ -424,6 +429,7 @@ impl Default for ManagerConfig {
             speed_margin_m: 0.15,
             replace_after_s: 1.0,
             moved_m: 0.2,
+            start_moved_m: 0.05,
             unmoved: Unmoved::Alone,
             max_tracks: 16,
             parts: true,
@@ -576,6 +582,7 @@ impl TrackerConfig {
         non_negative("manager.speed_margin_m", m.speed_margin_m)?;
         non_negative("manager.replace_after_s", m.replace_after_s)?;
         non_negative("manager.moved_m", m.moved_m)?;
+        non_negative("manager.start_moved_m", m.start_moved_m)?;
         if m.max_tracks == 0 {
             return Err(invalid("tracker.manager.max_tracks", "must be at least 1"));
         }

@@ -335,6 +335,46 @@ pub fn update_with_noise(
     })
 }
 
+/// The Kalman update of the centre alone by a measured centre `z` with isotropic std `sigma_m`
+/// (H selects (c_x, c_y), R = σ² I): for a detection that is the track's but has no contour point
+/// in the height band (`docs/tracker.md`, "Track management", step 4). Joseph form, so P stays
+/// symmetric positive semi-definite.
+pub fn update_centre(
+    prior: &Estimate,
+    z: &Vector2<f64>,
+    sigma_m: f64,
+) -> Result<Estimate, TrackError> {
+    let p = &prior.p;
+    let n = p.nrows();
+    let s = prior.pos_cov() + Matrix2::identity() * sigma_m.powi(2);
+    let s_inv = s.try_inverse().ok_or(TrackError::NotPositiveDefinite {
+        what: "centre innovation covariance",
+    })?;
+    // K = P Hᵀ S⁻¹: P's first two columns times S⁻¹.
+    let k = p.columns(CX, 2) * s_inv;
+    let innovation = z - prior.position();
+    let mut x = prior.x.clone();
+    x += &k * innovation;
+    x[PSI] = wrap_angle(x[PSI]);
+    let mut i_kh = DMatrix::<f64>::identity(n, n);
+    for r in 0..n {
+        i_kh[(r, CX)] -= k[(r, 0)];
+        i_kh[(r, CY)] -= k[(r, 1)];
+    }
+    let mut p_new = &i_kh * p * i_kh.transpose() + &k * k.transpose() * sigma_m.powi(2);
+    symmetrize(&mut p_new);
+    let estimate = Estimate {
+        stamp_s: prior.stamp_s,
+        x,
+        p: p_new,
+    };
+    if estimate.is_finite() {
+        Ok(estimate)
+    } else {
+        Err(TrackError::NonFinite { what: "estimate" })
+    }
+}
+
 /// A⁻¹ = L⁻ᵀ L⁻¹ from the Cholesky factor A = L Lᵀ, in n³/3 multiply-adds (nalgebra's
 /// `Cholesky::inverse` solves against the identity, several times slower at n = 16).
 fn spd_inverse(chol: nalgebra::Cholesky<f64, nalgebra::Dyn>) -> DMatrix<f64> {
@@ -388,5 +428,36 @@ mod tests {
             assert!((&got - &want).amax() < 1e-9 * want.amax(), "{n}");
             assert!((&got * &a - DMatrix::identity(n, n)).amax() < 1e-9);
         }
+    }
+
+    #[test]
+    fn the_centre_update_is_the_textbook_kalman_update() {
+        let n = 8;
+        let b = DMatrix::from_fn(n, n, |i, j| ((i * 7 + j * 3 + 2) as f64).cos() * 0.1);
+        let p = &b * b.transpose() + DMatrix::identity(n, n) * 0.01;
+        let x = DVector::from_fn(n, |i, _| 0.1 * i as f64);
+        let prior = Estimate {
+            stamp_s: 1.0,
+            x: x.clone(),
+            p: p.clone(),
+        };
+        let z = Vector2::new(0.3, -0.2);
+        let sigma = 0.1;
+        let got = update_centre(&prior, &z, sigma).unwrap();
+        // Dense: H = [I₂ 0], K = P Hᵀ (H P Hᵀ + R)⁻¹, P⁺ = (I − K H) P.
+        let mut h = DMatrix::zeros(2, n);
+        h[(0, CX)] = 1.0;
+        h[(1, CY)] = 1.0;
+        let s = &h * &p * h.transpose() + DMatrix::identity(2, 2) * sigma * sigma;
+        let k = &p * h.transpose() * s.try_inverse().unwrap();
+        let zd = DVector::from_column_slice(&[z.x, z.y]);
+        let mut want_x = &x + &k * (zd - &h * &x);
+        want_x[PSI] = wrap_angle(want_x[PSI]);
+        let want_p = (DMatrix::identity(n, n) - &k * &h) * &p;
+        assert!((&got.x - &want_x).amax() < 1e-12);
+        assert!((&got.p - &want_p).amax() < 1e-12);
+        // The centre moves towards z and its variance shrinks.
+        assert!((got.position() - z).norm() < (prior.position() - z).norm());
+        assert!(got.pos_cov().trace() < prior.pos_cov().trace());
     }
 }

@@ -15,26 +15,29 @@
 //! 4. **Update** each associated track with its candidate's contour. The contour gate drops points,
 //!    never a detection association accepted: when most of its contour points fail the gate the
 //!    track is wrong, and it is re-initialised on the candidate. A track whose speed passes 1.5 ×
-//!    `max_speed_mps` is re-initialised too.
-//! 5. **Initiate** a tentative track on each candidate left over outside every track's gate (inside
-//!    one it is a fragment or a double of what that track follows); it is **confirmed** once
-//!    `confirm_hits` of its last `confirm_frames` frames had a candidate, and dies unreported if it
-//!    cannot be. A confirmed track that has missed for `replace_after_s` while another confirmed
-//!    track is being seen is deleted.
+//!    `max_speed_mps` is re-initialised too. A candidate with no contour point in the height band
+//!    updates the centre alone, by its box centre ([`update_centre`]).
+//! 5. **Initiate** a tentative track on each candidate left over outside every track's gate, or in
+//!    one but farther from its centre than two robots can stand (twice the footprint radius,
+//!    `robot::RobotModel::footprint_radius_m`): nearer, it is a fragment or a double of what that
+//!    track follows; farther, another object. It is **confirmed** once `confirm_hits` of its last
+//!    `confirm_frames` frames had a candidate, and dies unreported if it cannot be. A confirmed
+//!    track that has missed for `replace_after_s` while another confirmed track is being seen is
+//!    deleted.
 //! 6. **Report** the robot: the confirmed track with the most associated frames since it first moved
-//!    `moved_m` from where it started. Before any has moved, the one confirmed track, or none when
-//!    there are several (`unmoved = "alone"`; with `"lowest_cost"`, the one with the lowest mean
-//!    cost): a robot that has not moved cannot be told from a static look-alike by shape alone.
+//!    `moved_m` from where it started. Before any has moved, the one confirmed track when nothing
+//!    else robot-like is in view (no other unmoved confirmed track, no tentative track seen this
+//!    frame, no whole candidate that no track explains), else none (`unmoved = "alone"`; with
+//!    `"lowest_cost"`, the confirmed one with the lowest mean cost): a robot that has not moved
+//!    cannot be told from a static look-alike by shape alone. Until a track of the run has moved,
+//!    one whose centre has shifted `start_moved_m` and beyond its covariances is starting to move,
+//!    and is reported when its rivals are all confirmed tracks that are not.
 //!
 //! With several robots (`target.max_robots` = N > 1, [`TrackManager::with_max_robots`]) the
 //! confirmed tracks are ranked by the same rule and the first N are reported, each with its id
-//! ([`ManagerOutput::reported`]); the first is the one a single-robot run would report. Two rules
-//! of the single-robot manager are generalised so that one robot cannot end another's track: a
-//! confirmed track unseen for `replace_after_s` is deleted only while N other confirmed tracks are
-//! being seen (N = 1: "another"), and a candidate inside a track's gate is a fragment or double of
-//! that track only when its centre is nearer the track's than two robots can stand (twice the
-//! footprint radius, `robot::RobotModel::footprint_radius_m`: closer, their bodies would overlap);
-//! with N = 1 every candidate in the gate is one, as before.
+//! ([`ManagerOutput::reported`]); the first is the one a single-robot run would report. A confirmed
+//! track unseen for `replace_after_s` is deleted only while N other confirmed tracks are being seen
+//! (N = 1: "another"), so that one robot cannot end another's track.
 //!
 //! Track ids count up from 1 and are never reused.
 
@@ -43,7 +46,7 @@ use nalgebra::{Matrix2, Vector2};
 use super::TrackError;
 use super::assign::Assigner;
 use super::contour::{Contour, ContourExtractor};
-use super::iekf::{IekfOptions, update_with_noise};
+use super::iekf::{IekfOptions, update_centre, update_with_noise};
 use super::model::{Estimate, Model, predict};
 use super::tracker::{Facing, TrackOutput, TrackStatus, advance_clock};
 use crate::config::{TrackerConfig, Unmoved};
@@ -96,6 +99,9 @@ pub struct ManagedTrack {
     pub hits_since_moved: usize,
     /// Has moved `moved_m` from where it started.
     pub moved: bool,
+    /// Before anything in the run has moved: its centre has left where it started by
+    /// `start_moved_m` and by more than its covariances explain.
+    pub starting: bool,
     /// The mean cost J of its associated candidates.
     pub mean_cost: f64,
     /// Bit k: associated k frames ago (bit 0: this frame).
@@ -103,6 +109,8 @@ pub struct ManagedTrack {
     /// Associated frames whose candidate was the whole robot (not a part): the mean cost's count.
     whole_hits: usize,
     start_m: Vector2<f64>,
+    /// The position covariance where it started.
+    start_cov: Matrix2<f64>,
     last_hit_s: f64,
     last_hit_m: Vector2<f64>,
     cost_sum: f64,
@@ -152,6 +160,9 @@ pub struct TrackManager {
     max_robots: usize,
     /// Two robots' centres are never closer than this (twice the footprint radius).
     min_separation_m: f64,
+    /// A track of this run has moved `moved_m`: the start phase, where a static object's view
+    /// changes only by noise, is over.
+    anything_moved: bool,
     assigner: Assigner,
     costs: Vec<Option<f64>>,
     assigned: Vec<Option<usize>>,
@@ -184,6 +195,7 @@ impl TrackManager {
             reported: Vec::new(),
             max_robots: 1,
             min_separation_m: 2.0 * robot.footprint_radius_m(),
+            anything_moved: false,
             assigner: Assigner::default(),
             costs: Vec::new(),
             assigned: Vec::new(),
@@ -253,11 +265,19 @@ impl TrackManager {
                 }
             }
         }
+        // Whole candidates no track explains (outside every gate, and none could start on them:
+        // no contour point in the height band, or no room for a track) may be the robot too.
+        let unexplained = offers
+            .iter()
+            .zip(&associations)
+            .filter(|(o, a)| a.is_none() && !o.part && !self.in_a_gate(o))
+            .count();
         self.confirm_and_delete(stamp_s);
         for t in &mut self.tracks {
             t.facing.observe(&t.estimate, &self.config);
         }
-        let robots = self.pick_robots();
+        self.anything_moved |= self.tracks.iter().any(|t| t.moved);
+        let robots = self.pick_robots(unexplained);
         let robot = robots.first().copied();
         let mut step = take_step(&mut steps, robot);
         if robot.is_some() && robot == self.reported.first().copied() {
@@ -341,16 +361,16 @@ impl TrackManager {
         );
     }
 
-    /// Does `offer` lie in the gate of a live track (a fragment or a double of what it tracks)?
-    /// With several robots, only when it is also nearer that track than two robots can stand.
+    /// Does `offer` lie in the gate of a live track, nearer its centre than two robots can stand
+    /// (a fragment or a double of what it tracks; farther, it is another object)?
     fn in_a_gate(&self, offer: &Offer) -> bool {
         let m = &self.config.manager;
         let z = Vector2::new(offer.centre_m[0], offer.centre_m[1]);
         self.tracks.iter().any(|t| {
             let s = t.estimate.pos_cov() + Matrix2::identity() * m.centre_std_m.powi(2);
             let e = z - t.estimate.position();
-            let another_robot_fits = self.max_robots > 1 && e.norm() >= self.min_separation_m;
-            !another_robot_fits
+            let another_object_fits = e.norm() >= self.min_separation_m;
+            !another_object_fits
                 && s.try_inverse()
                     .is_some_and(|si| (e.transpose() * si * e)[(0, 0)] <= m.gate_chi2)
         })
@@ -410,14 +430,29 @@ impl TrackManager {
                 restarted
             }
         };
+        // Without a usable contour (no point in the height band: its lower part hidden) the
+        // candidate is still the track's detection, and its box centre updates the centre with the
+        // gate's centre std; a coasting track would drift on its velocity (a robot that stops).
+        let estimate = estimate.or_else(|| {
+            let z = Vector2::new(offer.centre_m[0], offer.centre_m[1]);
+            update_centre(
+                &self.tracks[i].estimate,
+                &z,
+                self.config.manager.centre_std_m,
+            )
+            .ok()
+        });
         let t = &mut self.tracks[i];
-        // Without a usable contour (no point in the height band) the candidate is still the
-        // track's detection: seen, but the estimate stays the prediction.
         if let Some(e) = estimate {
             t.estimate = e;
             t.updated = true;
         }
-        t.record_hit(offer, stamp_s, self.config.manager.moved_m);
+        t.record_hit(
+            offer,
+            stamp_s,
+            self.config.manager.moved_m,
+            self.config.manager.start_moved_m,
+        );
         step
     }
 
@@ -473,6 +508,7 @@ impl TrackManager {
         let id = self.next_id;
         self.next_id += 1;
         let start_m = estimate.position();
+        let start_cov = estimate.pos_cov();
         let mut t = ManagedTrack {
             id,
             estimate,
@@ -483,16 +519,23 @@ impl TrackManager {
             hits: 0,
             hits_since_moved: 0,
             moved: false,
+            starting: false,
             mean_cost: 0.0,
             recent: 0,
             whole_hits: 0,
             start_m,
+            start_cov,
             last_hit_s: stamp_s,
             last_hit_m: start_m,
             cost_sum: 0.0,
             facing: Facing::default(),
         };
-        t.record_hit(offer, stamp_s, self.config.manager.moved_m);
+        t.record_hit(
+            offer,
+            stamp_s,
+            self.config.manager.moved_m,
+            self.config.manager.start_moved_m,
+        );
         self.tracks.push(t);
         Some(id)
     }
@@ -543,7 +586,7 @@ impl TrackManager {
     /// most associated frames since they moved first, then those that have not, lowest mean cost
     /// first — these only while they do not outnumber the places left (`unmoved = "alone"`). The
     /// first is the single-robot rule's robot.
-    fn pick_robots(&self) -> Vec<u64> {
+    fn pick_robots(&self, unexplained: usize) -> Vec<u64> {
         let mut confirmed: Vec<&ManagedTrack> = self
             .tracks
             .iter()
@@ -567,13 +610,36 @@ impl TrackManager {
         // them (with `unmoved = "alone"`): more, and shape alone cannot say which is a robot.
         let moved = confirmed.iter().filter(|t| t.moved).count();
         let free = self.max_robots.saturating_sub(moved);
-        let ambiguous = confirmed.len() - moved > free;
-        let take = if ambiguous && self.config.manager.unmoved == Unmoved::Alone {
-            moved.min(self.max_robots)
-        } else {
-            self.max_robots
-        };
-        confirmed.iter().take(take).map(|t| t.id).collect()
+        // The rivals for the free places: the unmoved confirmed tracks, the tentative tracks seen
+        // this frame and the whole candidates no track explains.
+        let tentative = self
+            .tracks
+            .iter()
+            .filter(|t| t.stage == TrackStage::Tentative && t.associated)
+            .count();
+        let ambiguous = confirmed.len() - moved + tentative + unexplained > free;
+        if !(ambiguous && self.config.manager.unmoved == Unmoved::Alone) {
+            return confirmed
+                .iter()
+                .take(self.max_robots)
+                .map(|t| t.id)
+                .collect();
+        }
+        // Before anything has moved, the unmoved tracks starting to move fill the free places when
+        // every rival is a confirmed track and they do not outnumber the places.
+        let starting = confirmed.iter().filter(|t| !t.moved && t.starting).count();
+        if !self.anything_moved && tentative + unexplained == 0 && (1..=free).contains(&starting) {
+            return confirmed
+                .iter()
+                .filter(|t| t.moved || t.starting)
+                .map(|t| t.id)
+                .collect();
+        }
+        confirmed
+            .iter()
+            .take(moved.min(self.max_robots))
+            .map(|t| t.id)
+            .collect()
     }
 
     /// The output of reported track `id` (not the first) with its update `step` of this frame.
@@ -665,6 +731,9 @@ impl TrackManager {
     }
 }
 
+/// χ²₂ at 99.9 %: a shift of the centre this far in its own covariance's metric is not noise.
+const START_MOVED_CHI2: f64 = 13.82;
+
 /// Takes the update of track `id` out of this frame's `steps` (a default step when it had none).
 fn take_step(steps: &mut Vec<(u64, Step)>, id: Option<u64>) -> Step {
     match steps.iter().position(|(i, _)| Some(*i) == id) {
@@ -675,7 +744,7 @@ fn take_step(steps: &mut Vec<(u64, Step)>, id: Option<u64>) -> Step {
 
 impl ManagedTrack {
     /// Records an association with `offer` at `stamp_s`.
-    fn record_hit(&mut self, offer: &Offer, stamp_s: f64, moved_m: f64) {
+    fn record_hit(&mut self, offer: &Offer, stamp_s: f64, moved_m: f64, start_moved_m: f64) {
         self.associated = true;
         self.recent |= 1;
         self.hits += 1;
@@ -686,8 +755,15 @@ impl ManagedTrack {
         }
         self.last_hit_s = stamp_s;
         self.last_hit_m = self.estimate.position();
-        if !self.moved && (self.last_hit_m - self.start_m).norm() >= moved_m {
+        let shift = self.last_hit_m - self.start_m;
+        if !self.moved && shift.norm() >= moved_m {
             self.moved = true;
+        }
+        if !self.moved && start_moved_m > 0.0 && shift.norm() >= start_moved_m {
+            let s = self.start_cov + self.estimate.pos_cov();
+            self.starting |= s
+                .try_inverse()
+                .is_some_and(|si| (shift.transpose() * si * shift)[(0, 0)] >= START_MOVED_CHI2);
         }
         if self.moved {
             self.hits_since_moved += 1;
@@ -761,6 +837,83 @@ mod tests {
             offers[k].part = true;
         }
         offers
+    }
+
+    /// The points of `robot_points` lifted 0.3 m: above the TurtleBot 4's outermost band, as when
+    /// something low hides the robot's lower part.
+    fn top_points(x: f64, y: f64) -> Vec<[f32; 3]> {
+        robot_points(x, y)
+            .into_iter()
+            .map(|p| [p[0], p[1], p[2] + 0.3])
+            .collect()
+    }
+
+    #[test]
+    fn a_detection_without_a_contour_updates_the_centre() {
+        // A confirmed track driving +x at 0.2 m/s; then the robot stops and only its top is seen.
+        let mut m = manager();
+        for k in 0..10 {
+            let one = Scene::at(&[([2.0 + 0.02 * k as f64, 0.0], 0.2)]);
+            m.step(k, k as f64 * 0.1, &one.offers(), &floor()).unwrap();
+        }
+        let stop = [2.18, 0.0];
+        let points = top_points(stop[0], stop[1]);
+        for k in 10..30 {
+            let offer = Offer {
+                centre_m: stop,
+                cost: 0.2,
+                points: &points,
+                part: false,
+            };
+            let out = m.step(k, k as f64 * 0.1, &[offer], &floor()).unwrap();
+            assert_eq!(out.associations, [Some(1)], "frame {k}");
+        }
+        // Coasting on its velocity it would be 0.4 m on by now; the centre updates hold it near
+        // where the robot stopped (within the box centre's std, `centre_std_m` = 0.1 m).
+        let t = &m.tracks()[0];
+        assert!(t.updated);
+        let e = (t.estimate.position() - Vector2::new(stop[0], stop[1])).norm();
+        assert!(e < 0.05, "{e} m from where it stopped");
+        assert!(
+            t.estimate.velocity().norm() < 0.05,
+            "{}",
+            t.estimate.velocity()
+        );
+    }
+
+    #[test]
+    fn an_unmoved_track_is_not_reported_beside_a_tentative_one_or_an_unexplained_candidate() {
+        let mut m = manager();
+        let one = Scene::at(&[([2.0, 0.0], 0.2)]);
+        for k in 0..4 {
+            m.step(k, k as f64 * 0.1, &one.offers(), &floor()).unwrap();
+        }
+        assert_eq!(
+            m.step(4, 0.4, &one.offers(), &floor()).unwrap().reported_id,
+            Some(1)
+        );
+        // A second look-alike appears 1 m away: its track is tentative, and the two cannot be told
+        // apart before either moves.
+        let two = Scene::at(&[([2.0, 0.0], 0.2), ([2.0, 1.0], 0.2)]);
+        let out = m.step(5, 0.5, &two.offers(), &floor()).unwrap();
+        assert_eq!(out.associations, [Some(1), Some(2)]);
+        assert_eq!(out.reported_id, None);
+        // A whole candidate no track can start on (no contour point in the band) is a rival too.
+        let mut m = manager();
+        for k in 0..5 {
+            m.step(k, k as f64 * 0.1, &one.offers(), &floor()).unwrap();
+        }
+        let top = top_points(2.0, 1.0);
+        let mut offers = one.offers();
+        offers.push(Offer {
+            centre_m: [2.0, 1.0],
+            cost: 0.2,
+            points: &top,
+            part: false,
+        });
+        let out = m.step(5, 0.5, &offers, &floor()).unwrap();
+        assert_eq!(out.associations, [Some(1), None]);
+        assert_eq!(out.reported_id, None);
     }
 
     #[test]
@@ -870,11 +1023,12 @@ mod tests {
             assert_eq!(out.track.status.has_track(), confirmed, "frame {k}");
         }
         assert_eq!(m.tracks()[0].stage, TrackStage::Confirmed);
-        // A one-frame flash of clutter far away starts a tentative track that dies within N.
+        // A one-frame flash of clutter far away starts a tentative track that dies within N. In
+        // its frame the unmoved track is not reported: two robot-like objects are in view.
         let flash = Scene::at(&[([2.0, 0.0], 0.2), ([3.5, 1.5], 0.3)]);
         let out = m.step(3, 0.3, &flash.offers(), &floor()).unwrap();
         assert_eq!(out.associations, [Some(1), Some(2)]);
-        assert_eq!(out.reported_id, Some(1));
+        assert_eq!(out.reported_id, None);
         for k in 4..8 {
             m.step(k, k as f64 * 0.1, &robot.offers(), &floor())
                 .unwrap();
@@ -898,8 +1052,12 @@ mod tests {
         let jumped = Scene::at(&[([2.0, 0.4], 0.2)]);
         let out = m.step(4, 0.4, &jumped.offers(), &floor()).unwrap();
         assert_ne!(out.associations[0], Some(1));
-        assert_eq!(out.track.status, TrackStatus::Coasting);
-        let v = out.track.estimate.unwrap().velocity();
+        // Track 1 coasts; the jumped candidate is another object (farther than two robots can
+        // stand), so it starts its own track, and neither is reported before one moves.
+        let t = m.tracks().iter().find(|t| t.id == 1).unwrap();
+        assert!(!t.associated && !t.updated);
+        assert_eq!(out.reported_id, None);
+        let v = t.estimate.velocity();
         assert!(v.norm() < 0.1, "{v}");
     }
 
@@ -956,32 +1114,41 @@ mod tests {
     #[test]
     fn beside_a_static_look_alike_nothing_is_reported_until_the_robot_moves() {
         // The default (`unmoved = "alone"`): two unmoved confirmed tracks, one robot to report.
-        let mut m = manager();
-        let bin = ([1.5, 1.0], 0.1);
-        let mut first = None;
-        for k in 0..40usize {
-            let t = k as f64 * 0.1;
-            let robot = ([2.5, -1.0 + 0.2 * t], 0.4);
-            let out = m
-                .step(k, t, &Scene::at(&[bin, robot]).offers(), &floor())
-                .unwrap();
-            let Some(e) = out.track.estimate.as_ref() else {
-                assert!(out.reported_id.is_none() && out.reported.is_empty());
-                continue;
-            };
-            first.get_or_insert(k);
-            let p = e.position();
+        // Nothing has moved before, so the robot is reported once it starts to move: 0.05 m from
+        // where it started and beyond its covariances (0.2 m/s, from frame 0; here the start
+        // covariance keeps it until 0.16 m), before it has moved 0.2 m; without the start rule,
+        // once it has.
+        for (start_moved_m, reported_from) in [(0.05, 3..=9), (0.0, 10..=13)] {
+            let mut config = TrackerConfig::default();
+            config.manager.start_moved_m = start_moved_m;
+            let mut m = manager_with(&config);
+            let bin = ([1.5, 1.0], 0.1);
+            let mut first = None;
+            for k in 0..40usize {
+                let t = k as f64 * 0.1;
+                let robot = ([2.5, -1.0 + 0.2 * t], 0.4);
+                let out = m
+                    .step(k, t, &Scene::at(&[bin, robot]).offers(), &floor())
+                    .unwrap();
+                let Some(e) = out.track.estimate.as_ref() else {
+                    assert!(out.reported_id.is_none() && out.reported.is_empty());
+                    assert!(first.is_none(), "frame {k}: the robot was reported before");
+                    continue;
+                };
+                first.get_or_insert(k);
+                let p = e.position();
+                assert!(
+                    (p.x - 2.5).abs() < 0.15 && (p.y - robot.0[1]).abs() < 0.15,
+                    "frame {k}: {p}"
+                );
+            }
+            let first = first.expect("the robot is reported once it moves");
             assert!(
-                (p.x - 2.5).abs() < 0.15 && (p.y - robot.0[1]).abs() < 0.15,
-                "frame {k}: {p}"
+                reported_from.contains(&first),
+                "start_moved_m {start_moved_m}: first reported in frame {first}"
             );
         }
-        // Reported from the frame its track has moved 0.2 m (0.2 m/s, from frame 0).
-        let first = first.expect("the robot is reported once it moves");
-        assert!(
-            (10..=13).contains(&first),
-            "first reported in frame {first}"
-        );
+        let bin = ([1.5, 1.0], 0.1);
         // A bin alone is reported: it is the one confirmed track, and nothing says it is not the
         // robot.
         let mut m = manager();
@@ -991,6 +1158,43 @@ mod tests {
             .last()
             .unwrap();
         assert!(out.reported_id.is_some());
+    }
+
+    #[test]
+    fn the_start_rule_ends_once_a_track_has_moved() {
+        // A robot drives 0.6 m and is lost for good; then a bin and a second look-alike appear, and
+        // the look-alike creeps off at 0.2 m/s. A static object's view changes only by noise while
+        // nothing moves, not once something has (it may hide and uncover others), so the look-alike
+        // is reported only once it has moved the full `moved_m`.
+        let mut m = manager();
+        let mut k = 0usize;
+        for _ in 0..30 {
+            let t = k as f64 * 0.1;
+            let robot = Scene::at(&[([2.5, -1.0 + 0.2 * t], 0.2)]);
+            m.step(k, t, &robot.offers(), &floor()).unwrap();
+            k += 1;
+        }
+        assert!(m.tracks()[0].moved);
+        while !m.tracks().is_empty() {
+            m.step(k, k as f64 * 0.1, &[], &floor()).unwrap();
+            k += 1;
+        }
+        let t0 = k as f64 * 0.1;
+        let mut first = None;
+        for j in 0..30usize {
+            let t = (k + j) as f64 * 0.1;
+            let creeping = ([3.0, 1.0 + 0.2 * (t - t0)], 0.2);
+            let scene = Scene::at(&[([1.5, -1.0], 0.1), creeping]);
+            let out = m.step(k + j, t, &scene.offers(), &floor()).unwrap();
+            if out.reported_id.is_some() {
+                first.get_or_insert(j);
+            }
+        }
+        let first = first.expect("reported once it has moved 0.2 m");
+        assert!(
+            (10..=13).contains(&first),
+            "first reported {first} frames in"
+        );
     }
 
     #[test]
@@ -1098,15 +1302,16 @@ mod tests {
     }
 
     #[test]
-    fn a_candidate_inside_a_gate_is_a_fragment_only_when_no_other_robot_fits() {
-        for (max_robots, fragment) in [(1, true), (2, false)] {
+    fn a_candidate_inside_a_gate_is_a_fragment_only_when_no_other_object_fits() {
+        for max_robots in [1, 2] {
             let mut m = manager().with_max_robots(max_robots);
             let one = Scene::at(&[([2.0, 0.0], 0.2)]);
             for k in 0..4 {
                 m.step(k, k as f64 * 0.1, &one.offers(), &floor()).unwrap();
             }
             // Coasting grows the gate until a point 0.4 m away is inside it: more than two
-            // footprint radii (0.342 m) from the track, so another robot could stand there.
+            // footprint radii (0.342 m) from the track, so another robot, or a look-alike, could
+            // stand there.
             for k in 4..12 {
                 m.step(k, k as f64 * 0.1, &[], &floor()).unwrap();
             }
@@ -1121,11 +1326,7 @@ mod tests {
             );
             let p = t.estimate.position();
             let near = Scene::at(&[([p.x + 0.4, p.y], 0.2)]);
-            assert_eq!(
-                m.in_a_gate(&near.offers()[0]),
-                fragment,
-                "max_robots {max_robots}"
-            );
+            assert!(!m.in_a_gate(&near.offers()[0]), "max_robots {max_robots}");
             // Nearer than two robots can stand it is a fragment whatever the robot count.
             let closer = Scene::at(&[([p.x + 0.3, p.y], 0.2)]);
             assert!(m.in_a_gate(&closer.offers()[0]), "max_robots {max_robots}");
