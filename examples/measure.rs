@@ -5,6 +5,8 @@
 //! REFIT, SIGMA_M, SIGMA_PSI, SIGMA_C, FORGET, SIGMA_F, SIGMA_R, MOTION (cv|ct), CMIN (target.min_points), HMIN, HMAX, CGATE,
 //! MAXPTS, LMIN (target.min_length_m), HCAP (ground.max_height_m), MAXCOST, PPRIOR (paper f_p),
 //! VIEWS (true|false: `target.views`), LIMITS (config|robot: `target.limits`), CUTBAND, CUTR (`ground.cut_band_m`, `ground.cut_radius_m`),
+//! MARGIN, CENTRE_STD (`tracker.manager.speed_margin_m`, `centre_std_m`), SHAPE (known|learn: `tracker.shape`; with `learn`, also the learnt shape's figures after the
+//! trajectory's last turn, `startrack::eval::learnt_shape`), TRAJ (straight, turn, corner),
 //! URDF, ROBOT (a URDF driven as the robot: the scenario's robot, `target.urdf` and the tracker's and
 //! evaluator's model), SIM_ROBOT (a URDF the simulator drives while the tracker keeps its description),
 //! AS_BUILT (false: the simulated robot is exactly its URDF; default true, a per-seed as-built outline,
@@ -89,6 +91,19 @@ fn config_for(sensor: Sensor) -> Config {
             startrack::Motion::CoordinatedTurn
         };
     }
+    if let Some(e) = env("MARGIN") {
+        c.tracker.manager.speed_margin_m = e;
+    }
+    if let Some(e) = env("CENTRE_STD") {
+        c.tracker.manager.centre_std_m = e;
+    }
+    if let Some(e) = env::<String>("SHAPE") {
+        c.tracker.shape = if e == "learn" {
+            startrack::ShapeKnowledge::Learn
+        } else {
+            startrack::ShapeKnowledge::Known
+        };
+    }
     if env::<bool>("URDF").unwrap_or(false) {
         c.target.urdf = Some(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/turtlebot4.urdf").into());
     }
@@ -141,7 +156,7 @@ fn main() {
             name: "random".into(),
             ..Trajectory::straight()
         }],
-        Some(t) => vec![Trajectory::preset(&t).expect("TRAJ: straight or turn")],
+        Some(t) => vec![Trajectory::preset(&t).expect("TRAJ: straight, turn or corner")],
         None => vec![Trajectory::straight(), Trajectory::turn()],
     };
     let verbose: bool = env("VERBOSE").unwrap_or(false);
@@ -223,6 +238,9 @@ fn main() {
             let m = &run.metrics;
             if env::<bool>("HEADING").unwrap_or(false) {
                 log += &heading_errors(&run, *sensor, &traj.name, seed);
+            }
+            if config.tracker.shape == startrack::ShapeKnowledge::Learn {
+                log += &learnt_figures(&run, &scenario, &config, &robot, *sensor, &traj.name, seed);
             }
             if env::<bool>("NEES").unwrap_or(false) {
                 log += &nees_breakdown(&run, *sensor, &traj.name, seed);
@@ -316,6 +334,48 @@ impl Tally {
         self.squared_error_m2 += o.squared_error_m2;
         self.track_frames += o.track_frames;
     }
+}
+
+/// The learnt shape after the trajectory's last turn (`SHAPE=learn`): IoU beside the prior-circle
+/// baseline, the radial RMSE over the body angles seen and not seen.
+fn learnt_figures(
+    run: &startrack::experiment::SimulatedRun,
+    scenario: &Scenario,
+    config: &Config,
+    robot: &RobotModel,
+    sensor: Sensor,
+    traj: &str,
+    seed: u64,
+) -> String {
+    let Some(from_s) = scenario.trajectory.turn_end_s() else {
+        return String::new();
+    };
+    let model = startrack::internals::track::Model::new(&config.tracker, robot)
+        .expect("a valid tracker configuration");
+    let prior = model.prior_shape().mean_radius(model.gp().len());
+    let truth_robot = scenario
+        .robot
+        .built(scenario.seed)
+        .expect("the scenario's robot");
+    let m = startrack::eval::learnt_shape(
+        &run.truth,
+        &run.tracks,
+        &truth_robot,
+        prior,
+        from_s,
+        &startrack::eval::EvalOptions::default(),
+    );
+    let f = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
+    format!(
+        "{sensor} {traj:8} seed {seed:2} LEARNT after {from_s:.2} s: frames {} iou {} baseline {} seen rmse {} ({:.0} % of the body angles) unseen rmse {} unseen − prior {}\n",
+        m.frames,
+        f(m.mean_iou),
+        f(m.baseline_iou),
+        f(m.seen_rmse_m),
+        100.0 * m.seen_fraction,
+        f(m.unseen_rmse_m),
+        f(m.unseen_from_prior_m),
+    )
 }
 
 /// NEES split along and across the sensor ray (each 1-D, consistent ≈ 1), by track status, with

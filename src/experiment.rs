@@ -89,7 +89,7 @@ pub fn run_simulated(
     let (mut truth, mut tracks_csv, mut detections_csv) = (Vec::new(), Vec::new(), Vec::new());
     let mut people = Vec::new();
     {
-        let mut tracks = TracksWriter::new(&mut tracks_csv, config.tracker.test_angles)?;
+        let mut tracks = TracksWriter::new(&mut tracks_csv, config.tracker.test_angle_count())?;
         let mut detections = DetectionsWriter::new(&mut detections_csv, Path::new("memory"))?;
         let simulator = sim::Simulator::new(scenario)?;
         for i in 0..simulator.frame_count() {

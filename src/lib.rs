@@ -85,7 +85,8 @@ pub use config::Config;
 pub use config::{
     AreaConfig, BandSource, ClusterConfig, ConfigError, ContourConfig, ContourEstimator, GpMean,
     GroundConfig, KernelDerivative, LimitSource, ManagerConfig, Motion, PriorShape, Sensor,
-    SensorConfig, SensorNoise, StopTest, TargetConfig, TrackerConfig, TrackerPreset,
+    SensorConfig, SensorNoise, ShapeKnowledge, StopTest, TargetConfig, TrackerConfig,
+    TrackerPreset,
 };
 /// The detector of paper Algorithm 1: fitted on the first cloud, then one call per cloud.
 ///

@@ -294,6 +294,40 @@ impl RobotModel {
             .fold(0.0, f64::max)
     }
 
+    /// The footprint's mean radius: its distance from the body centre along a ray, averaged over
+    /// 360 directions, in metres (a circle's radius; a 0.60 × 0.40 m rectangle's 0.272 m). 0 when
+    /// the centre lies outside the footprint.
+    pub fn footprint_mean_radius_m(&self) -> f64 {
+        const DIRECTIONS: usize = 360;
+        let hull = self.footprint(64);
+        let n = hull.len();
+        if n < 3 || self.footprint_inner_radius_m() <= 0.0 {
+            return 0.0;
+        }
+        let sum: f64 = (0..DIRECTIONS)
+            .map(|k| {
+                let (dy, dx) = (std::f64::consts::TAU * k as f64 / DIRECTIONS as f64).sin_cos();
+                // The ray leaves a convex polygon holding the origin through one edge: the least
+                // positive crossing.
+                (0..n)
+                    .filter_map(|i| {
+                        let (a, b) = (hull[i], hull[(i + 1) % n]);
+                        let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
+                        let denom = dx * ey - dy * ex;
+                        if denom.abs() < 1e-15 {
+                            return None;
+                        }
+                        let t = (a[0] * ey - a[1] * ex) / denom;
+                        let s = (a[0] * dy - a[1] * dx) / denom;
+                        (t > 0.0 && (-1e-12..=1.0 + 1e-12).contains(&s)).then_some(t)
+                    })
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .filter(|t| t.is_finite())
+            .sum();
+        sum / DIRECTIONS as f64
+    }
+
     /// The footprint's diameter: the greatest distance between two of its points, in metres. The
     /// footprint's extent along any direction, at any heading, is at most this.
     pub fn footprint_diameter_m(&self) -> f64 {

@@ -22,6 +22,7 @@ mod peers;
 mod person;
 mod quality;
 mod robots;
+mod shape;
 mod silhouette;
 mod sim;
 mod soak;

@@ -82,7 +82,17 @@ fn golden_case() -> GoldenCase {
     }
     p.view_mut((F0, F0), (10, 10))
         .copy_from(model.gp().k_prior());
-    (model, Estimate { stamp_s: 0.0, x, p }, points, g)
+    (
+        model,
+        Estimate {
+            stamp_s: 0.0,
+            x,
+            p,
+            axis_fixed: false,
+        },
+        points,
+        g,
+    )
 }
 
 fn assert_close(what: &str, got: &[f64], want: &[f64], tol: f64) {
@@ -295,6 +305,7 @@ fn predict_matches_the_dense_formula() {
         stamp_s: 1.0,
         x: x.clone(),
         p: rng_p.clone(),
+        axis_fixed: false,
     };
     let t = 0.37;
     let out = predict(&est, t, &model).unwrap();
@@ -510,6 +521,7 @@ fn coordinated_turn_predict_is_f_p_ft_plus_q() {
         stamp_s: 0.0,
         x: x.clone(),
         p: p0.clone(),
+        axis_fixed: false,
     };
     let t = 0.23;
     let out = predict(&est, t, &model).unwrap();
@@ -519,6 +531,7 @@ fn coordinated_turn_predict_is_f_p_ft_plus_q() {
             stamp_s: 0.0,
             x: x.clone(),
             p: DMatrix::identity(n, n),
+            axis_fixed: false,
         };
         predict(&e, t, &model).unwrap().x
     };

@@ -138,7 +138,7 @@ fn fuse(
         .collect();
     let mut tracker = FusedTracker::new(&configs[0].tracker, robot, &specs)?;
     let tracks_path = dir.join("tracks.csv");
-    let mut writer = TracksWriter::create(&tracks_path, configs[0].tracker.test_angles)
+    let mut writer = TracksWriter::create(&tracks_path, configs[0].tracker.test_angle_count())
         .with_context(|| format!("creating {}", tracks_path.display()))?;
     let (mut truth, mut measurements) = (Vec::new(), Vec::new());
     let mut next = [0usize; 2];

@@ -54,7 +54,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
     let tracks_path = args.out.join("tracks.csv");
-    let mut writer = TracksWriter::create(&tracks_path, config.test_angles)
+    let mut writer = TracksWriter::create(&tracks_path, config.test_angle_count())
         .with_context(|| format!("creating {}", tracks_path.display()))?;
     let reader = MeasurementReader::open(&args.measurements)?;
 

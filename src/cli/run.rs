@@ -167,7 +167,7 @@ impl RunFiles {
         Ok(Self {
             detections: DetectionsWriter::create(&out.join("detections.csv"))?,
             candidates: CandidatesWriter::create(&out.join("candidates.csv"))?,
-            tracks: TracksWriter::create(&tracks_path, config.tracker.test_angles)
+            tracks: TracksWriter::create(&tracks_path, config.tracker.test_angle_count())
                 .with_context(|| format!("creating {}", tracks_path.display()))?,
             tracks_path,
             mcap: mcap.map(McapRecorder::create).transpose()?,

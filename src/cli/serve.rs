@@ -153,7 +153,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
             let path = dir.join("tracks.csv");
             Some(
-                TracksWriter::create(&path, config.tracker.test_angles)
+                TracksWriter::create(&path, config.tracker.test_angle_count())
                     .with_context(|| format!("creating {}", path.display()))?,
             )
         }

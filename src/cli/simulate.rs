@@ -131,7 +131,7 @@ fn build_scenario(args: &Args) -> anyhow::Result<(Scenario, Option<startrack::Co
             let traj = match Trajectory::preset(t) {
                 Some(traj) => traj,
                 None => Trajectory::load(Path::new(t)).with_context(|| {
-                    format!("--trajectory `{t}` is neither `straight`, `turn` nor a readable file")
+                    format!("--trajectory `{t}` is neither `straight`, `turn`, `corner` nor a readable file")
                 })?,
             };
             Scenario::preset(sensor, traj)

@@ -108,7 +108,7 @@ pub fn run(fusion: &Path, inputs: &[String], out: &Path, threads: u8) -> anyhow:
     };
     let mut pipeline = FusionPipeline::new(&sensors, &robot)?;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let radii = sensors[0].0.tracker.test_angles;
+    let radii = sensors[0].0.tracker.test_angle_count();
     let fused_path = out.join("tracks.csv");
     let mut fused = TracksWriter::create(&fused_path, radii)
         .with_context(|| format!("creating {}", fused_path.display()))?;
@@ -118,7 +118,7 @@ pub fn run(fusion: &Path, inputs: &[String], out: &Path, threads: u8) -> anyhow:
         std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
         let path = dir.join("tracks.csv");
         own.push(
-            TracksWriter::create(&path, config.tracker.test_angles)
+            TracksWriter::create(&path, config.tracker.test_angle_count())
                 .with_context(|| format!("creating {}", path.display()))?,
         );
     }

@@ -12,7 +12,7 @@ mod tracker;
 
 pub use tracker::{
     BandSource, ContourConfig, ContourEstimator, GpMean, KernelDerivative, ManagerConfig, Motion,
-    PriorShape, SensorNoise, StopTest, TrackerConfig, TrackerPreset, Unmoved,
+    PriorShape, SensorNoise, ShapeKnowledge, StopTest, TrackerConfig, TrackerPreset, Unmoved,
 };
 
 /// The sensors with a preset.

@@ -43,6 +43,10 @@ pub enum StopTest {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum PriorShape {
+    /// The robot description's footprint (default): a circle of its radius when the footprint is
+    /// round (its outer radius within 5 % of its inner one: the TurtleBot 4's, as `robot_circle`),
+    /// else the rectangle of its bounds (as `robot_rectangle`; the box AMR's 0.60 × 0.40 m).
+    Robot,
     /// A circle of the robot description's footprint radius (TurtleBot 4: 0.171 m).
     RobotCircle,
     /// A rectangle of the robot description's bounds in x (length) and y (width).
@@ -51,6 +55,23 @@ pub enum PriorShape {
     Circle,
     /// A rectangle `prior_length_m` × `prior_width_m` (length along the body x axis).
     Rectangle,
+}
+
+/// What the tracker knows of the robot's shape (`docs/tracker.md`, "Known and learnt shape").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ShapeKnowledge {
+    /// The shape is the robot description's: `prior_shape`, `test_angles`, `sigma_f_m` and
+    /// `sigma_r_m` as configured (the paper's, or the presets' trusted prior).
+    #[default]
+    Known,
+    /// The shape is unknown and learnt from the points: the prior is a circle of the description's
+    /// mean footprint radius, the extent prior spans the radii a footprint between the
+    /// description's inner and outer radius can have, and N resolves the length scale
+    /// (`track::Model::new` derives all three; the four keys above are not read). ψ starts from the
+    /// points' principal axis where the footprint is not round, and the body angles are turned by
+    /// quarter turns to the first motion.
+    Learn,
 }
 
 /// The named tracker presets.
@@ -317,6 +338,9 @@ pub struct TrackerConfig {
     pub sigma_m_m: f64,
     /// The sensor's noise model, giving each contour point its own covariance (default `none`).
     pub noise: SensorNoise,
+    /// What is known of the shape: `known` (default) or `learn` (derive N, σ_f, σ_r and a circle
+    /// prior from the robot description for a shape learnt from the points).
+    pub shape: ShapeKnowledge,
     /// N: number of test angles θ_i = 2π i / N.
     pub test_angles: usize,
     /// σ_f: GP kernel amplitude, in metres (paper 0.01).
@@ -439,6 +463,7 @@ impl Default for TrackerConfig {
             motion: Motion::ConstantVelocity,
             sigma_m_m: 0.1,
             noise: SensorNoise::None,
+            shape: ShapeKnowledge::Known,
             test_angles: 10,
             sigma_f_m: 0.01,
             sigma_r_m: 0.005,
@@ -450,7 +475,7 @@ impl Default for TrackerConfig {
             max_iterations: 10,
             tolerance: 1e-6,
             stop: StopTest::StepNorm,
-            prior_shape: PriorShape::RobotCircle,
+            prior_shape: PriorShape::Robot,
             prior_radius_m: 0.17,
             prior_length_m: 0.34,
             prior_width_m: 0.34,
@@ -468,6 +493,26 @@ impl Default for TrackerConfig {
 }
 
 impl TrackerConfig {
+    /// N, the number of test angles the tracker runs with: `test_angles` for a known shape; for a
+    /// learnt one, the least multiple of 4 that is at least `test_angles` and puts the test angles
+    /// at most half the length scale apart (N ≥ 4π/l: 24 at the paper's l = π/6), so that the
+    /// GP can bend the contour at a corner between two test angles and a quarter turn of the
+    /// body angles is a whole number of test angles.
+    pub fn test_angle_count(&self) -> usize {
+        match self.shape {
+            ShapeKnowledge::Known => self.test_angles,
+            ShapeKnowledge::Learn => {
+                let resolve = (4.0 * std::f64::consts::PI / self.length_scale_rad - 1e-9).ceil();
+                let n = if resolve.is_finite() && resolve > 0.0 {
+                    (resolve as usize).max(self.test_angles)
+                } else {
+                    self.test_angles
+                };
+                n.div_ceil(4) * 4
+            }
+        }
+    }
+
     /// Checks every range once; the error names the key.
     pub fn validate(&self) -> Result<(), ConfigError> {
         let positive = |key: &str, v: f64| {
@@ -497,6 +542,16 @@ impl TrackerConfig {
             return Err(invalid(
                 "tracker.test_angles",
                 format!("must be at least 3, got {}", self.test_angles),
+            ));
+        }
+        if self.shape == ShapeKnowledge::Learn && self.test_angle_count() > 360 {
+            return Err(invalid(
+                "tracker.length_scale_rad",
+                format!(
+                    "with shape = \"learn\" it sets N = 4π/l test angles; {} gives {} (at most 360)",
+                    self.length_scale_rad,
+                    self.test_angle_count()
+                ),
             ));
         }
         positive("sigma_f_m", self.sigma_f_m)?;

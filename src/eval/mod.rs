@@ -6,6 +6,7 @@
 //! (`Metrics::mot`) for a run with several robots in the truth or several tracks in a frame.
 
 pub mod align;
+mod learnt;
 pub(crate) mod metrics;
 pub mod mot;
 mod multi;
@@ -13,6 +14,7 @@ pub mod odometry;
 pub(crate) mod report;
 pub(crate) mod shape;
 
+pub use learnt::{LearntShape, learnt_shape};
 pub use metrics::{
     EvalOptions, FrameError, Metrics, evaluate, evaluate_series, frame_errors, position_nees,
 };

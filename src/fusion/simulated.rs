@@ -115,7 +115,7 @@ pub fn run_simulated_fused(
     let mut order = Vec::new();
     let mut csv = Vec::new();
     {
-        let mut writer = TracksWriter::new(&mut csv, configs[0].tracker.test_angles)?;
+        let mut writer = TracksWriter::new(&mut csv, configs[0].tracker.test_angle_count())?;
         // The sensor whose next frame is the earliest (the lower index on a tie).
         while let Some(k) = (0..sims.len())
             .filter(|&k| next[k] < sims[k].frame_count())

@@ -149,11 +149,50 @@ impl Trajectory {
         }
     }
 
-    /// A preset by name (`straight`, `turn`).
+    /// The box AMR's `corner` (`assets/box_amr.urdf`, docs/simulator.md): from (2.1, −0.8) heading
+    /// +y, 0.7 m straight, a 90° left turn of radius 0.3 m about (1.8, −0.1) to face the sensor,
+    /// 0.1 m straight to (1.7, 0.2), then 3 s standing; 0.2 m/s (≈ 9.4 s). The sensor first sees
+    /// the robot's left side, then its front: two sides of a footprint that is not round. The
+    /// 0.60 × 0.40 m body stays clear of the default scene's objects and, its near face 1.4 m or
+    /// more from the sensors, inside the Cube 1's view down to the floor.
+    pub fn corner() -> Self {
+        Self {
+            name: "corner".into(),
+            speed_mps: 0.2,
+            start_m: [2.1, -0.8],
+            heading_deg: 90.0,
+            segments: vec![
+                Segment::Straight { length_m: 0.7 },
+                Segment::Arc {
+                    radius_m: 0.3,
+                    angle_deg: 90.0,
+                },
+                Segment::Straight { length_m: 0.1 },
+                Segment::Stop { duration_s: 3.0 },
+            ],
+        }
+    }
+
+    /// When the last arc ends, in seconds from the start (`None` without an arc): from then on a
+    /// turn has shown the sensor the robot's sides it shows.
+    pub fn turn_end_s(&self) -> Option<f64> {
+        let mut t = 0.0;
+        let mut end = None;
+        for s in &self.segments {
+            t += segment_duration(s, self.speed_mps);
+            if matches!(s, Segment::Arc { .. }) {
+                end = Some(t);
+            }
+        }
+        end
+    }
+
+    /// A preset by name (`straight`, `turn`, `corner`).
     pub fn preset(name: &str) -> Option<Self> {
         match name {
             "straight" => Some(Self::straight()),
             "turn" => Some(Self::turn()),
+            "corner" => Some(Self::corner()),
             _ => None,
         }
     }
@@ -431,8 +470,26 @@ mod tests {
     }
 
     #[test]
+    fn the_corner_turns_a_quarter_towards_the_sensor_and_stands() {
+        let c = Trajectory::corner();
+        let turned_s = (0.8 + 0.3 * PI / 2.0) / 0.2;
+        assert!((c.duration_s() - (turned_s + 3.0)).abs() < 1e-9);
+        let end = c.state_at(turned_s).pose;
+        assert!((end.x_m - 1.7).abs() < 1e-9 && (end.y_m - 0.2).abs() < 1e-9);
+        assert!((end.yaw_rad.abs() - PI).abs() < 1e-9, "{end:?}");
+        assert_eq!(c.state_at(turned_s + 1.0).vx_mps, 0.0);
+        let arc_end = c.turn_end_s().unwrap();
+        assert!((arc_end - turned_s + 0.5).abs() < 1e-9, "{arc_end}");
+        assert!(Trajectory::straight().turn_end_s().is_none());
+    }
+
+    #[test]
     fn motion_is_continuous_and_within_the_speed_limit() {
-        for traj in [Trajectory::straight(), Trajectory::turn()] {
+        for traj in [
+            Trajectory::straight(),
+            Trajectory::turn(),
+            Trajectory::corner(),
+        ] {
             let dt = 0.01;
             let mut prev = traj.state_at(0.0);
             let mut t = dt;

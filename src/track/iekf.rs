@@ -328,6 +328,7 @@ pub fn update_with_noise(
             stamp_s: prior.stamp_s,
             x: xi,
             p,
+            axis_fixed: prior.axis_fixed,
         },
         iterations,
         converged,

@@ -470,6 +470,7 @@ mod tests {
                 stamp_s: 0.0,
                 x,
                 p: nalgebra::DMatrix::identity(F0_FOR_TEST, F0_FOR_TEST),
+                axis_fixed: false,
             }
         };
         let mut f = Facing::default();
