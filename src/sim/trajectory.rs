@@ -491,6 +491,15 @@ mod tests {
             Trajectory::corner(),
         ] {
             let dt = 0.01;
+            // The tightest arc's yaw rate: 0.57 rad/s on `turn`, 0.67 on `corner`.
+            let max_yaw_rate = traj
+                .segments
+                .iter()
+                .filter_map(|s| match s {
+                    Segment::Arc { radius_m, .. } => Some(traj.speed_mps / radius_m),
+                    _ => None,
+                })
+                .fold(0.0, f64::max);
             let mut prev = traj.state_at(0.0);
             let mut t = dt;
             while t < traj.duration_s() + 1.0 {
@@ -498,7 +507,7 @@ mod tests {
                 let step = (s.pose.x_m - prev.pose.x_m).hypot(s.pose.y_m - prev.pose.y_m);
                 assert!(step <= MAX_SPEED_MPS * dt + 1e-12, "{} at {t}", traj.name);
                 assert!(s.vx_mps.hypot(s.vy_mps) <= MAX_SPEED_MPS + 1e-12);
-                assert!(wrap(s.pose.yaw_rad - prev.pose.yaw_rad).abs() <= 0.6 * dt + 1e-9);
+                assert!(wrap(s.pose.yaw_rad - prev.pose.yaw_rad).abs() <= max_yaw_rate * dt + 1e-9);
                 prev = s;
                 t += dt;
             }

@@ -27,6 +27,7 @@ mod assign;
 pub mod contour;
 pub mod gp;
 pub mod iekf;
+mod learnt;
 mod manager;
 pub mod model;
 mod tracker;
