@@ -23,6 +23,7 @@ mod peers;
 mod person;
 mod quality;
 mod robots;
+mod shape;
 mod silhouette;
 mod sim;
 mod soak;

@@ -13,7 +13,8 @@ use nalgebra::{DMatrix, DVector, Matrix2, Vector2};
 
 use super::TrackError;
 use super::gp::{Gp, MeanShape};
-use crate::config::{GpMean, Motion, PriorShape, TrackerConfig};
+use super::learnt::{LearntShape, fix_axis_to_motion, principal_axis_rad};
+use crate::config::{GpMean, Motion, PriorShape, ShapeKnowledge, TrackerConfig};
 use crate::geometry::wrap_angle;
 use crate::robot::RobotModel;
 
@@ -45,6 +46,10 @@ pub struct Estimate {
     pub x: DVector<f64>,
     /// Covariance of `x`.
     pub p: DMatrix<f64>,
+    /// The body angles' labelling is fixed: for a learnt elongated shape ([`Model::elongated`]),
+    /// ψ was turned by quarter turns to the track's first motion ([`predict`]); until then ψ is
+    /// the points' principal axis, known up to a quarter turn. Always false for other shapes.
+    pub axis_fixed: bool,
 }
 
 impl Estimate {
@@ -131,23 +136,38 @@ pub struct Model {
     sigma_m2: f64,
     eta_per_s: f64,
     motion: Motion,
+    /// See [`Model::elongated`].
+    elongated: bool,
+    /// The footprint's long axis is the body x axis (else y): where the principal axis puts ψ.
+    long_axis_x: bool,
+    /// The speed from which the first motion fixes the body angles (`heading_min_speed_mps`).
+    pub(super) min_speed_mps: f64,
 }
 
 impl Model {
     /// The model of `config`, with the prior extent from `robot` when the config asks for it.
     pub fn new(config: &TrackerConfig, robot: &RobotModel) -> Result<Self, TrackError> {
         config.validate()?;
+        let learnt = LearntShape::of(config, robot);
+        let rectangle = || {
+            let (lo, hi) = robot.bounds();
+            MeanShape::Rectangle {
+                length_m: hi.x - lo.x,
+                width_m: hi.y - lo.y,
+            }
+        };
         let prior_shape = match config.prior_shape {
+            _ if config.shape == ShapeKnowledge::Learn => MeanShape::Circle {
+                radius_m: learnt.radius_m,
+            },
+            PriorShape::Robot if learnt.elongated => rectangle(),
+            PriorShape::Robot => MeanShape::Circle {
+                radius_m: robot.footprint_radius_m(),
+            },
             PriorShape::RobotCircle => MeanShape::Circle {
                 radius_m: robot.footprint_radius_m(),
             },
-            PriorShape::RobotRectangle => {
-                let (lo, hi) = robot.bounds();
-                MeanShape::Rectangle {
-                    length_m: hi.x - lo.x,
-                    width_m: hi.y - lo.y,
-                }
-            }
+            PriorShape::RobotRectangle => rectangle(),
             PriorShape::Circle => MeanShape::Circle {
                 radius_m: config.prior_radius_m,
             },
@@ -166,9 +186,9 @@ impl Model {
             GpMean::Zero => MeanShape::Zero,
         };
         let gp = Gp::new(
-            config.test_angles,
-            config.sigma_f_m,
-            config.sigma_r_m,
+            config.test_angle_count(),
+            learnt.sigma_f_m,
+            learnt.sigma_r_m,
             config.sigma_n_m,
             config.length_scale_rad,
             config.kernel_derivative,
@@ -182,7 +202,20 @@ impl Model {
             motion: config.motion,
             sigma_m2: config.sigma_m_m * config.sigma_m_m,
             eta_per_s: config.forgetting_per_s,
+            elongated: learnt.elongated,
+            long_axis_x: {
+                let (lo, hi) = robot.bounds();
+                hi.x - lo.x >= hi.y - lo.y
+            },
+            min_speed_mps: config.heading_min_speed_mps,
         })
+    }
+
+    /// True when ψ starts from the points' principal axis and the body angles follow the first
+    /// motion: the description's footprint is not round (its outer radius more than 5 % above
+    /// its inner one).
+    pub fn elongated(&self) -> bool {
+        self.elongated
     }
 
     /// The GP extent model.
@@ -368,7 +401,22 @@ impl Model {
         p[(OMEGA, OMEGA)] = config.initial_yaw_rate_std_rps.powi(2);
         p.view_mut((F0, F0), (self.gp.len(), self.gp.len()))
             .copy_from(self.gp.k_prior());
-        Some(Estimate { stamp_s, x, p })
+        if self.elongated
+            && let Some(axis) = principal_axis_rad(points)
+        {
+            // The points' long axis is the footprint's: body x, or body y for a wide robot.
+            x[PSI] = if self.long_axis_x {
+                axis
+            } else {
+                wrap_angle(axis - std::f64::consts::FRAC_PI_2)
+            };
+        }
+        Some(Estimate {
+            stamp_s,
+            x,
+            p,
+            axis_fixed: false,
+        })
     }
 }
 
@@ -377,7 +425,8 @@ impl Model {
 /// e^{−2ηT}) K.
 ///
 /// F is applied as row and column operations (O(n²), no 16×16 product). `dt_s = 0` returns the
-/// estimate unchanged; a negative or non-finite interval is an error.
+/// estimate unchanged, but for the one relabelling of an elongated shape's body angles on its first
+/// motion (`fix_axis_to_motion`); a negative or non-finite interval is an error.
 pub fn predict(estimate: &Estimate, dt_s: f64, model: &Model) -> Result<Estimate, TrackError> {
     let dim = model.state_dim();
     check_dims(estimate, dim)?;
@@ -486,11 +535,16 @@ pub fn predict(estimate: &Estimate, dt_s: f64, model: &Model) -> Result<Estimate
         }
     }
     symmetrize(&mut p);
-    Ok(Estimate {
+    let mut predicted = Estimate {
         stamp_s: estimate.stamp_s + dt_s,
         x,
         p,
-    })
+        axis_fixed: estimate.axis_fixed,
+    };
+    if model.elongated && !predicted.axis_fixed {
+        fix_axis_to_motion(&mut predicted, model);
+    }
+    Ok(predicted)
 }
 
 /// Moves the kinematic part of `x` by the coordinated-turn model over `t` seconds and returns its
