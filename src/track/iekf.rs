@@ -368,6 +368,7 @@ pub fn update_centre(
         stamp_s: prior.stamp_s,
         x,
         p: p_new,
+        axis_fixed: prior.axis_fixed,
     };
     if estimate.is_finite() {
         Ok(estimate)
@@ -441,6 +442,7 @@ mod tests {
             stamp_s: 1.0,
             x: x.clone(),
             p: p.clone(),
+            axis_fixed: false,
         };
         let z = Vector2::new(0.3, -0.2);
         let sigma = 0.1;
