@@ -69,7 +69,7 @@ fn every_scene_has_a_track_and_the_median_rmse_meets_its_bar() {
         let a = aggregate(sensor);
         assert_eq!(a.runs, SCENES.count());
         assert_eq!(a.untracked_runs, 0, "{sensor}: runs without a track");
-        // Measured: Cube 1 1.47 cm, D435i 0.36 cm.
+        // Measured: Cube 1 1.46 cm, D435i 0.36 cm.
         let median = a.median_rmse_m.expect("runs with a track");
         assert!(
             median <= a.median_rmse_bar_m,
