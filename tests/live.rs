@@ -1,7 +1,8 @@
 //! `serve` and `replay` end to end on Zenoh (cargo feature `zenoh`): peers on loopback, no router,
 //! multicast scouting off. A simulated run is recorded to MCAP, replayed into `serve`, and a
 //! subscriber in this process decodes what `serve` publishes: the tracks must be the library
-//! pipeline's on the frames `serve` processed, which with `--lossless` are all of them.
+//! pipeline's on the frames `serve` processed, which with `--lossless` are all of them. A depth
+//! camera's stream (Image + CameraInfo, from a simulated D435i run) goes the same way.
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -13,6 +14,42 @@ use startrack::live::transport::{RosNode, SessionOptions, open_session};
 use startrack::live::{OdometryMessage, PolygonMessage, Status, Topic, messages, topics, types};
 use startrack::sim::{self, Scenario, Trajectory};
 use startrack::{Config, Pipeline, RobotModel, Sensor};
+
+/// What is recorded, replayed and served.
+struct Input {
+    sensor: Sensor,
+    /// Writes the recording; returns its frame count.
+    record: fn(&Path) -> usize,
+    /// `serve`'s input flags, and `replay`'s output flags to match.
+    serve: &'static [&'static str],
+    replay: &'static [&'static str],
+}
+
+/// A Cube 1 run's PointCloud2 frames.
+const CUBE1_CLOUDS: Input = Input {
+    sensor: Sensor::Cube1,
+    record,
+    serve: &["--sensor", "cube1", "--input", "/points"],
+    replay: &[],
+};
+
+const DEPTH_IMAGE: &str = "/camera/depth/image_rect_raw";
+const CAMERA_INFO: &str = "/camera/depth/camera_info";
+
+/// A D435i run's depth images with their camera info.
+const D435I_DEPTH: Input = Input {
+    sensor: Sensor::D435i,
+    record: record_depth,
+    serve: &[
+        "--sensor",
+        "d435i",
+        "--input",
+        DEPTH_IMAGE,
+        "--camera-info",
+        CAMERA_INFO,
+    ],
+    replay: &["--output", DEPTH_IMAGE, "--camera-info", CAMERA_INFO],
+};
 
 /// A short simulated Cube 1 run as an MCAP of PointCloud2 frames; returns the frame count.
 fn record(path: &Path) -> usize {
@@ -32,10 +69,41 @@ fn record(path: &Path) -> usize {
     n
 }
 
+/// A short simulated D435i run as an MCAP of depth images (16UC1, the simulator's millimetres)
+/// and their CameraInfo, as the camera's ROS driver publishes them; returns the frame count.
+fn record_depth(path: &Path) -> usize {
+    let mut scenario = Scenario {
+        duration_s: 1.5,
+        ..Scenario::preset(Sensor::D435i, Trajectory::straight())
+    };
+    // Invalid pixels kept (NaN), so each frame is the full image grid.
+    scenario.stereo.organized = true;
+    let m = scenario.stereo.clone();
+    let mut rec = McapRecorder::create(path).unwrap();
+    let mut n = 0;
+    for (frame, _truth) in sim::run(&scenario).unwrap() {
+        let (width, depth_mm) = startrack::io::depth_image_mm(&frame.cloud).unwrap();
+        let frame_id = "camera_depth_optical_frame";
+        rec.write_camera_info(
+            CAMERA_INFO,
+            frame_id,
+            frame.stamp_s,
+            (m.width_px, m.height_px),
+            [m.fx_px, m.fy_px, m.cx_px, m.cy_px],
+        )
+        .unwrap();
+        rec.write_depth_image(DEPTH_IMAGE, frame_id, frame.stamp_s, width, &depth_mm)
+            .unwrap();
+        n += 1;
+    }
+    rec.finish().unwrap();
+    n
+}
+
 /// `startrack track`'s tracks on the recording's frames whose stamps `keep` accepts: per track with
 /// an estimate, (stamp in ns, x, y).
-fn offline_tracks(path: &Path, keep: impl Fn(i64) -> bool) -> Vec<(i64, f64, f64)> {
-    let config = Config::preset(Sensor::Cube1);
+fn offline_tracks(sensor: Sensor, path: &Path, keep: impl Fn(i64) -> bool) -> Vec<(i64, f64, f64)> {
+    let config = Config::preset(sensor);
     let mut pipeline = Pipeline::new(&config, &RobotModel::turtlebot4()).unwrap();
     let options = OpenOptions {
         rate_hz: config.sensor.rate_hz,
@@ -113,28 +181,26 @@ struct Run {
     _dir: tempfile::TempDir,
 }
 
-/// Records, starts `serve` (with `serve_flags`), subscribes, replays (with `replay_flags`), waits
-/// until every frame that came in is accounted for, and stops `serve` with SIGTERM.
-fn run(domain: &str, serve_flags: &[&str], replay_flags: &[&str]) -> Run {
+/// Records `input`, starts `serve` (with `serve_flags`), subscribes, replays (with
+/// `replay_flags`), waits until every frame that came in is accounted for, and stops `serve` with
+/// SIGTERM.
+fn run(input: &Input, domain: &str, serve_flags: &[&str], replay_flags: &[&str]) -> Run {
     let dir = tempfile::tempdir().unwrap();
     let recording = dir.path().join("run.mcap");
-    let frames = record(&recording);
+    let frames = (input.record)(&recording);
     let out = dir.path().join("served");
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let out_s = out.to_str().unwrap();
-    let mut args = vec![
-        "serve",
-        "--sensor",
-        "cube1",
-        "--input",
-        "/points",
+    let mut args = vec!["serve"];
+    args.extend_from_slice(input.serve);
+    args.extend_from_slice(&[
         "--listen",
         endpoint.as_str(),
         "--domain",
         domain,
         "--out",
         out_s,
-    ];
+    ]);
     args.extend_from_slice(serve_flags);
     let serve = spawn(&args);
 
@@ -151,7 +217,7 @@ fn run(domain: &str, serve_flags: &[&str], replay_flags: &[&str]) -> Run {
             &Topic::new(topics::TRACK).unwrap(),
             &types::ODOMETRY,
             move |r| {
-                let m = OdometryMessage::decode(&r.payload).unwrap();
+                let m = OdometryMessage::decode(&r.bytes()).unwrap();
                 assert!(r.attachment.is_some());
                 h.lock().unwrap().tracks.push(m);
             },
@@ -166,7 +232,7 @@ fn run(domain: &str, serve_flags: &[&str], replay_flags: &[&str]) -> Run {
                 h.lock()
                     .unwrap()
                     .contours
-                    .push(PolygonMessage::decode(&r.payload).unwrap())
+                    .push(PolygonMessage::decode(&r.bytes()).unwrap())
             },
         )
         .unwrap();
@@ -176,7 +242,7 @@ fn run(domain: &str, serve_flags: &[&str], replay_flags: &[&str]) -> Run {
             &Topic::new(topics::STATUS).unwrap(),
             &types::STRING,
             move |r| {
-                let json = messages::decode_string(&r.payload).unwrap();
+                let json = messages::decode_string(&r.bytes()).unwrap();
                 h.lock()
                     .unwrap()
                     .statuses
@@ -197,6 +263,7 @@ fn run(domain: &str, serve_flags: &[&str], replay_flags: &[&str]) -> Run {
         "--domain",
         domain,
     ];
+    args.extend_from_slice(input.replay);
     args.extend_from_slice(replay_flags);
     let (ok, replay_stderr) = stderr_of(spawn(&args));
     assert!(ok, "replay failed: {replay_stderr}");
@@ -266,13 +333,18 @@ fn processed_stamps(tracks_csv: &Path) -> Vec<i64> {
 
 #[test]
 fn lossless_serve_publishes_the_tracks_track_gives() {
-    let run = run("41", &["--lossless"], &["--lossless", "--rate", "0"]);
+    let run = run(
+        &CUBE1_CLOUDS,
+        "41",
+        &["--lossless"],
+        &["--lossless", "--rate", "0"],
+    );
     let last = run.heard.statuses.last().unwrap();
     assert_eq!(last.frames_in, run.frames as u64);
     assert_eq!(last.frames_processed, run.frames as u64);
     assert_eq!(last.frames_dropped, 0);
     assert_eq!(last.frames_rejected, 0);
-    let want = offline_tracks(&run.recording, |_| true);
+    let want = offline_tracks(Sensor::Cube1, &run.recording, |_| true);
     assert!(want.len() > run.frames / 2, "{} tracks", want.len());
     assert_same_tracks(&run.heard, &want);
     assert_eq!(processed_stamps(&run.tracks_csv).len(), run.frames);
@@ -290,7 +362,7 @@ fn lossless_serve_publishes_the_tracks_track_gives() {
 
 #[test]
 fn latest_only_serve_counts_drops_and_tracks_the_frames_it_took() {
-    let run = run("42", &[], &["--rate", "4"]);
+    let run = run(&CUBE1_CLOUDS, "42", &[], &["--rate", "4"]);
     let last = run.heard.statuses.last().unwrap();
     assert!(last.frames_in <= run.frames as u64);
     assert_eq!(last.frames_rejected, 0);
@@ -298,10 +370,183 @@ fn latest_only_serve_counts_drops_and_tracks_the_frames_it_took() {
     assert_eq!(processed.len() as u64, last.frames_processed);
     assert_eq!(last.frames_processed + last.frames_dropped, last.frames_in);
     // Each published track is what `track` gives on the frames serve processed.
-    let want = offline_tracks(&run.recording, |ns| processed.contains(&ns));
+    let want = offline_tracks(Sensor::Cube1, &run.recording, |ns| processed.contains(&ns));
     assert_same_tracks(&run.heard, &want);
     eprintln!(
         "latest-only at 4x: {} frames in, {} processed, {} dropped",
         last.frames_in, last.frames_processed, last.frames_dropped
     );
+}
+
+#[test]
+fn served_depth_images_give_the_tracks_track_gives() {
+    let run = run(
+        &D435I_DEPTH,
+        "43",
+        &["--lossless"],
+        &["--lossless", "--rate", "0"],
+    );
+    let last = run.heard.statuses.last().unwrap();
+    assert_eq!(last.frames_in, run.frames as u64);
+    assert_eq!(last.frames_processed, run.frames as u64);
+    assert_eq!(last.frames_rejected, 0);
+    assert_eq!(last.images_unpaired, 0);
+    // `track` reads the same recording's images through the same deprojection.
+    let want = offline_tracks(Sensor::D435i, &run.recording, |_| true);
+    assert!(
+        want.len() >= 5,
+        "{} tracks in {} frames",
+        want.len(),
+        run.frames
+    );
+    assert_same_tracks(&run.heard, &want);
+    eprintln!("{}", run.serve_stderr);
+}
+
+/// A Zenoh router in this process listening on `endpoint`, multicast scouting off, as rmw_zenoh's
+/// `rmw_zenohd` runs on a host.
+fn router(endpoint: &str) -> zenoh::Session {
+    use zenoh::Wait;
+    let mut config = zenoh::Config::default();
+    config.insert_json5("mode", "\"router\"").unwrap();
+    config
+        .insert_json5("listen/endpoints", &format!("[\"{endpoint}\"]"))
+        .unwrap();
+    config
+        .insert_json5("scouting/multicast/enabled", "false")
+        .unwrap();
+    zenoh::open(config).wait().unwrap()
+}
+
+/// A simulated Cube 1 run split in two recordings, the second going on where the first ends;
+/// returns their frame counts.
+fn record_halves(first: &Path, second: &Path) -> (usize, usize) {
+    let scenario = Scenario {
+        duration_s: 2.0,
+        ..Scenario::preset(Sensor::Cube1, Trajectory::straight())
+    };
+    let frames: Vec<_> = sim::run(&scenario).unwrap().map(|(f, _)| f).collect();
+    let half = frames.len() / 2;
+    for (path, part) in [(first, &frames[..half]), (second, &frames[half..])] {
+        let mut rec = McapRecorder::create(path).unwrap();
+        for f in part {
+            rec.write_cloud("/points", "lidar", f.stamp_s, &f.cloud)
+                .unwrap();
+        }
+        rec.finish().unwrap();
+    }
+    (half, frames.len() - half)
+}
+
+/// `serve` and the nodes around it know only a router (as under rmw_zenoh); the router restarts
+/// between two replays. The test's listener is a Zenoh client, whose samples can only come
+/// through the router, and the second replay starts after the restart, knowing only the new
+/// router: it finds `serve`'s subscription, and the listener hears `serve` again, only if `serve`
+/// has reconnected to it.
+#[test]
+fn serve_reconnects_when_the_router_restarts() {
+    use zenoh::Wait;
+    let dir = tempfile::tempdir().unwrap();
+    let (first, second) = (
+        dir.path().join("first.mcap"),
+        dir.path().join("second.mcap"),
+    );
+    let (n1, n2) = record_halves(&first, &second);
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let domain = "44";
+    let old_router = router(&endpoint);
+    let out = dir.path().join("served");
+    let serve = spawn(&[
+        "serve",
+        "--sensor",
+        "cube1",
+        "--input",
+        "/points",
+        "--connect",
+        &endpoint,
+        "--domain",
+        domain,
+        "--lossless",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+
+    let mut config = zenoh::Config::default();
+    config.insert_json5("mode", "\"client\"").unwrap();
+    config
+        .insert_json5("connect/endpoints", &format!("[\"{endpoint}\"]"))
+        .unwrap();
+    let session = zenoh::open(config).wait().unwrap();
+    let mut node = RosNode::new(session, domain.parse().unwrap(), "listener", "").unwrap();
+    let statuses: Arc<Mutex<Vec<Status>>> = Arc::default();
+    let heard = Arc::clone(&statuses);
+    let _status = node
+        .subscribe(
+            &Topic::new(topics::STATUS).unwrap(),
+            &types::STRING,
+            move |r| {
+                let json = messages::decode_string(&r.bytes()).unwrap();
+                heard
+                    .lock()
+                    .unwrap()
+                    .push(serde_json::from_str(&json).unwrap());
+            },
+        )
+        .unwrap();
+    let processed = |n: usize| {
+        move || {
+            statuses
+                .lock()
+                .unwrap()
+                .last()
+                .is_some_and(|s| s.frames_processed == n as u64)
+        }
+    };
+    let replay = |recording: &Path| {
+        let (ok, err) = stderr_of(spawn(&[
+            "replay",
+            recording.to_str().unwrap(),
+            "--connect",
+            &endpoint,
+            "--domain",
+            domain,
+            "--lossless",
+            "--rate",
+            "0",
+            "--wait-s",
+            "60",
+        ]));
+        assert!(ok, "replay failed: {err}");
+    };
+    wait_for("status through the router", 30, || {
+        !statuses.lock().unwrap().is_empty()
+    });
+    replay(&first);
+    wait_for("the first half processed", 60, processed(n1));
+
+    old_router.close().wait().unwrap();
+    drop(old_router);
+    let heard_before = statuses.lock().unwrap().len();
+    let _new_router = router(&endpoint);
+    // Statuses again, through the new router.
+    wait_for("status through the new router", 60, || {
+        statuses.lock().unwrap().len() > heard_before + 1
+    });
+    replay(&second);
+    wait_for("the second half processed", 60, processed(n1 + n2));
+
+    let killed = Command::new("kill")
+        .args(["-TERM", &serve.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let (ok, serve_stderr) = stderr_of(serve);
+    assert!(ok, "serve did not end cleanly on SIGTERM: {serve_stderr}");
+    let s = statuses.lock().unwrap().last().cloned().unwrap();
+    assert_eq!(
+        (s.frames_in, s.frames_rejected, s.frames_dropped),
+        ((n1 + n2) as u64, 0, 0)
+    );
+    assert_eq!(processed_stamps(&out.join("tracks.csv")).len(), n1 + n2);
+    node.close().unwrap();
 }

@@ -1,6 +1,7 @@
 //! `startrack serve --sensor S --input TOPIC (--connect EP | --listen EP)`: live detection and
 //! tracking on Zenoh, speaking ROS 2's rmw_zenoh (docs/live.md). Subscribes to a
-//! `sensor_msgs/msg/PointCloud2` topic; publishes each frame's tracks (`nav_msgs/msg/Odometry` on
+//! `sensor_msgs/msg/PointCloud2` topic, or with `--camera-info` to a depth `sensor_msgs/msg/Image`
+//! topic and its `sensor_msgs/msg/CameraInfo`, paired by stamp; publishes each frame's tracks (`nav_msgs/msg/Odometry` on
 //! /startrack/track, `geometry_msgs/msg/PolygonStamped` on /startrack/contour) and a JSON status
 //! once a second on /startrack/status; ends on SIGINT or SIGTERM with a summary.
 //!
@@ -14,9 +15,12 @@ use std::time::{Duration, Instant};
 use anyhow::Context;
 use startrack::RobotModel;
 use startrack::live::messages::encode_status;
-use startrack::live::transport::{RosNode, SessionOptions, open_session};
-use startrack::live::{FrameQueue, QueuePolicy, Server, Status, Topic, topics, types};
+use startrack::live::transport::{
+    RosNode, SessionOptions, contiguous, header_stamp_ns, open_session,
+};
+use startrack::live::{FrameQueue, QueuePolicy, Server, StampPairer, Status, Topic, topics, types};
 use startrack::runfiles::TracksWriter;
+use zenoh::bytes::ZBytes;
 
 use super::common::SensorArgs;
 
@@ -75,9 +79,14 @@ impl NetworkArgs {
 pub struct Args {
     #[command(flatten)]
     pub sensor: SensorArgs,
-    /// The `sensor_msgs/msg/PointCloud2` topic to track on.
+    /// The topic to track on: `sensor_msgs/msg/PointCloud2`, or with --camera-info a depth
+    /// `sensor_msgs/msg/Image` (16UC1 or mono16 in millimetres, 32FC1 in metres).
     #[arg(long, value_name = "TOPIC")]
     pub input: String,
+    /// The depth image's `sensor_msgs/msg/CameraInfo` topic (`/camera/depth/camera_info`): --input
+    /// is then a depth image, paired with the camera info of the same stamp.
+    #[arg(long, value_name = "TOPIC")]
+    pub camera_info: Option<String>,
     #[command(flatten)]
     pub network: NetworkArgs,
     /// The floor frame's name in the published headers.
@@ -98,11 +107,21 @@ pub struct Args {
     pub node_name: String,
 }
 
+/// A received message, in Zenoh's buffers (not copied).
+enum Message {
+    Cloud(ZBytes),
+    Depth { image: ZBytes, camera_info: ZBytes },
+}
+
 /// A frame as the receiving thread hands it over.
 struct Incoming {
-    payload: Vec<u8>,
+    message: Message,
     received: Instant,
 }
+
+/// Depth images waiting for the CameraInfo of their stamp (and the other way round): a few
+/// frames' worth, as a camera sends the two on separate topics.
+const PAIRING_CAPACITY: usize = 8;
 
 /// What the processing thread measures.
 #[derive(Default)]
@@ -131,6 +150,11 @@ fn median(values: &[f64]) -> Option<f64> {
 
 fn max(values: &[f64]) -> Option<f64> {
     values.iter().copied().reduce(f64::max)
+}
+
+/// The value behind `m`, also when a thread panicked holding it (the counts stay usable).
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|e| e.into_inner())
 }
 
 fn ms(d: Duration) -> f64 {
@@ -185,18 +209,65 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         QueuePolicy::LatestOnly
     };
     let queue = Arc::new(FrameQueue::new(policy));
-    let subscription = {
-        let queue = Arc::clone(&queue);
-        node.subscribe(&input, &types::POINTCLOUD2, move |r| {
-            queue.push(Incoming {
-                payload: r.payload,
-                received: Instant::now(),
-            });
-        })?
-    };
+    let pairer: Arc<Mutex<StampPairer<(ZBytes, Instant), ZBytes>>> =
+        Arc::new(Mutex::new(StampPairer::new(PAIRING_CAPACITY)));
+    let mut subscriptions = Vec::new();
+    match &args.camera_info {
+        None => {
+            let queue = Arc::clone(&queue);
+            subscriptions.push(node.subscribe(&input, &types::POINTCLOUD2, move |r| {
+                queue.push(Incoming {
+                    message: Message::Cloud(r.payload),
+                    received: Instant::now(),
+                });
+            })?);
+        }
+        Some(info_topic) => {
+            let info_topic = Topic::new(info_topic).context("--camera-info")?;
+            // A message whose header cannot be read goes on as its own frame, to be rejected
+            // (and counted) by the decoder.
+            let push = {
+                let queue = Arc::clone(&queue);
+                move |(image, received): (ZBytes, Instant), camera_info: ZBytes| {
+                    queue.push(Incoming {
+                        message: Message::Depth { image, camera_info },
+                        received,
+                    });
+                }
+            };
+            let (images, push_image) = (Arc::clone(&pairer), push.clone());
+            subscriptions.push(node.subscribe(&input, &types::IMAGE, move |r| {
+                let received = Instant::now();
+                let Some(stamp) = header_stamp_ns(&r.payload) else {
+                    push_image((r.payload, received), ZBytes::new());
+                    return;
+                };
+                let pair = lock(&images).image(stamp, (r.payload, received));
+                if let Some((image, info)) = pair {
+                    push_image(image, info);
+                }
+            })?);
+            let infos = Arc::clone(&pairer);
+            subscriptions.push(node.subscribe(&info_topic, &types::CAMERA_INFO, move |r| {
+                let Some(stamp) = header_stamp_ns(&r.payload) else {
+                    eprintln!(
+                        "startrack: warning: a CameraInfo without a readable header, ignored"
+                    );
+                    return;
+                };
+                let pair = lock(&infos).camera_info(stamp, r.payload);
+                if let Some((image, info)) = pair {
+                    push(image, info);
+                }
+            })?);
+        }
+    }
     eprintln!(
-        "startrack: serving {} on domain {domain} as node {} (session {}), {}",
+        "startrack: serving {}{} on domain {domain} as node {} (session {}), {}",
         input,
+        args.camera_info
+            .as_ref()
+            .map_or(String::new(), |t| format!(" with camera info {t}")),
         args.node_name,
         node.node().session_id,
         if args.lossless {
@@ -211,6 +282,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     // Status once a second; it also watches for the signal and closes the queue.
     let status_thread = {
         let (queue, stats, stop) = (Arc::clone(&queue), Arc::clone(&stats), Arc::clone(&stop));
+        let pairer = Arc::clone(&pairer);
         std::thread::spawn(move || -> anyhow::Result<()> {
             let mut next = Instant::now() + Duration::from_secs(1);
             while !stop.load(Ordering::Relaxed) {
@@ -221,7 +293,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 next += Duration::from_secs(1);
                 let counts = queue.counts();
                 let status = {
-                    let mut s = stats.lock().unwrap_or_else(|e| e.into_inner());
+                    let mut s = lock(&stats);
                     let window = std::mem::take(&mut s.window_ms);
                     Status {
                         uptime_s: started.elapsed().as_secs_f64(),
@@ -230,6 +302,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                         frames_dropped: counts.dropped,
                         frames_rejected: s.rejected,
                         queued: counts.queued,
+                        images_unpaired: lock(&pairer).unpaired_images(),
                         latency_ms_median: median(&window),
                         latency_ms_max: max(&window),
                         last_stamp_s: s.last_stamp_s,
@@ -244,15 +317,24 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
 
     let processing = (|| -> anyhow::Result<()> {
+        // Where a message that came in fragments is gathered, reused from frame to frame.
+        let (mut gathered, mut gathered_info) = (Vec::new(), Vec::new());
         while let Some(frame) = queue.pop() {
             let t0 = Instant::now();
-            let decoded = server.decode(&frame.payload);
+            let decoded = match &frame.message {
+                Message::Cloud(payload) => server.decode(contiguous(payload, &mut gathered)),
+                Message::Depth { image, camera_info } => server.decode_depth(
+                    contiguous(image, &mut gathered),
+                    contiguous(camera_info, &mut gathered_info),
+                ),
+            }
+            .map(|_| ());
             let t1 = Instant::now();
-            let output = match decoded.and_then(|f| server.step(f)) {
+            let output = match decoded.and_then(|()| server.step()) {
                 Ok(o) => o,
                 Err(e) => {
                     eprintln!("startrack: warning: skipped: {e:#}");
-                    stats.lock().unwrap_or_else(|e| e.into_inner()).rejected += 1;
+                    lock(&stats).rejected += 1;
                     continue;
                 }
             };
@@ -268,7 +350,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     w.write(row).context("writing tracks.csv")?;
                 }
             }
-            let mut s = stats.lock().unwrap_or_else(|e| e.into_inner());
+            let mut s = lock(&stats);
             s.processed += 1;
             let latency = ms(t3 - frame.received);
             s.window_ms.push(latency);
@@ -287,7 +369,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let status_result = status_thread
         .join()
         .map_err(|_| anyhow::anyhow!("the status thread panicked"))?;
-    drop(subscription);
+    drop(subscriptions);
     if let Some(w) = &mut tracks_csv {
         w.flush().context("writing tracks.csv")?;
     }
@@ -295,10 +377,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     status_result?;
 
     let counts = queue.counts();
-    let s = stats.lock().unwrap_or_else(|e| e.into_inner());
+    let s = lock(&stats);
     let fmt = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.3}"));
     eprintln!(
-        "startrack: stopped after {:.1} s: {} frames in, {} processed, {} dropped, {} rejected; \
+        "startrack: stopped after {:.1} s: {} frames in, {} processed, {} dropped, {} rejected{}; \
          latency receive -> publish {} ms median, {} ms max; per frame (median): decode {} ms, \
          detect + track {} ms, encode + publish {} ms",
         started.elapsed().as_secs_f64(),
@@ -306,6 +388,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         s.processed,
         counts.dropped,
         s.rejected,
+        match lock(&pairer).unpaired_images() {
+            0 => String::new(),
+            n => format!(", {n} depth images without their camera info"),
+        },
         fmt(median(&s.latency_ms)),
         fmt(max(&s.latency_ms)),
         fmt(median(&s.decode_ms)),

@@ -73,6 +73,12 @@ pub struct Args {
     /// child_frame_id `robot` for a single robot, `robot_<id>` with several).
     #[arg(long, value_enum, default_value_t = Format::Pcd)]
     pub format: Format,
+    /// With `--format mcap` and the D435i: record the depth images instead of the points, as the
+    /// camera's ROS driver publishes them: sensor_msgs/msg/Image (16UC1, millimetres) on
+    /// /camera/depth/image_rect_raw and sensor_msgs/msg/CameraInfo on /camera/depth/camera_info
+    /// (for `replay --camera-info` into `serve --camera-info`). Implies --organized.
+    #[arg(long)]
+    pub depth_images: bool,
     /// Rerun a saved `scenario.toml` (the options above then override its values).
     #[arg(long, value_name = "FILE", conflicts_with_all = ["sensor", "trajectory"])]
     pub scenario: Option<PathBuf>,
@@ -169,8 +175,14 @@ fn adjust(s: &mut Scenario, args: &Args) -> anyhow::Result<()> {
             ..StereoModel::at(r)
         };
     }
-    if args.organized {
+    if args.organized || args.depth_images {
         s.stereo.organized = true;
+    }
+    if args.depth_images {
+        anyhow::ensure!(
+            args.format == Format::Mcap && s.sensor.kind == Sensor::D435i,
+            "--depth-images records a depth camera's images: it needs --format mcap and the d435i"
+        );
     }
     if args.person {
         *s = startrack::sim::with_person(s.clone(), s.seed)?;
@@ -261,7 +273,27 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         for r in rows {
             let (s, t, cloud) = r?;
             if let (Some(m), Some(cloud)) = (&mut mcap, cloud) {
-                m.write_cloud(topics::POINTS, frame_id, s.stamp_s, &cloud)?;
+                if args.depth_images {
+                    let st = &scenario.stereo;
+                    let (width, depth_mm) = startrack::io::depth_image_mm(&cloud)
+                        .map_err(|e| anyhow::anyhow!("the frame at {} s: {e}", s.stamp_s))?;
+                    m.write_camera_info(
+                        topics::CAMERA_INFO,
+                        frame_id,
+                        s.stamp_s,
+                        (st.width_px, st.height_px),
+                        [st.fx_px, st.fy_px, st.cx_px, st.cy_px],
+                    )?;
+                    m.write_depth_image(
+                        topics::DEPTH_IMAGE,
+                        frame_id,
+                        s.stamp_s,
+                        width,
+                        &depth_mm,
+                    )?;
+                } else {
+                    m.write_cloud(topics::POINTS, frame_id, s.stamp_s, &cloud)?;
+                }
                 // Every robot's truth on /truth, by robot id.
                 for row in &t {
                     m.write_odometry(

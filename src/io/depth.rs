@@ -221,6 +221,42 @@ impl CameraModel {
     }
 }
 
+/// The 16-bit depth image (millimetres, 0 for an invalid pixel) of an organized cloud in the
+/// optical frame, pixel for pixel: each point's z rounded to the millimetre, 0 where the point is
+/// not finite or not in front of the camera. Gives (width, pixels); an error when the cloud is not
+/// a full width × height grid or a depth does not fit 16 bits.
+pub fn depth_image_mm(cloud: &PointCloud) -> Result<(u32, Vec<u16>), String> {
+    let Some((w, h)) = cloud.organized else {
+        return Err("the cloud is not organized (no width × height grid)".to_string());
+    };
+    if cloud.points.len() != w as usize * h as usize {
+        return Err(format!(
+            "the cloud holds {} points, not its {w}x{h} grid's {}: keep invalid pixels (as NaN) \
+             to make an image of it",
+            cloud.points.len(),
+            w as usize * h as usize
+        ));
+    }
+    cloud
+        .points
+        .iter()
+        .map(|p| {
+            let z_mm = (f64::from(p[2]) * 1e3).round();
+            if !(p.iter().all(|c| c.is_finite()) && z_mm > 0.0) {
+                Ok(0)
+            } else if z_mm <= f64::from(u16::MAX) {
+                Ok(z_mm as u16)
+            } else {
+                Err(format!(
+                    "a depth of {} m does not fit a 16-bit image in millimetres",
+                    p[2]
+                ))
+            }
+        })
+        .collect::<Result<Vec<u16>, String>>()
+        .map(|px| (w, px))
+}
+
 /// Parses the camera_calibration YAML subset startrack needs: `image_width`, `image_height` and
 /// `camera_matrix: {rows: 3, cols: 3, data: [...]}` (block or flow style).
 pub fn parse_camera_yaml(text: &str) -> Result<CameraModel, String> {
@@ -572,5 +608,44 @@ mod tests {
         assert_eq!(parse_camera_yaml(f).unwrap().cx, 2.0);
         assert!(parse_camera_yaml("image_width: 4\n").is_err());
         assert!(parse_camera_yaml("image_width: 4\nimage_height: 2\ncamera_matrix:\n  data: [0, 0, 0, 0, 0, 0, 0, 0, 1]\n").is_err());
+    }
+
+    #[test]
+    fn encoded_image_and_camera_info_read_back() {
+        use crate::io::ros::cdr::Encoder;
+        use crate::io::ros::msgs::{encode_camera_info, encode_depth_image};
+        let mut e = Encoder::new();
+        encode_camera_info(&mut e, 1.5, "cam", (3, 2), [2.0, 4.0, 1.0, 0.5]);
+        let mut cam = CameraModel::parse_camera_info(e.as_bytes(), Encoding::Cdr).unwrap();
+        assert_eq!(cam, CameraModel::new(3, 2, 2.0, 4.0, 1.0, 0.5).unwrap());
+        encode_depth_image(&mut e, 1.5, "cam", 3, &[1000, 0, 2000, 500, 500, 0]);
+        let img = DepthImage::parse(e.as_bytes(), Encoding::Cdr).unwrap();
+        assert_eq!(
+            (img.width, img.height, img.step, img.encoding),
+            (3, 2, 6, "16UC1")
+        );
+        assert_eq!(img.stamp_ns, 1_500_000_000);
+        let mut c = PointCloud::default();
+        assert_eq!(cam.deproject(&img, &mut c).unwrap(), 2);
+        assert_eq!(c.points[1], [1.0, -0.25, 2.0]);
+        // And back to the image: invalid pixels are 0.
+        let mut grid = c.clone();
+        grid.points = vec![
+            c.points[0],
+            [f32::NAN; 3],
+            c.points[1],
+            c.points[2],
+            c.points[3],
+            [0.0, 0.0, -1.0],
+        ];
+        assert_eq!(
+            depth_image_mm(&grid).unwrap(),
+            (3, vec![1000, 0, 2000, 500, 500, 0])
+        );
+        assert!(depth_image_mm(&c).unwrap_err().contains("4 points"));
+        grid.points[0][2] = 70.0;
+        assert!(depth_image_mm(&grid).unwrap_err().contains("16-bit"));
+        grid.organized = None;
+        assert!(depth_image_mm(&grid).is_err());
     }
 }

@@ -92,6 +92,27 @@ pub fn encode_cloud(stamp_s: f64, frame_id: &str, cloud: &PointCloud) -> Vec<u8>
     e.as_bytes().to_vec()
 }
 
+/// A 16-bit depth image (millimetres, 0 invalid, rows of `width` pixels) as
+/// `sensor_msgs/msg/Image` CDR bytes, encoding `16UC1`.
+pub fn encode_depth_image(stamp_s: f64, frame_id: &str, width: u32, depth_mm: &[u16]) -> Vec<u8> {
+    let mut e = Encoder::new();
+    crate::io::ros::msgs::encode_depth_image(&mut e, stamp_s, frame_id, width, depth_mm);
+    e.as_bytes().to_vec()
+}
+
+/// A rectified pinhole camera of `size` (width, height) and intrinsics `[fx, fy, cx, cy]` as
+/// `sensor_msgs/msg/CameraInfo` CDR bytes.
+pub fn encode_camera_info(
+    stamp_s: f64,
+    frame_id: &str,
+    size: (u32, u32),
+    intrinsics: [f64; 4],
+) -> Vec<u8> {
+    let mut e = Encoder::new();
+    crate::io::ros::msgs::encode_camera_info(&mut e, stamp_s, frame_id, size, intrinsics);
+    e.as_bytes().to_vec()
+}
+
 /// Encodes a `std_msgs/msg/String`.
 pub fn encode_string(e: &mut Encoder, text: &str) {
     e.reset();
@@ -219,6 +240,10 @@ pub struct Status {
     pub frames_rejected: u64,
     /// Frames waiting to be processed.
     pub queued: u64,
+    /// Depth input: images pushed out of the pairing queue before their CameraInfo came (never
+    /// frames, so not in `frames_in`); 0 for a point-cloud input.
+    #[serde(default)]
+    pub images_unpaired: u64,
     /// Receive → publish latency since the previous status, milliseconds: median and maximum
     /// (`null` without frames).
     pub latency_ms_median: Option<f64>,

@@ -1,14 +1,18 @@
 //! Live: startrack as a ROS 2 node on Zenoh. `startrack serve` subscribes to a
-//! `sensor_msgs/msg/PointCloud2` topic, runs each frame through the [`Pipeline`](crate::Pipeline)
-//! and publishes the tracks; `startrack replay` publishes a recording's frames as live PointCloud2.
+//! `sensor_msgs/msg/PointCloud2` topic (or a depth `sensor_msgs/msg/Image` and its
+//! `sensor_msgs/msg/CameraInfo`), runs each frame through the [`Pipeline`](crate::Pipeline)
+//! and publishes the tracks; `startrack replay` publishes a recording's frames as live PointCloud2
+//! (or its depth images with their camera info).
 //! Both speak rmw_zenoh, ROS 2's Zenoh middleware, so `ros2 topic echo` sees them (docs/live.md).
 //!
 //! Everything but the network is here and always built: the rmw_zenoh names and attachment
-//! ([`rmw`]), the message types and their hashes ([`types`]), the messages ([`messages`]), the
-//! hand-over between receiving and processing ([`queue`]) and one frame through the pipeline
-//! ([`serve`]). The Zenoh sessions themselves (`transport`) need the cargo feature `zenoh`.
+//! ([`rmw`]), the message types and their hashes ([`types`]), the messages ([`messages`]), depth
+//! images paired with their camera info ([`pairing`]), the hand-over between receiving and
+//! processing ([`queue`]) and one frame through the pipeline ([`serve`]). The Zenoh sessions
+//! themselves (`transport`) need the cargo feature `zenoh`.
 
 pub mod messages;
+pub mod pairing;
 pub mod queue;
 pub mod rmw;
 pub mod serve;
@@ -17,6 +21,7 @@ pub mod transport;
 pub mod types;
 
 pub use messages::{OdometryMessage, PolygonMessage, Status};
+pub use pairing::StampPairer;
 pub use queue::{FrameQueue, QueueCounts, QueuePolicy};
 pub use rmw::{Attachment, EndpointKind, NameError, Node, Qos, Topic};
 pub use serve::{Published, ServeError, Server};

@@ -6,10 +6,12 @@
 //! Takes endpoints (`tcp/127.0.0.1:7447`) or a Zenoh configuration file; gives [`RosNode`],
 //! [`RosPublisher`] and the [`Received`] samples of a subscription.
 
+use std::borrow::Cow;
 use std::path::PathBuf;
 use std::time::{SystemTime, UNIX_EPOCH};
 
 use zenoh::Wait;
+use zenoh::bytes::ZBytes;
 use zenoh::liveliness::LivelinessToken;
 use zenoh::pubsub::{Publisher, Subscriber};
 use zenoh::qos::CongestionControl;
@@ -214,7 +216,8 @@ impl RosNode {
                     .attachment()
                     .and_then(|a| Attachment::decode(&a.to_bytes()).ok());
                 callback(Received {
-                    payload: sample.payload().to_bytes().into_owned(),
+                    // A reference to Zenoh's buffers, not a copy.
+                    payload: sample.payload().clone(),
                     attachment,
                     received_ns: now_ns(),
                 });
@@ -246,12 +249,48 @@ pub struct RosSubscription {
 /// One received sample.
 #[derive(Debug, Clone)]
 pub struct Received {
-    /// The CDR message.
-    pub payload: Vec<u8>,
+    /// The CDR message, in Zenoh's buffers: one piece, or the fragments a large message came in.
+    pub payload: ZBytes,
     /// The rmw_zenoh attachment, when the sample has a well-formed one.
     pub attachment: Option<Attachment>,
     /// When it arrived, ns since the epoch.
     pub received_ns: i64,
+}
+
+impl Received {
+    /// The message's bytes: borrowed when Zenoh holds them in one piece, else gathered into a
+    /// new buffer ([`contiguous`] gathers into a reused one).
+    pub fn bytes(&self) -> Cow<'_, [u8]> {
+        self.payload.to_bytes()
+    }
+}
+
+/// The bytes of `payload` as one slice: its own when Zenoh holds it in one piece, else its
+/// fragments copied into `buffer`, whose allocation is kept from message to message (a large
+/// message arrives in fragments of the link's batch size, 64 kB).
+pub fn contiguous<'a>(payload: &'a ZBytes, buffer: &'a mut Vec<u8>) -> &'a [u8] {
+    let mut slices = payload.slices();
+    match (slices.next(), slices.next()) {
+        (None, _) => &[],
+        (Some(one), None) => one,
+        _ => {
+            buffer.clear();
+            buffer.reserve(payload.len());
+            for s in payload.slices() {
+                buffer.extend_from_slice(s);
+            }
+            buffer
+        }
+    }
+}
+
+/// The header stamp (ns) of a message whose header is in its first piece, without gathering
+/// the rest; `None` when it cannot be read.
+pub fn header_stamp_ns(payload: &ZBytes) -> Option<i64> {
+    let first = payload.slices().next()?;
+    super::pairing::header_stamp_ns(first)
+        .ok()
+        .or_else(|| super::pairing::header_stamp_ns(&payload.to_bytes()).ok())
 }
 
 /// A publisher: each put carries the next sequence number, the source stamp and the GID.

@@ -47,6 +47,18 @@ pub const POLYGON_STAMPED: RosType = RosType {
     hash: "RIHS01_b7cf07932f1523d4b4088075945c1a0141f7cd21da87cc940fc61652e9138b46",
 };
 
+/// `sensor_msgs/msg/Image` (a depth image, for `serve --camera-info`).
+pub const IMAGE: RosType = RosType {
+    name: "sensor_msgs/msg/Image",
+    hash: "RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47",
+};
+
+/// `sensor_msgs/msg/CameraInfo` (the intrinsics of a depth image).
+pub const CAMERA_INFO: RosType = RosType {
+    name: "sensor_msgs/msg/CameraInfo",
+    hash: "RIHS01_b3dfd68ff46c9d56c80fd3bd4ed22c7a4ddce8c8348f2f59c299e73118e7e275",
+};
+
 /// `std_msgs/msg/String`.
 pub const STRING: RosType = RosType {
     name: "std_msgs/msg/String",
@@ -105,16 +117,20 @@ const fn sequence_of(name: &'static str, type_name: &'static str) -> Field {
     }
 }
 
-const COVARIANCE: Field = Field {
-    name: "covariance",
-    type_id: field_type::DOUBLE + field_type::ARRAY,
-    capacity: 36,
-    nested: "",
-};
+const fn array_of(name: &'static str, type_id: u8, capacity: u32) -> Field {
+    Field {
+        name,
+        type_id: type_id + field_type::ARRAY,
+        capacity,
+        nested: "",
+    }
+}
+
+const COVARIANCE: Field = array_of("covariance", field_type::DOUBLE, 36);
 
 use field_type::{BOOLEAN, DOUBLE, FLOAT, INT32, STRING as STR, UINT8, UINT32};
 
-/// Every type the four messages are built from, with its fields in declaration order.
+/// Every type the six messages are built from, with its fields in declaration order.
 const DESCRIPTIONS: &[(&str, &[Field])] = &[
     (
         "builtin_interfaces/msg/Time",
@@ -214,6 +230,44 @@ const DESCRIPTIONS: &[(&str, &[Field])] = &[
             plain("is_dense", BOOLEAN),
         ],
     ),
+    (
+        "sensor_msgs/msg/Image",
+        &[
+            nested("header", "std_msgs/msg/Header"),
+            plain("height", UINT32),
+            plain("width", UINT32),
+            plain("encoding", STR),
+            plain("is_bigendian", UINT8),
+            plain("step", UINT32),
+            plain("data", UINT8 + field_type::SEQUENCE),
+        ],
+    ),
+    (
+        "sensor_msgs/msg/RegionOfInterest",
+        &[
+            plain("x_offset", UINT32),
+            plain("y_offset", UINT32),
+            plain("height", UINT32),
+            plain("width", UINT32),
+            plain("do_rectify", BOOLEAN),
+        ],
+    ),
+    (
+        "sensor_msgs/msg/CameraInfo",
+        &[
+            nested("header", "std_msgs/msg/Header"),
+            plain("height", UINT32),
+            plain("width", UINT32),
+            plain("distortion_model", STR),
+            plain("d", DOUBLE + field_type::SEQUENCE),
+            array_of("k", DOUBLE, 9),
+            array_of("r", DOUBLE, 9),
+            array_of("p", DOUBLE, 12),
+            plain("binning_x", UINT32),
+            plain("binning_y", UINT32),
+            nested("roi", "sensor_msgs/msg/RegionOfInterest"),
+        ],
+    ),
 ];
 
 fn fields_of(name: &str) -> Option<&'static [Field]> {
@@ -284,7 +338,14 @@ mod tests {
 
     #[test]
     fn hashes_are_those_of_the_descriptions() {
-        for ty in [POINTCLOUD2, ODOMETRY, POLYGON_STAMPED, STRING] {
+        for ty in [
+            POINTCLOUD2,
+            ODOMETRY,
+            POLYGON_STAMPED,
+            STRING,
+            IMAGE,
+            CAMERA_INFO,
+        ] {
             assert_eq!(hash_of(ty.name), ty.hash, "{}", ty.name);
         }
     }
@@ -300,11 +361,20 @@ mod tests {
             hash_of("sensor_msgs/msg/PointCloud2"),
             "RIHS01_9198cabf7da3796ae6fe19c4cb3bdd3525492988c70522628af5daa124bae2b5"
         );
+        // The hashes other rmw_zenoh clients carry for a camera's depth topics.
+        assert_eq!(
+            hash_of("sensor_msgs/msg/Image"),
+            "RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47"
+        );
+        assert_eq!(
+            hash_of("sensor_msgs/msg/CameraInfo"),
+            "RIHS01_b3dfd68ff46c9d56c80fd3bd4ed22c7a4ddce8c8348f2f59c299e73118e7e275"
+        );
     }
 
     #[test]
     fn unknown_types_have_no_description() {
-        assert!(description_json("sensor_msgs/msg/Image").is_none());
+        assert!(description_json("sensor_msgs/msg/Imu").is_none());
         assert!(description_json("").is_none());
     }
 

@@ -119,7 +119,7 @@ fn is_pointcloud2(t: &TopicInfo) -> bool {
     msgs::POINTCLOUD2.is_type_of(t)
 }
 
-fn is_image(t: &TopicInfo) -> bool {
+pub(super) fn is_image(t: &TopicInfo) -> bool {
     msgs::IMAGE.is_type_of(t)
 }
 
@@ -133,7 +133,7 @@ fn namespace(topic: &str) -> &str {
 
 /// The CameraInfo topic for an Image topic: the stream's `info/camera_info` in librealsense's layout,
 /// else the one in the same namespace, else the only one.
-fn camera_info_for(topics: &[TopicInfo], image: usize) -> Option<usize> {
+pub(super) fn camera_info_for(topics: &[TopicInfo], image: usize) -> Option<usize> {
     if let Some(info) = realsense::stream_of(topics, image).and_then(|s| s.camera_info) {
         return Some(info);
     }

@@ -10,6 +10,7 @@ pub mod bag;
 pub mod cdr;
 pub mod compressed;
 pub mod db3_write;
+pub mod depth_messages;
 pub mod mcap_read;
 pub mod mcap_records;
 pub mod mcap_write;

@@ -44,16 +44,16 @@ pub const POLYGON_STAMPED: MessageType = MessageType {
     definition: polygon_stamped_def,
 };
 
-/// `sensor_msgs/msg/Image` (read only).
+/// `sensor_msgs/msg/Image`.
 pub const IMAGE: MessageType = MessageType {
     name: "sensor_msgs/msg/Image",
-    definition: String::new,
+    definition: image_def,
 };
 
-/// `sensor_msgs/msg/CameraInfo` (read only).
+/// `sensor_msgs/msg/CameraInfo`.
 pub const CAMERA_INFO: MessageType = MessageType {
     name: "sensor_msgs/msg/CameraInfo",
-    definition: String::new,
+    definition: camera_info_def,
 };
 
 /// Topic names startrack writes (docs/design.md, "Files the tool writes": `simulate --format mcap`
@@ -67,6 +67,10 @@ pub mod topics {
     pub const CONTOUR: &str = "/startrack/contour";
     /// The points, `sensor_msgs/msg/PointCloud2` in the sensor frame.
     pub const POINTS: &str = "/points";
+    /// A depth camera's images, `sensor_msgs/msg/Image` (the RealSense ROS driver's name).
+    pub const DEPTH_IMAGE: &str = "/camera/depth/image_rect_raw";
+    /// The depth camera's `sensor_msgs/msg/CameraInfo`.
+    pub const CAMERA_INFO: &str = "/camera/depth/camera_info";
 }
 
 /// A planar pose and velocity for `nav_msgs/msg/Odometry`.
@@ -144,6 +148,88 @@ pub fn polygon_stamped_def() -> String {
          {SEP}MSG: geometry_msgs/Polygon\nPoint32[] points\n\
          {SEP}MSG: geometry_msgs/Point32\nfloat32 x\nfloat32 y\nfloat32 z\n"
     )
+}
+
+/// The `ros2msg` definition of `sensor_msgs/msg/Image` with its dependencies.
+pub fn image_def() -> String {
+    format!(
+        "std_msgs/Header header\nuint32 height\nuint32 width\nstring encoding\nuint8 is_bigendian\n\
+         uint32 step\nuint8[] data\n{SEP}{HEADER_DEF}{SEP}{TIME_DEF}"
+    )
+}
+
+/// The `ros2msg` definition of `sensor_msgs/msg/CameraInfo` with its dependencies.
+pub fn camera_info_def() -> String {
+    format!(
+        "std_msgs/Header header\nuint32 height\nuint32 width\nstring distortion_model\n\
+         float64[] d\nfloat64[9] k\nfloat64[9] r\nfloat64[12] p\nuint32 binning_x\nuint32 binning_y\n\
+         RegionOfInterest roi\n{SEP}{HEADER_DEF}{SEP}{TIME_DEF}\
+         {SEP}MSG: sensor_msgs/RegionOfInterest\nuint32 x_offset\nuint32 y_offset\nuint32 height\n\
+         uint32 width\nbool do_rectify\n"
+    )
+}
+
+/// Encodes a `sensor_msgs/msg/Image` (CDR) of 16-bit depth into `e`: encoding `16UC1`
+/// (millimetres, REP 118), little endian, rows of `width` pixels; 0 is an invalid pixel.
+pub fn encode_depth_image(
+    e: &mut Encoder,
+    stamp_s: f64,
+    frame_id: &str,
+    width: u32,
+    depth_mm: &[u16],
+) {
+    let height = if width == 0 {
+        0
+    } else {
+        depth_mm.len() / width as usize
+    };
+    e.reset();
+    e.reserve(depth_mm.len() * 2 + 96);
+    e.header(stamp_s, frame_id);
+    e.u32(u32::try_from(height).expect("an image of fewer than 4 billion rows"));
+    e.u32(width);
+    e.string("16UC1");
+    e.u8(0);
+    e.u32(width * 2);
+    e.sequence_len(height * width as usize * 2);
+    for d in &depth_mm[..height * width as usize] {
+        e.raw(&d.to_le_bytes());
+    }
+}
+
+/// Encodes a `sensor_msgs/msg/CameraInfo` (CDR) into `e` for a rectified pinhole camera of this
+/// size and intrinsics: K = [fx 0 cx; 0 fy cy; 0 0 1], P = [K | 0], R = I, no distortion.
+pub fn encode_camera_info(
+    e: &mut Encoder,
+    stamp_s: f64,
+    frame_id: &str,
+    (width, height): (u32, u32),
+    [fx, fy, cx, cy]: [f64; 4],
+) {
+    e.reset();
+    e.header(stamp_s, frame_id);
+    e.u32(height);
+    e.u32(width);
+    e.string("plumb_bob");
+    e.sequence_len(5);
+    for _ in 0..5 {
+        e.f64(0.0);
+    }
+    for v in [fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0] {
+        e.f64(v);
+    }
+    for v in [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0] {
+        e.f64(v);
+    }
+    for v in [fx, 0.0, cx, 0.0, 0.0, fy, cy, 0.0, 0.0, 0.0, 1.0, 0.0] {
+        e.f64(v);
+    }
+    e.u32(0);
+    e.u32(0);
+    for _ in 0..4 {
+        e.u32(0);
+    }
+    e.bool(false);
 }
 
 /// Encodes a `geometry_msgs/msg/PolygonStamped` (CDR) into `e`: the vertices at z = 0.

@@ -221,6 +221,31 @@ impl<'a> PointCloud2<'a> {
         let row_stride = if h > 1 { row_step } else { row_bytes } as usize;
         let step = step as usize;
         let drop_zero = h > 1 && !self.is_dense;
+        let n = (w * h) as usize;
+        cloud.organized = (h > 1).then_some((self.width, self.height));
+        let mut dropped = DropCounts::default();
+        let fast = !self.is_bigendian
+            && x.1 == datatype::FLOAT32
+            && y.1 == datatype::FLOAT32
+            && z.1 == datatype::FLOAT32;
+        let big = self.is_bigendian;
+        let rows =
+            (0..h as usize).map(|r| &self.data[r * row_stride..r * row_stride + w as usize * step]);
+        if fast && y.0 == x.0 + 4 && z.0 == x.0 + 8 {
+            let mut labels = label.map(|_| cloud.labels.take().unwrap_or_default());
+            decode_packed_xyz(
+                rows,
+                n,
+                step,
+                x.0,
+                drop_zero,
+                &mut cloud.points,
+                labels.as_mut().zip(label),
+                &mut dropped,
+            );
+            cloud.labels = labels;
+            return Ok(dropped);
+        }
         cloud.points.clear();
         let mut labels = match (label, cloud.labels.take()) {
             (Some(_), Some(mut l)) => {
@@ -230,23 +255,8 @@ impl<'a> PointCloud2<'a> {
             (Some(_), None) => Some(Vec::new()),
             (None, _) => None,
         };
-        cloud.points.reserve((w * h) as usize);
-        cloud.organized = (h > 1).then_some((self.width, self.height));
-        let mut dropped = DropCounts::default();
-        let fast = !self.is_bigendian
-            && x.1 == datatype::FLOAT32
-            && y.1 == datatype::FLOAT32
-            && z.1 == datatype::FLOAT32;
-        let big = self.is_bigendian;
-        if fast && labels.is_none() && y.0 == x.0 + 4 && z.0 == x.0 + 8 {
-            let rows = (0..h as usize)
-                .map(|r| &self.data[r * row_stride..r * row_stride + w as usize * step]);
-            decode_packed_xyz(rows, step, x.0, drop_zero, &mut cloud.points, &mut dropped);
-            cloud.labels = labels;
-            return Ok(dropped);
-        }
-        for r in 0..h as usize {
-            let row = &self.data[r * row_stride..r * row_stride + w as usize * step];
+        cloud.points.reserve(n);
+        for row in rows {
             for pt in row.chunks_exact(step.max(1)).take(w as usize) {
                 let p = if fast {
                     [le_f32(pt, x.0), le_f32(pt, y.0), le_f32(pt, z.0)]
@@ -276,16 +286,29 @@ impl<'a> PointCloud2<'a> {
     }
 }
 
-/// The fast path: little-endian float32 x y z stored together at `offset` of every point.
+/// The fast path: little-endian float32 x y z stored together at `offset` of every point, and a
+/// label at `label`'s offset and integer datatype. Sized once to the `n` points of the frame
+/// (the buffers keep their allocation from frame to frame), every point is written in place and
+/// the write position moves on only past a kept one: no branch and no capacity check per point.
+#[allow(clippy::too_many_arguments)]
 fn decode_packed_xyz<'a>(
     rows: impl Iterator<Item = &'a [u8]>,
+    n: usize,
     step: usize,
     offset: usize,
     drop_zero: bool,
-    out: &mut Vec<[f32; 3]>,
+    points: &mut Vec<[f32; 3]>,
+    labels: Option<(&mut Vec<u8>, (usize, u8))>,
     dropped: &mut DropCounts,
 ) {
     const EXP: u32 = 0x7f80_0000;
+    // Only the points beyond the previous frame's count are filled before being overwritten.
+    points.resize(n, [0.0; 3]);
+    let mut labels = labels.map(|(l, field)| {
+        l.resize(n, 0);
+        (l, field)
+    });
+    let (mut kept, mut non_finite, mut zero_invalid) = (0usize, 0u64, 0u64);
     for row in rows {
         for pt in row.chunks_exact(step) {
             let b: &[u8; 12] = pt[offset..offset + 12]
@@ -297,16 +320,25 @@ fn decode_packed_xyz<'a>(
                 u32::from_le_bytes([b[8], b[9], b[10], b[11]]),
             ];
             let finite = (bits[0] & EXP != EXP) & (bits[1] & EXP != EXP) & (bits[2] & EXP != EXP);
-            let zero = (bits[0] | bits[1] | bits[2]) & 0x7fff_ffff == 0;
-            if !finite {
-                dropped.non_finite += 1;
-            } else if drop_zero && zero {
-                dropped.zero_invalid += 1;
-            } else {
-                out.push(bits.map(f32::from_bits));
+            let zero = drop_zero & ((bits[0] | bits[1] | bits[2]) & 0x7fff_ffff == 0);
+            points[kept] = bits.map(f32::from_bits);
+            if let Some((l, (off, ty))) = labels.as_mut() {
+                l[kept] = match *ty {
+                    datatype::UINT8 => pt[*off],
+                    _ => value(pt, *off, *ty, false).clamp(0.0, 255.0) as u8,
+                };
             }
+            non_finite += u64::from(!finite);
+            zero_invalid += u64::from(finite & zero);
+            kept += usize::from(finite & !zero);
         }
     }
+    points.truncate(kept);
+    if let Some((l, _)) = labels {
+        l.truncate(kept);
+    }
+    dropped.non_finite += non_finite;
+    dropped.zero_invalid += zero_invalid;
 }
 
 fn le_f32(pt: &[u8], off: usize) -> f32 {
@@ -488,6 +520,80 @@ mod tests {
             .unwrap();
         assert_eq!(c.points, vec![[0.0; 3]; 4]);
         assert_eq!(c.organized, None);
+    }
+
+    /// The packed fast path against the general per-field one on the same points: x y z packed
+    /// (fast) and the same values in another field order (general), with NaN, infinite, zero and
+    /// negative-zero points, labels of two integer types, decoded twice into one reused cloud.
+    #[test]
+    fn packed_fast_path_equals_the_general_path() {
+        let values: Vec<([f32; 3], u16)> = vec![
+            ([1.0, 2.0, 3.0], 1),
+            ([f32::NAN, 0.5, 1.0], 1),
+            ([0.0, 0.0, 0.0], 0),
+            ([-0.0, 0.0, -0.0], 1),
+            ([0.0, f32::INFINITY, 2.0], 0),
+            ([-4.5, 0.25, 7.0], 300),
+            ([0.0, 0.0, 1e-30], 1),
+            ([9.0, -9.0, f32::NEG_INFINITY], 1),
+            ([0.5, 0.5, 0.5], 0),
+        ];
+        for (label_type, label_bytes) in [(datatype::UINT8, 1usize), (datatype::UINT16, 2)] {
+            // Fast: x@0 y@4 z@8 label@12; general: label@0 z@4 y@8 x@12. Step 16 in both.
+            let packed = [
+                ("x", 0, 7),
+                ("y", 4, 7),
+                ("z", 8, 7),
+                ("label", 12, label_type),
+            ];
+            let shuffled = [
+                ("label", 0, label_type),
+                ("z", 4, 7),
+                ("y", 8, 7),
+                ("x", 12, 7),
+            ];
+            let bytes = |order: [usize; 3], label_at: usize| {
+                let mut data = Vec::new();
+                for (p, l) in &values {
+                    let mut b = [0u8; 16];
+                    for (k, &at) in order.iter().enumerate() {
+                        b[at..at + 4].copy_from_slice(&p[k].to_le_bytes());
+                    }
+                    b[label_at..label_at + label_bytes]
+                        .copy_from_slice(&l.to_le_bytes()[..label_bytes]);
+                    data.extend_from_slice(&b);
+                }
+                data
+            };
+            let fast_data = bytes([0, 4, 8], 12);
+            let general_data = bytes([12, 8, 4], 0);
+            let mut fast = PointCloud::default();
+            let mut general = PointCloud::default();
+            // Organized 3×3 not dense (zeros dropped), then unorganized 1×9 (zeros kept), then 3×3
+            // again: the reused buffers hold the previous frame's points at each decode.
+            for (h, w, dense) in [(3, 3, false), (1, 9, false), (3, 3, false), (3, 3, true)] {
+                let a = message(h, w, &packed, false, 16, w * 16, &fast_data, dense);
+                let b = message(h, w, &shuffled, false, 16, w * 16, &general_data, dense);
+                let da = PointCloud2::parse(&a, Encoding::Cdr)
+                    .unwrap()
+                    .decode_into(&mut fast)
+                    .unwrap();
+                let db = PointCloud2::parse(&b, Encoding::Cdr)
+                    .unwrap()
+                    .decode_into(&mut general)
+                    .unwrap();
+                assert_eq!(da, db, "{h}x{w}");
+                assert_eq!(fast, general, "{h}x{w}");
+                assert_eq!(da.non_finite, 3);
+                let zeros = if h > 1 && !dense { 2 } else { 0 };
+                assert_eq!(da.zero_invalid, zeros);
+                assert_eq!(fast.len(), 9 - 3 - zeros as usize);
+                let l = fast.labels.as_ref().unwrap();
+                assert_eq!(l.len(), fast.len());
+                // 300 saturates to 255 as a UINT16 label; as UINT8 its low byte is 44.
+                assert!(l.contains(&if label_bytes == 1 { 44 } else { 255 }));
+            }
+        }
     }
 
     #[test]

@@ -93,6 +93,36 @@ pub trait Recorder {
         })
     }
 
+    /// Writes a 16-bit depth image (millimetres, 0 invalid) as a `sensor_msgs/msg/Image` on
+    /// `topic`, rows of `width` pixels, encoding `16UC1`.
+    fn write_depth_image(
+        &mut self,
+        topic: &str,
+        frame_id: &str,
+        stamp_s: f64,
+        width: u32,
+        depth_mm: &[u16],
+    ) -> Result<(), Self::Error> {
+        write_encoded(self, topic, &msgs::IMAGE, stamp_s, |e| {
+            msgs::encode_depth_image(e, stamp_s, frame_id, width, depth_mm);
+        })
+    }
+
+    /// Writes a `sensor_msgs/msg/CameraInfo` on `topic`: a rectified pinhole camera of `size`
+    /// (width, height) with intrinsics `[fx, fy, cx, cy]`, pixels.
+    fn write_camera_info(
+        &mut self,
+        topic: &str,
+        frame_id: &str,
+        stamp_s: f64,
+        size: (u32, u32),
+        intrinsics: [f64; 4],
+    ) -> Result<(), Self::Error> {
+        write_encoded(self, topic, &msgs::CAMERA_INFO, stamp_s, |e| {
+            msgs::encode_camera_info(e, stamp_s, frame_id, size, intrinsics);
+        })
+    }
+
     /// Writes a message serialized elsewhere (CDR bytes) on `topic` at receive time `log_time_ns`,
     /// for types this recorder has no encoder for; `definition` is the schema text (may be empty).
     fn write_serialized(
