@@ -35,6 +35,11 @@ fn bench_serve(c: &mut Criterion) {
     for (name, sensor) in [("cube1", Sensor::Cube1), ("d435i", Sensor::D435i)] {
         let f = frame(sensor, false);
         let payload = encode_cloud(f.stamp_s, "sensor", &f.cloud);
+        eprintln!(
+            "{name}: {} points, a PointCloud2 of {} bytes",
+            f.cloud.len(),
+            payload.len()
+        );
         let mut s = server(sensor);
         // The floor: the payload's bytes copied once into a reused buffer.
         let mut copy = Vec::with_capacity(payload.len());
@@ -58,6 +63,12 @@ fn bench_serve(c: &mut Criterion) {
     let (width, depth) = startrack::io::depth_image_mm(&f.cloud).expect("an organized frame");
     let m = Scenario::preset(Sensor::D435i, Trajectory::straight()).stereo;
     let image = encode_depth_image(f.stamp_s, "camera", width, &depth);
+    eprintln!(
+        "d435i depth: {width}x{} pixels, {} valid, an Image of {} bytes",
+        depth.len() / width as usize,
+        depth.iter().filter(|&&d| d > 0).count(),
+        image.len()
+    );
     let info = encode_camera_info(
         f.stamp_s,
         "camera",

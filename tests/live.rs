@@ -344,7 +344,7 @@ fn lossless_serve_publishes_the_tracks_track_gives() {
     assert_eq!(last.frames_processed, run.frames as u64);
     assert_eq!(last.frames_dropped, 0);
     assert_eq!(last.frames_rejected, 0);
-    let want = offline_tracks(Sensor::Cube1, &run.recording, |_| true);
+    let want = offline_tracks(CUBE1_CLOUDS.sensor, &run.recording, |_| true);
     assert!(want.len() > run.frames / 2, "{} tracks", want.len());
     assert_same_tracks(&run.heard, &want);
     assert_eq!(processed_stamps(&run.tracks_csv).len(), run.frames);
@@ -370,7 +370,9 @@ fn latest_only_serve_counts_drops_and_tracks_the_frames_it_took() {
     assert_eq!(processed.len() as u64, last.frames_processed);
     assert_eq!(last.frames_processed + last.frames_dropped, last.frames_in);
     // Each published track is what `track` gives on the frames serve processed.
-    let want = offline_tracks(Sensor::Cube1, &run.recording, |ns| processed.contains(&ns));
+    let want = offline_tracks(CUBE1_CLOUDS.sensor, &run.recording, |ns| {
+        processed.contains(&ns)
+    });
     assert_same_tracks(&run.heard, &want);
     eprintln!(
         "latest-only at 4x: {} frames in, {} processed, {} dropped",
@@ -392,7 +394,7 @@ fn served_depth_images_give_the_tracks_track_gives() {
     assert_eq!(last.frames_rejected, 0);
     assert_eq!(last.images_unpaired, 0);
     // `track` reads the same recording's images through the same deprojection.
-    let want = offline_tracks(Sensor::D435i, &run.recording, |_| true);
+    let want = offline_tracks(D435I_DEPTH.sensor, &run.recording, |_| true);
     assert!(
         want.len() >= 5,
         "{} tracks in {} frames",
@@ -494,6 +496,7 @@ fn serve_reconnects_when_the_router_restarts() {
         )
         .unwrap();
     let processed = |n: usize| {
+        let statuses = &statuses;
         move || {
             statuses
                 .lock()

@@ -180,43 +180,55 @@ impl CameraModel {
                 img.step
             )));
         }
-        cloud.clear();
         cloud.labels = None;
         if w == 0 || h == 0 {
+            cloud.clear();
             return Ok(0);
         }
-        self.prepare(img.width, img.height).map_err(err)?;
-        cloud.labels = None;
-        cloud.points.reserve(w * h);
+        if let Err(e) = self.prepare(img.width, img.height) {
+            cloud.clear();
+            return Err(err(e));
+        }
         cloud.organized = Some((img.width, img.height));
-        let mut invalid = 0u64;
-        for v in 0..h {
-            let line = &img.data[v * img.step as usize..v * img.step as usize + row];
-            let ry = self.ray_y[v];
-            for (u, px) in line.chunks_exact(bytes).enumerate() {
-                let z = if float {
-                    let mut b = [px[0], px[1], px[2], px[3]];
-                    if img.is_bigendian {
-                        b.reverse();
-                    }
-                    f64::from(f32::from_le_bytes(b))
-                } else {
-                    let raw = if img.is_bigendian {
+        // Every pixel is written in place and the write position moves on only past a valid one:
+        // no branch per pixel. Sized once to the image (the buffer keeps its allocation, so only
+        // the pixels beyond the previous frame's count are filled first); a local vector, which
+        // the compiler keeps in registers.
+        let mut out = std::mem::take(&mut cloud.points);
+        out.resize(w * h, [0.0; 3]);
+        let mut kept = 0usize;
+        let step = img.step as usize;
+        let big = img.is_bigendian;
+        for (v, &ry) in self.ray_y.iter().enumerate().take(h) {
+            let line = &img.data[v * step..v * step + row];
+            let mut put = |rx: f64, z: f64| {
+                out[kept] = [(rx * z) as f32, (ry * z) as f32, z as f32];
+                kept += usize::from(z > 0.0 && z.is_finite());
+            };
+            if float {
+                for (px, &rx) in line.chunks_exact(4).zip(&self.ray_x) {
+                    let b = [px[0], px[1], px[2], px[3]];
+                    let z = if big {
+                        f32::from_be_bytes(b)
+                    } else {
+                        f32::from_le_bytes(b)
+                    };
+                    put(rx, f64::from(z));
+                }
+            } else {
+                for (px, &rx) in line.chunks_exact(2).zip(&self.ray_x) {
+                    let raw = if big {
                         u16::from_be_bytes([px[0], px[1]])
                     } else {
                         u16::from_le_bytes([px[0], px[1]])
                     };
-                    f64::from(raw) * metres_per_unit
-                };
-                if !(z > 0.0 && z.is_finite()) {
-                    invalid += 1;
-                    continue;
+                    put(rx, f64::from(raw) * metres_per_unit);
                 }
-                cloud
-                    .points
-                    .push([(self.ray_x[u] * z) as f32, (ry * z) as f32, z as f32]);
             }
         }
+        out.truncate(kept);
+        cloud.points = out;
+        let invalid = (w * h - kept) as u64;
         Ok(invalid)
     }
 }

@@ -287,9 +287,11 @@ impl<'a> PointCloud2<'a> {
 }
 
 /// The fast path: little-endian float32 x y z stored together at `offset` of every point, and a
-/// label at `label`'s offset and integer datatype. Sized once to the `n` points of the frame
-/// (the buffers keep their allocation from frame to frame), every point is written in place and
-/// the write position moves on only past a kept one: no branch and no capacity check per point.
+/// label at `label`'s offset and integer datatype. Every point is read in one pass that the
+/// compiler keeps free of per-point branches and capacity checks (an exact-size extend per row,
+/// into buffers that keep their allocation from frame to frame), which also counts the points to
+/// drop (non-finite, and zeros when `drop_zero`); only when there are any are they removed, in
+/// place.
 #[allow(clippy::too_many_arguments)]
 fn decode_packed_xyz<'a>(
     rows: impl Iterator<Item = &'a [u8]>,
@@ -302,43 +304,81 @@ fn decode_packed_xyz<'a>(
     dropped: &mut DropCounts,
 ) {
     const EXP: u32 = 0x7f80_0000;
-    // Only the points beyond the previous frame's count are filled before being overwritten.
-    points.resize(n, [0.0; 3]);
-    let mut labels = labels.map(|(l, field)| {
-        l.resize(n, 0);
-        (l, field)
-    });
-    let (mut kept, mut non_finite, mut zero_invalid) = (0usize, 0u64, 0u64);
-    for row in rows {
-        for pt in row.chunks_exact(step) {
-            let b: &[u8; 12] = pt[offset..offset + 12]
+    let bits = |pt: &[u8], k: usize| {
+        let at = offset + 4 * k;
+        u32::from_le_bytes(
+            pt[at..at + 4]
                 .try_into()
-                .expect("offset + 12 <= point_step was checked");
-            let bits = [
-                u32::from_le_bytes([b[0], b[1], b[2], b[3]]),
-                u32::from_le_bytes([b[4], b[5], b[6], b[7]]),
-                u32::from_le_bytes([b[8], b[9], b[10], b[11]]),
-            ];
-            let finite = (bits[0] & EXP != EXP) & (bits[1] & EXP != EXP) & (bits[2] & EXP != EXP);
-            let zero = drop_zero & ((bits[0] | bits[1] | bits[2]) & 0x7fff_ffff == 0);
-            points[kept] = bits.map(f32::from_bits);
-            if let Some((l, (off, ty))) = labels.as_mut() {
-                l[kept] = match *ty {
-                    datatype::UINT8 => pt[*off],
-                    _ => value(pt, *off, *ty, false).clamp(0.0, 255.0) as u8,
-                };
+                .expect("offset + 12 <= point_step was checked"),
+        )
+    };
+    // Non-finite: an all-ones exponent; zero: +0 or -0 in all three.
+    let finite = |b: [u32; 3]| (b[0] & EXP != EXP) & (b[1] & EXP != EXP) & (b[2] & EXP != EXP);
+    let zero = |b: [u32; 3]| drop_zero & ((b[0] | b[1] | b[2]) & 0x7fff_ffff == 0);
+    // Local vectors and counter, which the compiler keeps in registers through the loops.
+    let mut out = std::mem::take(points);
+    out.clear();
+    out.reserve(n);
+    let mut bad = 0usize;
+    let mut labels = labels.map(|(l, field)| {
+        let mut local = std::mem::take(l);
+        local.clear();
+        local.reserve(n);
+        (l, local, field)
+    });
+    match &mut labels {
+        None => {
+            for row in rows {
+                for pt in row.chunks_exact(step) {
+                    let b = [bits(pt, 0), bits(pt, 1), bits(pt, 2)];
+                    bad += usize::from(!finite(b) | zero(b));
+                    out.push(b.map(f32::from_bits));
+                }
             }
-            non_finite += u64::from(!finite);
-            zero_invalid += u64::from(finite & zero);
-            kept += usize::from(finite & !zero);
+        }
+        Some((_, local, (off, ty))) => {
+            let (off, ty) = (*off, *ty);
+            for row in rows {
+                for pt in row.chunks_exact(step) {
+                    let b = [bits(pt, 0), bits(pt, 1), bits(pt, 2)];
+                    bad += usize::from(!finite(b) | zero(b));
+                    out.push(b.map(f32::from_bits));
+                    local.push(if ty == datatype::UINT8 {
+                        pt[off]
+                    } else {
+                        value(pt, off, ty, false).clamp(0.0, 255.0) as u8
+                    });
+                }
+            }
+        }
+    }
+    *points = out;
+    let mut labels = labels.map(|(l, local, _)| {
+        *l = local;
+        l
+    });
+    if bad == 0 {
+        return;
+    }
+    let mut kept = 0;
+    for i in 0..points.len() {
+        let b = points[i].map(f32::to_bits);
+        if !finite(b) {
+            dropped.non_finite += 1;
+        } else if zero(b) {
+            dropped.zero_invalid += 1;
+        } else {
+            points[kept] = points[i];
+            if let Some(l) = labels.as_mut() {
+                l[kept] = l[i];
+            }
+            kept += 1;
         }
     }
     points.truncate(kept);
-    if let Some((l, _)) = labels {
+    if let Some(l) = labels {
         l.truncate(kept);
     }
-    dropped.non_finite += non_finite;
-    dropped.zero_invalid += zero_invalid;
 }
 
 fn le_f32(pt: &[u8], off: usize) -> f32 {
