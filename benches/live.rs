@@ -57,6 +57,20 @@ fn bench_serve(c: &mut Criterion) {
                     .len()
             })
         });
+        // As a driver sends it: no label field (x y z only, point_step 12).
+        let unlabelled = startrack::PointCloud::from_points(f.cloud.points.clone());
+        let payload = encode_cloud(f.stamp_s, "sensor", &unlabelled);
+        c.bench_function(
+            &format!("serve_decode_{name}_pointcloud2_unlabelled"),
+            |b| {
+                b.iter(|| {
+                    s.decode(black_box(&payload))
+                        .expect("a valid cloud")
+                        .cloud
+                        .len()
+                })
+            },
+        );
     }
 
     let f = frame(Sensor::D435i, true);
