@@ -9,7 +9,7 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use startrack::io::{DepthMessageKind, OpenOptions};
+use startrack::io::{DepthMessage, DepthMessageKind, OpenOptions};
 use startrack::live::messages::encode_cloud;
 use startrack::live::transport::{RosNode, RosPublisher, open_session};
 use startrack::live::{Topic, types};
@@ -173,7 +173,12 @@ fn replay_depth(args: &Args, topic: &Topic, info_topic: &str) -> anyhow::Result<
     let started = Instant::now();
     let mut first_ns: Option<i64> = None;
     let mut published = 0usize;
-    while let Some((kind, stamp_ns, cdr)) = messages.next_message()? {
+    while let Some(DepthMessage {
+        kind,
+        stamp_ns,
+        cdr,
+    }) = messages.next_message()?
+    {
         let first = *first_ns.get_or_insert(stamp_ns);
         pace(args, (stamp_ns - first) as f64 / 1e9, started);
         match kind {

@@ -24,7 +24,7 @@ pub use files::pcd::write_file as write_pcd;
 pub use files::{StampRow, write_timestamps};
 pub use prefetch::Prefetch;
 pub use ros::db3_write::{Db3Recorder, Db3WriteError};
-pub use ros::depth_messages::{DepthMessageKind, DepthMessages, open_depth_messages};
+pub use ros::depth_messages::{DepthMessage, DepthMessageKind, DepthMessages, open_depth_messages};
 pub use ros::mcap_write::{McapRecorder, McapWriteError};
 pub use ros::msgs::{OdometryData, topics};
 pub use ros::recorder::Recorder;

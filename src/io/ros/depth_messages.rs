@@ -19,6 +19,16 @@ pub enum DepthMessageKind {
     CameraInfo,
 }
 
+/// One message of the stream.
+#[derive(Debug, Clone, Copy)]
+pub struct DepthMessage<'a> {
+    pub kind: DepthMessageKind,
+    /// The header stamp, ns since the epoch.
+    pub stamp_ns: i64,
+    /// The CDR bytes, as recorded.
+    pub cdr: &'a [u8],
+}
+
 /// The depth images and camera infos of a recording, in file order.
 pub struct DepthMessages {
     store: Box<dyn MessageStore>,
@@ -115,7 +125,7 @@ impl DepthMessages {
 
     /// The next message: which one it is, its header stamp (ns) and its CDR bytes; `None` at the
     /// end.
-    pub fn next_message(&mut self) -> Result<Option<(DepthMessageKind, i64, &[u8])>, ReadError> {
+    pub fn next_message(&mut self) -> Result<Option<DepthMessage<'_>>, ReadError> {
         if !self.store.next_message(&self.wanted, &mut self.msg)? {
             return Ok(None);
         }
@@ -139,6 +149,10 @@ impl DepthMessages {
                     e.what,
                 )
             })?;
-        Ok(Some((kind, stamp_ns, &self.msg.data)))
+        Ok(Some(DepthMessage {
+            kind,
+            stamp_ns,
+            cdr: &self.msg.data,
+        }))
     }
 }
