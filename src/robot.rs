@@ -294,50 +294,6 @@ impl RobotModel {
             .fold(0.0, f64::max)
     }
 
-    /// How far the centre of a one-sided view's box can lie from the body centre: over 360
-    /// headings of a distant sensor, the largest distance from the body centre to the midpoint of
-    /// the extents, along and across the ray, of the footprint's outline that faces the sensor, in
-    /// metres. A circle's is half its radius (the facing half-ring spans 0…r along the ray); a
-    /// 0.60 × 0.40 m rectangle's 0.30 m (an end face seen head-on). 0 without a footprint.
-    pub fn view_centre_offset_m(&self) -> f64 {
-        const HEADINGS: usize = 360;
-        const PER_EDGE: usize = 16;
-        let hull = self.footprint(64);
-        let n = hull.len();
-        if n < 3 {
-            return 0.0;
-        }
-        let orientation = polygon_signed_area(&hull).signum();
-        (0..HEADINGS)
-            .map(|k| {
-                let a = std::f64::consts::TAU * k as f64 / HEADINGS as f64;
-                let (u, v) = ([a.cos(), a.sin()], [-a.sin(), a.cos()]);
-                let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-                for i in 0..n {
-                    let (p, q) = (hull[i], hull[(i + 1) % n]);
-                    // The outward normal of a counter-clockwise edge is (dy, −dx).
-                    let normal = [orientation * (q[1] - p[1]), orientation * -(q[0] - p[0])];
-                    if normal[0] * u[0] + normal[1] * u[1] <= 0.0 {
-                        continue;
-                    }
-                    for j in 0..=PER_EDGE {
-                        let t = j as f64 / PER_EDGE as f64;
-                        let x = [p[0] + t * (q[0] - p[0]), p[1] + t * (q[1] - p[1])];
-                        for (axis, d) in [u, v].iter().enumerate() {
-                            let along = x[0] * d[0] + x[1] * d[1];
-                            lo[axis] = lo[axis].min(along);
-                            hi[axis] = hi[axis].max(along);
-                        }
-                    }
-                }
-                if lo[0] > hi[0] {
-                    return 0.0;
-                }
-                0.5 * (lo[0] + hi[0]).hypot(lo[1] + hi[1])
-            })
-            .fold(0.0, f64::max)
-    }
-
     /// The footprint's mean radius: its distance from the body centre along a ray, averaged over
     /// 360 directions, in metres (a circle's radius; a 0.60 × 0.40 m rectangle's 0.272 m). 0 when
     /// the centre lies outside the footprint.
@@ -642,11 +598,6 @@ fn parse_positive(v: &str) -> Option<f64> {
 
 /// The area of a simple polygon (shoelace), non-negative.
 fn polygon_area(poly: &[[f64; 2]]) -> f64 {
-    polygon_signed_area(poly).abs()
-}
-
-/// The shoelace area, positive for a counter-clockwise polygon.
-fn polygon_signed_area(poly: &[[f64; 2]]) -> f64 {
     let n = poly.len();
     let twice: f64 = (0..n)
         .map(|i| {
@@ -654,7 +605,7 @@ fn polygon_signed_area(poly: &[[f64; 2]]) -> f64 {
             a[0] * b[1] - b[0] * a[1]
         })
         .sum();
-    twice / 2.0
+    twice.abs() / 2.0
 }
 
 /// Andrew's monotone chain; counter-clockwise, no repeated end point.
@@ -705,19 +656,6 @@ mod tests {
         let lidar = tb.collisions.iter().find(|c| c.name == "rplidar").unwrap();
         assert!((lidar.pose.translation.vector - Vector3::new(-0.04, 0.0, 0.174)).norm() < 1e-12);
         assert!((tb.footprint_radius_m() - 0.171).abs() < 1e-9);
-        // The facing half-ring of a 64-gon spans 0…0.171 m along the ray: its box centre lies at
-        // about half the radius.
-        let offset = tb.view_centre_offset_m();
-        assert!((offset - 0.0855).abs() < 0.002, "{offset}");
-    }
-
-    #[test]
-    fn a_box_robot_s_view_centre_lies_on_its_end_face() {
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/box_amr.urdf");
-        let r = RobotModel::from_urdf_file(&path).unwrap();
-        // Seen head-on, the 0.60 m robot shows one end face 0.30 m from its centre.
-        let offset = r.view_centre_offset_m();
-        assert!((offset - 0.30).abs() < 1e-6, "{offset}");
     }
 
     #[test]

@@ -4,11 +4,10 @@
 //! not round").
 //!
 //! - Known shape (the default `shape = "known"`, whose prior is now the description's footprint, a
-//!   rectangle here): found in ≥ 97 % of the frames and tracked to 2 cm with an IoU ≥ 0.85, with
-//!   only `target.urdf` set. The box centre of a one-sided view lies 0.2–0.3 m from the body centre
-//!   (the half width or length); the track manager's reach test allows for it from the description
-//!   (`RobotModel::view_centre_offset_m`, 0.30 m here). With the TurtleBot 4's 0.0855 m in its
-//!   place the D435i found the box AMR in 68 % of the frames.
+//!   rectangle here): found in ≥ 97 % of the frames and tracked to 2 cm with an IoU ≥ 0.85. The track
+//!   manager's reach margin is set to 0.3 m: the box centre of a one-sided view lies 0.2–0.3 m from
+//!   the body centre (the half width or length), beyond the preset's 0.15 m, which is the
+//!   TurtleBot 4's; with 0.15 m the D435i finds the box AMR in 68 % of the frames.
 //! - Learnt shape (`shape = "learn"`): the D435i's contour over the body angles it has seen is within
 //!   1.5 cm after the turn and its IoU beats the prior circle's at the same pose; it stays far from
 //!   the IoU bar of 0.85, and the unseen side does not stay at the prior (see the docs).
@@ -91,7 +90,7 @@ fn runs(
 
 #[test]
 fn the_box_amr_with_its_footprint_known_is_found_and_tracked() {
-    let all = runs(ShapeKnowledge::Known, None);
+    let all = runs(ShapeKnowledge::Known, Some(0.3));
     for sensor in Sensor::ALL {
         let mine: Vec<_> = all.iter().filter(|r| r.0 == sensor).collect();
         let detected: usize = mine

@@ -414,14 +414,10 @@ pub struct ManagerConfig {
     /// as 2 standard deviations of distance.
     pub cost_weight: f64,
     /// The robot's top speed, in m/s (TurtleBot 4: 0.31). A candidate farther from a track's last
-    /// associated position than `max_speed_mps` × the time since, plus `speed_margin_m`, plus how
-    /// far a one-sided view's box centre can lie from the robot's centre (from the robot
-    /// description: `RobotModel::view_centre_offset_m`, 0.0855 m for the TurtleBot 4, 0.30 m for
-    /// `assets/box_amr.urdf`), is not associated with it, and a track whose estimated speed passes
-    /// 1.5 × this is re-initialised.
+    /// associated position than `max_speed_mps` × the time since plus `speed_margin_m` is not
+    /// associated with it, and a track whose estimated speed passes 1.5 × this is re-initialised.
     pub max_speed_mps: f64,
-    /// See `max_speed_mps`: the slack for the centre's estimation noise, in metres (0.0645: with
-    /// the TurtleBot 4's view offset, the 0.15 m the presets were measured with).
+    /// See `max_speed_mps`: the slack for the centre's estimation noise, in metres.
     pub speed_margin_m: f64,
     /// A confirmed track that has had no candidate for this long while another confirmed track has
     /// is dropped (it was clutter, or the robot left it), in seconds.
@@ -454,7 +450,7 @@ impl Default for ManagerConfig {
             centre_std_m: 0.1,
             cost_weight: 4.0,
             max_speed_mps: 0.31,
-            speed_margin_m: 0.0645,
+            speed_margin_m: 0.15,
             replace_after_s: 1.0,
             moved_m: 0.2,
             start_moved_m: 0.05,

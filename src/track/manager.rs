@@ -160,9 +160,6 @@ pub struct TrackManager {
     max_robots: usize,
     /// Two robots' centres are never closer than this (twice the footprint radius).
     min_separation_m: f64,
-    /// How far a one-sided view's box centre can lie from the robot's centre
-    /// (`RobotModel::view_centre_offset_m`): part of the reach test's slack.
-    view_offset_m: f64,
     /// A track of this run has moved `moved_m`: the start phase, where a static object's view
     /// changes only by noise, is over.
     anything_moved: bool,
@@ -198,7 +195,6 @@ impl TrackManager {
             reported: Vec::new(),
             max_robots: 1,
             min_separation_m: 2.0 * robot.footprint_radius_m(),
-            view_offset_m: robot.view_centre_offset_m(),
             anything_moved: false,
             assigner: Assigner::default(),
             costs: Vec::new(),
@@ -341,8 +337,7 @@ impl TrackManager {
             let p = t.estimate.position();
             let s = t.estimate.pos_cov() + Matrix2::identity() * m.centre_std_m.powi(2);
             let s_inv = s.try_inverse();
-            let reach_m =
-                m.max_speed_mps * (stamp_s - t.last_hit_s) + m.speed_margin_m + self.view_offset_m;
+            let reach_m = m.max_speed_mps * (stamp_s - t.last_hit_s) + m.speed_margin_m;
             let takes_parts = m.parts && t.stage == TrackStage::Confirmed;
             self.costs.extend(offers.iter().map(|o| {
                 if o.part && !takes_parts {
