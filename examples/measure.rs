@@ -13,7 +13,7 @@
 //! `sim::AsBuilt`), BUILT_SIGMA_F, BUILT_SIGMA_R (the as-built prior's σ_f, σ_r), BUILD_SEED (one
 //! robot, that seed's build, for every noise seed),
 //! RATE (the D435i's frame rate in Hz), RANDOM (the random scene of each seed instead of the
-//! demo scene's two paths), VERBOSE (the frames where the robot was missed), NEES (the position NEES along and across the
+//! demo scene's two paths), VERBOSE (the frames where the robot was missed, each with its cause, and the counts by cause in the aggregate), NEES (the position NEES along and across the
 //! sensor ray, by track phase), FILLS (every measured candidate's fill, `src/detect/silhouette.rs`). The preset comments in src/config.rs cite its figures; run it with
 //! `cargo run --release --example measure` (add e.g. `PAPER=true` or `SEED=1` in front).
 use rayon::prelude::*;
@@ -212,9 +212,14 @@ fn main() {
                 }
             }
             let mut log = String::new();
+            let mut causes = std::collections::BTreeMap::new();
             let run = run_simulated(&scenario, &config, &robot, |out, t| {
-                if verbose {
-                    log += &missed_frame(out, t, *sensor, &traj.name, config.target.max_cost);
+                if verbose
+                    && let Some((line, cause)) =
+                        missed_frame(out, t, *sensor, &traj.name, config.target.max_cost)
+                {
+                    log += &line;
+                    *causes.entry(cause).or_insert(0) += 1;
                 }
                 if fills {
                     for c in &out.detection.candidates {
@@ -253,6 +258,7 @@ fn main() {
                 squared_error_m2: m.position_rmse_m.unwrap_or(f64::NAN).powi(2)
                     * m.track_frames as f64,
                 track_frames: m.track_frames,
+                causes,
             };
             let line = format!(
                 "{log}{sensor} {:8} seed {seed:2} frames {:3} det-rate {:5.1}% ({}/{}) false {:3} rmse {:.4} bias r {:+.4} ±{:.4} t {:+.4} ±{:.4} heading {:.3} ({}) iou {:.3} nees {:.2} shape {:.4} track {} plane d {:.3} tilt {:.2}° from the initial guess",
@@ -308,14 +314,19 @@ fn main() {
                     sum.frames,
                     (sum.squared_error_m2 / sum.track_frames.max(1) as f64).sqrt(),
                 );
+                if verbose {
+                    println!("  missed frames by cause: {:?}", sum.causes);
+                }
             }
         }
     }
 }
 
 /// Counts of one run, summed over seeds for the aggregate.
-#[derive(Debug, Default, Clone, Copy)]
+#[derive(Debug, Default, Clone)]
 struct Tally {
+    /// Missed frames by cause (`VERBOSE`: [`missed_frame`]).
+    causes: std::collections::BTreeMap<&'static str, usize>,
     detected: usize,
     visible: usize,
     false_detections: usize,
@@ -333,6 +344,9 @@ impl Tally {
         self.frames += o.frames;
         self.squared_error_m2 += o.squared_error_m2;
         self.track_frames += o.track_frames;
+        for (cause, n) in &o.causes {
+            *self.causes.entry(cause).or_insert(0) += n;
+        }
     }
 }
 
@@ -508,20 +522,43 @@ fn parse_seeds(s: &str) -> Vec<u64> {
     }
 }
 
-/// A line for a frame whose robot (≥ 50 visible points) was not found within 0.25 m: the chosen
-/// cluster, the candidates near the truth, and the others offered to the tracker (cost ≤ `max_cost`).
+/// For a frame whose robot (≥ 50 visible points) was not found within 0.25 m: a line with the
+/// chosen cluster, the candidates near the truth and the others offered to the tracker (cost ≤
+/// `max_cost`), and the miss's cause (the categories of docs/simulator.md, "Where the bank stands"):
+/// another candidate reported; the robot's candidate (within 0.25 m, J ≤ `max_cost`) offered beside
+/// others, or alone, and not reported; a candidate within 0.25 m above γ3; one 0.25–0.4 m off; none.
 fn missed_frame(
     out: &FrameOutput,
     t: &TruthRow,
     sensor: Sensor,
     trajectory: &str,
     max_cost: f64,
-) -> String {
+) -> Option<(String, &'static str)> {
     let dist = |c: &Candidate| (c.center_floor.x - t.x_m).hypot(c.center_floor.y - t.y_m);
     let found = out.robot_candidate();
     if t.visible_points < 50 || found.is_some_and(|x| dist(x) < 0.25) {
-        return String::new();
+        return None;
     }
+    let candidates = &out.detection.candidates;
+    let near_ok = candidates
+        .iter()
+        .any(|c| dist(c) < 0.25 && c.cost <= max_cost);
+    let others = candidates
+        .iter()
+        .any(|c| dist(c) >= 0.4 && c.may_be_robot(max_cost));
+    let cause = if found.is_some() {
+        "another candidate reported"
+    } else if near_ok && others {
+        "offered beside a rival, not reported"
+    } else if near_ok {
+        "offered alone, not reported"
+    } else if candidates.iter().any(|c| dist(c) < 0.25) {
+        "near, above the cost bar"
+    } else if candidates.iter().any(|c| dist(c) < 0.4) {
+        "0.25-0.4 m off"
+    } else {
+        "no candidate near"
+    };
     let describe = |c: &Candidate| {
         format!(
             "[{} pts {:.2}x{:.2}x{:.2} J {:.2} fill {} d {:.2} at ({:.2},{:.2},{:.2}){}{}]",
@@ -553,8 +590,8 @@ fn missed_frame(
         .filter(|c| dist(c) >= 0.4 && c.may_be_robot(max_cost))
         .map(describe)
         .collect();
-    format!(
-        "  {sensor} {trajectory} f{} truth ({:.2},{:.2}) visible {} chosen {:?} near {:?} also offered {:?}\n",
+    let line = format!(
+        "  {sensor} {trajectory} f{} truth ({:.2},{:.2}) visible {} chosen {:?} near {:?} also offered {:?} cause {cause}\n",
         t.frame,
         t.x_m,
         t.y_m,
@@ -562,5 +599,6 @@ fn missed_frame(
         found.map(describe),
         near,
         offered
-    )
+    );
+    Some((line, cause))
 }
