@@ -119,6 +119,25 @@ fn is_pointcloud2(t: &TopicInfo) -> bool {
     msgs::POINTCLOUD2.is_type_of(t)
 }
 
+/// A message of `store` that does not decode: the error names the file, the message's place and
+/// topic, and the byte inside the message where decoding failed.
+pub(super) fn message_error(
+    store: &dyn MessageStore,
+    msg: &RawMessage,
+    e: DecodeError,
+) -> ReadError {
+    ReadError::malformed(
+        store.path(),
+        format!(
+            "{} ({}), message byte {}",
+            msg.at,
+            store.topics()[msg.topic].name,
+            e.at
+        ),
+        e.what,
+    )
+}
+
 pub(super) fn is_image(t: &TopicInfo) -> bool {
     msgs::IMAGE.is_type_of(t)
 }
@@ -367,16 +386,7 @@ impl BagSource {
     }
 
     fn malformed(&self, e: DecodeError) -> ReadError {
-        ReadError::malformed(
-            self.store.path(),
-            format!(
-                "{} ({}), message byte {}",
-                self.msg.at,
-                self.store.topics()[self.msg.topic].name,
-                e.at
-            ),
-            e.what,
-        )
+        message_error(self.store.as_ref(), &self.msg, e)
     }
 
     fn first_message_facts(&self) -> Result<(i64, String), ReadError> {

@@ -8,7 +8,7 @@
 
 use std::path::Path;
 
-use super::bag::{MessageStore, RawMessage, camera_info_for, is_image};
+use super::bag::{MessageStore, RawMessage, camera_info_for, is_image, message_error};
 use super::cdr::{Decoder, Encoding};
 use crate::io::ReadError;
 
@@ -137,18 +137,7 @@ impl DepthMessages {
         };
         let stamp_ns = Decoder::new(&self.msg.data, Encoding::Cdr)
             .and_then(|mut d| d.header().map(|(stamp, _)| stamp))
-            .map_err(|e| {
-                ReadError::malformed(
-                    self.store.path(),
-                    format!(
-                        "{} ({}), message byte {}",
-                        self.msg.at,
-                        self.store.topics()[self.msg.topic].name,
-                        e.at
-                    ),
-                    e.what,
-                )
-            })?;
+            .map_err(|e| message_error(self.store.as_ref(), &self.msg, e))?;
         Ok(Some(DepthMessage {
             kind,
             stamp_ns,
