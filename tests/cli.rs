@@ -319,6 +319,22 @@ fn demo_writes_the_report_the_summary_and_the_figures() {
         }
         assert!(f["updates_hz"].as_f64().unwrap() > 30.0, "{f}");
         assert_eq!(f["late_frames"], 0);
+        // Not the bar (fused ≤ the better single sensor, met on `straight` only: the as-built
+        // bumper's offset, common to both sensors, and the Cube's smeared flanks, docs/fusion.md):
+        // a guard that the fused track stays within 1 mm of the better sensor (seed 0: +0.15 mm,
+        // seeds 0–9 at most +0.66 mm).
+        if f["extrinsics"] == "known" {
+            let best = runs
+                .iter()
+                .filter(|r| r["trajectory"] == f["trajectory"])
+                .map(|r| r["position_rmse_m"].as_f64().unwrap())
+                .fold(f64::INFINITY, f64::min);
+            let fused = f["position_rmse_m"].as_f64().unwrap();
+            assert!(
+                fused < best + 0.001,
+                "fused {fused} m, better sensor {best} m"
+            );
+        }
         if f["extrinsics"] == "calibrated" {
             let (m, deg) = (
                 f["calibration_error_m"].as_f64().unwrap(),
