@@ -6,7 +6,9 @@
 
 use std::f64::consts::{PI, TAU};
 
-use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{
+    Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector2, Vector3,
+};
 
 /// Wraps an angle to (−π, π].
 ///
@@ -104,6 +106,11 @@ impl FloorFrame {
             floor_from_sensor: Isometry3::from_parts(Translation3::from(translation), rotation),
             sensor_height_m: plane.d,
         })
+    }
+
+    /// The sensor's origin in floor (x, y): where its rays to the floor start.
+    pub fn sensor_xy(&self) -> Vector2<f64> {
+        self.floor_from_sensor.translation.vector.xy()
     }
 
     /// A sensor point in the floor frame.

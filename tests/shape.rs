@@ -4,10 +4,11 @@
 //! not round").
 //!
 //! - Known shape (the default `shape = "known"`, whose prior is now the description's footprint, a
-//!   rectangle here): found in ≥ 97 % of the frames and tracked to 2 cm with an IoU ≥ 0.85. The track
-//!   manager's reach margin is set to 0.3 m: the box centre of a one-sided view lies 0.2–0.3 m from
-//!   the body centre (the half width or length), beyond the preset's 0.15 m, which is the
-//!   TurtleBot 4's; with 0.15 m the D435i finds the box AMR in 68 % of the frames.
+//!   rectangle here) and only `target.urdf` set: found in ≥ 97 % of the frames and tracked to 2 cm
+//!   with an IoU ≥ 0.85. The box centre of a one-sided view lies 0.2–0.3 m from the body centre (the
+//!   half width or length); the track manager compares it with the track's centre plus the view
+//!   offset it measured (`src/track/view.rs`). Before it did, the D435i found the box AMR in 63–68 %
+//!   of the frames.
 //! - Learnt shape (`shape = "learn"`): the D435i's contour over the body angles it has seen is within
 //!   1.5 cm after the turn and its IoU beats the prior circle's at the same pose; it stays far from
 //!   the IoU bar of 0.85, and the unseen side does not stay at the prior (see the docs).
@@ -32,14 +33,9 @@ fn urdf() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/box_amr.urdf")
 }
 
-/// One run of the box AMR on `corner` with the preset whose changes are `target.urdf`, `shape`
-/// and, when given, the manager's reach margin; with the learnt-shape figures after the turn.
-fn run(
-    sensor: Sensor,
-    seed: u64,
-    shape: ShapeKnowledge,
-    margin_m: Option<f64>,
-) -> (SimulatedRun, LearntShape) {
+/// One run of the box AMR on `corner` with the preset whose changes are `target.urdf` and
+/// `shape`; with the learnt-shape figures after the turn.
+fn run(sensor: Sensor, seed: u64, shape: ShapeKnowledge) -> (SimulatedRun, LearntShape) {
     let robot = RobotModel::from_urdf_file(&urdf()).unwrap();
     let mut scenario = Scenario {
         seed,
@@ -53,9 +49,6 @@ fn run(
     let mut config = Config::preset(sensor);
     config.target.urdf = Some(urdf());
     config.tracker.shape = shape;
-    if let Some(m) = margin_m {
-        config.tracker.manager.speed_margin_m = m;
-    }
     let run = run_simulated(&scenario, &config, &robot, |_, _| {}).unwrap();
     let model = Model::new(&config.tracker, &robot).unwrap();
     let prior = model.prior_shape().mean_radius(model.gp().len());
@@ -71,10 +64,7 @@ fn run(
     (run, learnt)
 }
 
-fn runs(
-    shape: ShapeKnowledge,
-    margin_m: Option<f64>,
-) -> Vec<(Sensor, u64, SimulatedRun, LearntShape)> {
+fn runs(shape: ShapeKnowledge) -> Vec<(Sensor, u64, SimulatedRun, LearntShape)> {
     let cases: Vec<(Sensor, u64)> = Sensor::ALL
         .iter()
         .flat_map(|&s| SEEDS.iter().map(move |&seed| (s, seed)))
@@ -82,7 +72,7 @@ fn runs(
     cases
         .par_iter()
         .map(|&(s, seed)| {
-            let (run, learnt) = run(s, seed, shape, margin_m);
+            let (run, learnt) = run(s, seed, shape);
             (s, seed, run, learnt)
         })
         .collect()
@@ -90,7 +80,7 @@ fn runs(
 
 #[test]
 fn the_box_amr_with_its_footprint_known_is_found_and_tracked() {
-    let all = runs(ShapeKnowledge::Known, Some(0.3));
+    let all = runs(ShapeKnowledge::Known);
     for sensor in Sensor::ALL {
         let mine: Vec<_> = all.iter().filter(|r| r.0 == sensor).collect();
         let detected: usize = mine
@@ -113,7 +103,7 @@ fn the_box_amr_with_its_footprint_known_is_found_and_tracked() {
 
 #[test]
 fn a_learnt_box_shape_fits_the_sides_the_camera_saw() {
-    let all = runs(ShapeKnowledge::Learn, None);
+    let all = runs(ShapeKnowledge::Learn);
     for (sensor, seed, run, learnt) in &all {
         let m = &run.metrics;
         let (detected, visible) = (m.detected_visible_frames.unwrap(), m.visible_frames);

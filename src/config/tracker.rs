@@ -404,9 +404,11 @@ pub struct ManagerConfig {
     /// Mahalanobis gate on the predicted centre: d² ≤ this (χ² with 2 degrees of freedom; 9.21 is
     /// the 99 % quantile).
     pub gate_chi2: f64,
-    /// Std of a candidate's box centre about the robot's body centre, in metres: the box of a
-    /// one-sided view sits up to a radius towards the sensor (default 0.1, about half the TurtleBot
-    /// 4's 0.171 m radius plus noise).
+    /// Std of a candidate's box centre about where the track expects it, in metres: its centre
+    /// plus the view offset of its last update (the box of a one-sided view sits on the side seen;
+    /// `docs/tracker.md`, "Track management", step 2). It covers the offset's change as the robot
+    /// turns against the sensor's ray, and the noise. Default 0.1, chosen when the offset was not
+    /// yet subtracted (half the TurtleBot 4's 0.171 m radius plus noise), so now on the wide side.
     pub centre_std_m: f64,
     /// The association cost of a pair is d² + `cost_weight` × J: between two candidates in the
     /// gate, the better-scoring one goes to the track (a fragment of the robot, J ≈ 1.4, beside the
@@ -417,7 +419,8 @@ pub struct ManagerConfig {
     /// associated position than `max_speed_mps` × the time since plus `speed_margin_m` is not
     /// associated with it, and a track whose estimated speed passes 1.5 × this is re-initialised.
     pub max_speed_mps: f64,
-    /// See `max_speed_mps`: the slack for the centre's estimation noise, in metres.
+    /// See `max_speed_mps`: the slack for the centre's estimation noise and the view offset's
+    /// change, in metres (the candidate's box centre less the track's view offset is compared).
     pub speed_margin_m: f64,
     /// A confirmed track that has had no candidate for this long while another confirmed track has
     /// is dropped (it was clutter, or the robot left it), in seconds.

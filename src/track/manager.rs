@@ -49,6 +49,7 @@ use super::contour::{Contour, ContourExtractor};
 use super::iekf::{IekfOptions, update_centre, update_with_noise};
 use super::model::{Estimate, Model, predict};
 use super::tracker::{Facing, TrackOutput, TrackStatus, advance_clock};
+use super::view::{ViewOffset, max_view_offset_m};
 use crate::config::{TrackerConfig, Unmoved};
 use crate::geometry::FloorFrame;
 use crate::robot::RobotModel;
@@ -113,6 +114,10 @@ pub struct ManagedTrack {
     start_cov: Matrix2<f64>,
     last_hit_s: f64,
     last_hit_m: Vector2<f64>,
+    /// Where its whole candidate's box centre lay from its centre at the last contour update, in
+    /// the ray frame (along the sensor's ray to the centre, then across it): the offset of the view
+    /// the sensor has of the robot ([`ViewOffset`]).
+    view_offset: ViewOffset,
     cost_sum: f64,
     facing: Facing,
 }
@@ -160,6 +165,9 @@ pub struct TrackManager {
     max_robots: usize,
     /// Two robots' centres are never closer than this (twice the footprint radius).
     min_separation_m: f64,
+    /// No view of the robot has its box centre farther than this from the centre
+    /// (`view::max_view_offset_m` of its footprint): the bound on a track's view offset.
+    max_view_offset_m: f64,
     /// A track of this run has moved `moved_m`: the start phase, where a static object's view
     /// changes only by noise, is over.
     anything_moved: bool,
@@ -185,8 +193,10 @@ struct Step {
 impl TrackManager {
     /// A manager for `config` (validated here) with the prior extent from `robot`.
     pub fn new(config: &TrackerConfig, robot: &RobotModel) -> Result<Self, TrackError> {
+        let model = Model::new(config, robot)?;
         Ok(Self {
-            model: Model::new(config, robot)?,
+            max_view_offset_m: max_view_offset_m(&robot.footprint(64)),
+            model,
             options: IekfOptions::from_config(config),
             config: config.clone(),
             tracks: Vec::new(),
@@ -238,7 +248,8 @@ impl TrackManager {
     ) -> Result<ManagerOutput, TrackError> {
         advance_clock(&mut self.last_stamp_s, frame, stamp_s)?;
         let mut failure = self.predict_all(stamp_s);
-        self.associate(stamp_s, offers);
+        let sensor_m = floor.sensor_xy();
+        self.associate(stamp_s, offers, &sensor_m);
 
         let mut associations = vec![None; offers.len()];
         // The update of every associated track this frame, by id.
@@ -256,7 +267,7 @@ impl TrackManager {
             if associations[j].is_none()
                 && !offer.part
                 && self.tracks.len() < self.config.manager.max_tracks
-                && !self.in_a_gate(offer)
+                && !self.in_a_gate(offer, &sensor_m)
             {
                 let mut step = Step::default();
                 associations[j] = self.initiate(offer, stamp_s, floor, &mut step);
@@ -270,7 +281,7 @@ impl TrackManager {
         let unexplained = offers
             .iter()
             .zip(&associations)
-            .filter(|(o, a)| a.is_none() && !o.part && !self.in_a_gate(o))
+            .filter(|(o, a)| a.is_none() && !o.part && !self.in_a_gate(o, &sensor_m))
             .count();
         self.confirm_and_delete(stamp_s);
         for t in &mut self.tracks {
@@ -330,11 +341,13 @@ impl TrackManager {
     }
 
     /// Fills `assigned` (per track: its offer) by global assignment on the gated costs.
-    fn associate(&mut self, stamp_s: f64, offers: &[Offer]) {
+    fn associate(&mut self, stamp_s: f64, offers: &[Offer], sensor_m: &Vector2<f64>) {
         let m = &self.config.manager;
         self.costs.clear();
         for t in &self.tracks {
-            let p = t.estimate.position();
+            // Where the track's candidate's box centre should lie, and its centre's own position.
+            let offset = t.view_offset.at(sensor_m, &t.estimate.position());
+            let p = t.estimate.position() + offset;
             let s = t.estimate.pos_cov() + Matrix2::identity() * m.centre_std_m.powi(2);
             let s_inv = s.try_inverse();
             let reach_m = m.max_speed_mps * (stamp_s - t.last_hit_s) + m.speed_margin_m;
@@ -346,7 +359,7 @@ impl TrackManager {
                 let z = Vector2::new(o.centre_m[0], o.centre_m[1]);
                 let e = z - p;
                 let d2 = s_inv.map(|si| (e.transpose() * si * e)[(0, 0)])?;
-                let reachable = (z - t.last_hit_m).norm() <= reach_m;
+                let reachable = (z - offset - t.last_hit_m).norm() <= reach_m;
                 (d2 <= m.gate_chi2 && reachable).then_some(d2 + m.cost_weight * o.cost)
             }));
         }
@@ -363,12 +376,13 @@ impl TrackManager {
 
     /// Does `offer` lie in the gate of a live track, nearer its centre than two robots can stand
     /// (a fragment or a double of what it tracks; farther, it is another object)?
-    fn in_a_gate(&self, offer: &Offer) -> bool {
+    fn in_a_gate(&self, offer: &Offer, sensor_m: &Vector2<f64>) -> bool {
         let m = &self.config.manager;
         let z = Vector2::new(offer.centre_m[0], offer.centre_m[1]);
         self.tracks.iter().any(|t| {
             let s = t.estimate.pos_cov() + Matrix2::identity() * m.centre_std_m.powi(2);
-            let e = z - t.estimate.position();
+            let p = t.estimate.position();
+            let e = z - p - t.view_offset.at(sensor_m, &p);
             let another_object_fits = e.norm() >= self.min_separation_m;
             !another_object_fits
                 && s.try_inverse()
@@ -431,21 +445,39 @@ impl TrackManager {
             }
         };
         // Without a usable contour (no point in the height band: its lower part hidden) the
-        // candidate is still the track's detection, and its box centre updates the centre with the
-        // gate's centre std; a coasting track would drift on its velocity (a robot that stops).
+        // candidate is still the track's detection, and its box centre less the view's offset
+        // updates the centre with the gate's centre std; a coasting track would drift on its
+        // velocity (a robot that stops).
+        let sensor_m = floor.sensor_xy();
+        let z = Vector2::new(offer.centre_m[0], offer.centre_m[1]);
+        let from_contour = estimate.is_some();
         let estimate = estimate.or_else(|| {
-            let z = Vector2::new(offer.centre_m[0], offer.centre_m[1]);
-            update_centre(
-                &self.tracks[i].estimate,
-                &z,
-                self.config.manager.centre_std_m,
-            )
-            .ok()
+            let t = &self.tracks[i];
+            let p = t.estimate.position();
+            let centre = z - t.view_offset.at(&sensor_m, &p);
+            update_centre(&t.estimate, &centre, self.config.manager.centre_std_m).ok()
         });
         let t = &mut self.tracks[i];
         if let Some(e) = estimate {
             t.estimate = e;
             t.updated = true;
+        }
+        // A restart's jump to another candidate is not motion: a track that has not yet moved
+        // starts again where it was re-initialised (else a static object's track that jumps between
+        // its fragments would count as having moved).
+        if step.started && !t.moved {
+            t.start_m = t.estimate.position();
+            t.start_cov = t.estimate.pos_cov();
+        }
+        // A part's box is not the whole view's: only a whole candidate's contour update says where
+        // the view's box centre lies.
+        if from_contour && !offer.part {
+            t.view_offset = ViewOffset::of(
+                &sensor_m,
+                &z,
+                &t.estimate.position(),
+                self.max_view_offset_m,
+            );
         }
         t.record_hit(
             offer,
@@ -509,6 +541,8 @@ impl TrackManager {
         self.next_id += 1;
         let start_m = estimate.position();
         let start_cov = estimate.pos_cov();
+        let sensor_m = floor.sensor_xy();
+        let z = Vector2::new(offer.centre_m[0], offer.centre_m[1]);
         let mut t = ManagedTrack {
             id,
             estimate,
@@ -527,6 +561,7 @@ impl TrackManager {
             start_cov,
             last_hit_s: stamp_s,
             last_hit_m: start_m,
+            view_offset: ViewOffset::of(&sensor_m, &z, &start_m, self.max_view_offset_m),
             cost_sum: 0.0,
             facing: Facing::default(),
         };
@@ -1324,12 +1359,22 @@ mod tests {
                 d2 <= m.config.manager.gate_chi2,
                 "{d2}: the test needs it in the gate"
             );
+            // Box centres: the body centre 0.4 m (then 0.3 m) beyond the track's, plus the view's
+            // offset.
+            let sensor = floor().sensor_xy();
             let p = t.estimate.position();
-            let near = Scene::at(&[([p.x + 0.4, p.y], 0.2)]);
-            assert!(!m.in_a_gate(&near.offers()[0]), "max_robots {max_robots}");
+            let o = t.view_offset.at(&sensor, &p);
+            let near = Scene::at(&[([p.x + 0.4 + o.x, p.y + o.y], 0.2)]);
+            assert!(
+                !m.in_a_gate(&near.offers()[0], &sensor),
+                "max_robots {max_robots}"
+            );
             // Nearer than two robots can stand it is a fragment whatever the robot count.
-            let closer = Scene::at(&[([p.x + 0.3, p.y], 0.2)]);
-            assert!(m.in_a_gate(&closer.offers()[0]), "max_robots {max_robots}");
+            let closer = Scene::at(&[([p.x + 0.3 + o.x, p.y + o.y], 0.2)]);
+            assert!(
+                m.in_a_gate(&closer.offers()[0], &sensor),
+                "max_robots {max_robots}"
+            );
         }
     }
 }

@@ -31,6 +31,7 @@ mod learnt;
 mod manager;
 pub mod model;
 mod tracker;
+mod view;
 
 pub use assign::Assigner;
 pub use contour::{Contour, ContourExtractor};
