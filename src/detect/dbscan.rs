@@ -32,12 +32,15 @@ pub const NOISE: i32 = -1;
 /// Bits per axis of a packed cell index.
 const AXIS_BITS: u32 = 21;
 const AXIS_MASK: u64 = (1 << AXIS_BITS) - 1;
-/// Cell indices start at this offset so that the ±2 neighbour stencil never goes below zero.
+/// Cell indices start at least this far from zero so that the ±2 neighbour stencil never goes below
+/// zero (a wider stencil pads by its reach).
 const PAD: i64 = 2;
 mod coarse;
 mod fine;
+mod range;
 mod table;
 
+pub use range::RangeEps;
 use table::{CellTable, EMPTY};
 
 /// Mean points per coarse cell from which the fine grid's dense-cell shortcuts decide core points.
@@ -54,6 +57,11 @@ pub enum DbscanError {
         "DBSCAN: the cloud spans {extent_m:.1} m, more than {max_m:.1} m = 2^21 grid cells of eps/√3"
     )]
     TooLarge { extent_m: f64, max_m: f64 },
+    #[error(
+        "DBSCAN: an eps-by-range table needs a positive range step and eps values that are positive, \
+         finite and non-decreasing with range ({reason})"
+    )]
+    RangeTable { reason: &'static str },
 }
 
 #[inline]
@@ -131,9 +139,22 @@ fn dist2(a: &[f32; 3], b: &[f32; 3]) -> f64 {
 pub struct Dbscan {
     eps_m: f64,
     min_points: usize,
-    /// The current grid's cell side and stencil reach (in cells).
+    /// eps as a function of range ([`Dbscan::with_range_eps`]); `None`: `eps_m` everywhere.
+    range_eps: Option<RangeEps>,
+    /// The least and largest eps of the current run's points (both `eps_m` with one eps).
+    eps_lo: f64,
+    eps_hi: f64,
+    /// Whether the current run's points have eps of their own (`eps2_in`, `se2`): pairs then use the
+    /// larger of their two.
+    per_pair: bool,
+    /// The current grid's cell side and stencil reach (in cells), whether it is the fine grid, and
+    /// the offset of its cell indices from zero.
     cell_m: f64,
     reach: i64,
+    fine: bool,
+    pad: i64,
+    /// Per input point of the current run: its eps², when `per_pair`.
+    eps2_in: Vec<f64>,
     /// The cell count of the last call's coarse and fine grids (the hash table's expected size).
     last_cells: [usize; 2],
     origin: [f64; 3],
@@ -174,6 +195,8 @@ pub struct Dbscan {
     sx: Vec<f64>,
     sy: Vec<f64>,
     sz: Vec<f64>,
+    /// Per point in cell order: its eps², when `per_pair`.
+    se2: Vec<f64>,
     sorted_index: Vec<u32>,
     sorted_core: Vec<bool>,
     // Column offsets (dx, dy) of the current stencil, nearest first.
@@ -186,6 +209,8 @@ pub struct Dbscan {
     member_start: Vec<u32>,
     members: Vec<u32>,
     clusters: usize,
+    /// The range shells' scratch (`range`).
+    shells: range::ShellScratch,
 }
 
 impl Dbscan {
@@ -197,8 +222,15 @@ impl Dbscan {
         Ok(Self {
             eps_m,
             min_points,
+            range_eps: None,
+            eps_lo: eps_m,
+            eps_hi: eps_m,
+            per_pair: false,
             cell_m: eps_m,
             reach: PAD,
+            fine: true,
+            pad: PAD,
+            eps2_in: Vec::new(),
             last_cells: [0; 2],
             origin: [0.0; 3],
             cell_of: Vec::new(),
@@ -229,6 +261,7 @@ impl Dbscan {
             sx: Vec::new(),
             sy: Vec::new(),
             sz: Vec::new(),
+            se2: Vec::new(),
             sorted_index: Vec::new(),
             sorted_core: Vec::new(),
             stencil: Vec::new(),
@@ -237,7 +270,23 @@ impl Dbscan {
             member_start: Vec::new(),
             members: Vec::new(),
             clusters: 0,
+            shells: range::ShellScratch::default(),
         })
+    }
+
+    /// A clusterer whose eps is a function of range, `range_eps` (each point's eps is that of its
+    /// own range; a pair of points are neighbours when their distance is at most the larger of
+    /// their two eps), with `min_points` (itself included). [`eps_m`](Self::eps_m) is the table's
+    /// least eps.
+    pub fn with_range_eps(range_eps: RangeEps, min_points: usize) -> Result<Self, DbscanError> {
+        let mut d = Self::new(range_eps.min_eps_m(), min_points)?;
+        d.range_eps = Some(range_eps);
+        Ok(d)
+    }
+
+    /// The eps-by-range table, when eps depends on range.
+    pub fn range_eps(&self) -> Option<&RangeEps> {
+        self.range_eps.as_ref()
     }
 
     /// The neighbourhood radius, in metres.
@@ -252,23 +301,27 @@ impl Dbscan {
 
     /// The largest extent of a cloud along any axis that [`cluster`](Self::cluster) accepts, in metres.
     pub fn max_extent_m(&self) -> f64 {
-        (AXIS_MASK as i64 - 2 * PAD - 2) as f64 * self.fine_cell_m()
+        (AXIS_MASK as i64 - 2 * PAD - 2) as f64 * self.eps_m / 3f64.sqrt() * (1.0 - 1e-9)
     }
 
-    /// Side of the fine grid: slightly below eps/√3 so that rounding can never put two points of one
-    /// cell beyond eps.
+    /// Side of the fine grid: slightly below the least eps/√3 so that rounding can never put two
+    /// points of one cell beyond any pair's eps.
     fn fine_cell_m(&self) -> f64 {
-        self.eps_m / 3f64.sqrt() * (1.0 - 1e-9)
+        self.eps_lo / 3f64.sqrt() * (1.0 - 1e-9)
     }
 
-    /// Selects the grid: fine (eps/√3, stencil ±2) or coarse (slightly above eps, stencil ±1).
+    /// Selects the grid: fine (least eps/√3, stencil ±2, wider when the largest eps exceeds two
+    /// cells) or coarse (slightly above the largest eps, stencil ±1).
     fn use_grid(&mut self, coarse: bool) {
         let (cell_m, reach) = if coarse {
-            (self.eps_m * (1.0 + 1e-9), 1)
+            (self.eps_hi * (1.0 + 1e-9), 1)
         } else {
-            (self.fine_cell_m(), PAD)
+            let cell_m = self.fine_cell_m();
+            (cell_m, PAD.max((self.eps_hi / cell_m).ceil() as i64))
         };
         self.cell_m = cell_m;
+        self.fine = !coarse;
+        self.pad = PAD.max(reach);
         if self.reach != reach || self.stencil.is_empty() {
             self.reach = reach;
             self.stencil.clear();
@@ -293,6 +346,23 @@ impl Dbscan {
     /// assert_eq!(dbscan.labels()[10], NOISE);
     /// ```
     pub fn cluster(&mut self, points: &[[f32; 3]]) -> Result<usize, DbscanError> {
+        if self.range_eps.is_some() {
+            return self.cluster_by_range(points);
+        }
+        self.eps_lo = self.eps_m;
+        self.eps_hi = self.eps_m;
+        self.per_pair = false;
+        self.run(points, None)
+    }
+
+    /// One grid run over `points` with the current eps (`eps_lo`, `eps_hi`, and with `per_pair`
+    /// each point's `eps2_in`): core flags counted, or taken from `given_core` (per input point),
+    /// then clusters and labels.
+    fn run(
+        &mut self,
+        points: &[[f32; 3]],
+        given_core: Option<&[bool]>,
+    ) -> Result<usize, DbscanError> {
         self.clusters = 0;
         self.labels.clear();
         self.core.clear();
@@ -320,7 +390,10 @@ impl Dbscan {
             self.assign_cells(points)?;
             self.sort_cells(points);
             self.find_neighbour_cells();
-            self.find_core_points();
+            match given_core {
+                Some(core) => self.set_core_points(core),
+                None => self.find_core_points(),
+            }
             self.merge_cells();
             self.label_points();
             self.build_members();
@@ -328,7 +401,10 @@ impl Dbscan {
         }
         self.sort_cells(points);
         self.find_neighbour_cells();
-        self.find_core_points_sparse();
+        match given_core {
+            Some(core) => self.set_core_points(core),
+            None => self.find_core_points_sparse(),
+        }
         // Mostly core points make the point-level union-find quadratic in the cell population;
         // merging fine cells is then cheaper even at moderate density.
         let cores = self.sorted_core.iter().filter(|&&c| c).count();
@@ -423,6 +499,9 @@ impl Dbscan {
             + bytes(&self.sx)
             + bytes(&self.sy)
             + bytes(&self.sz)
+            + bytes(&self.se2)
+            + bytes(&self.eps2_in)
+            + self.shells.reserved_bytes()
             + bytes(&self.sorted_index)
             + bytes(&self.sorted_core)
             + bytes(&self.stencil)
@@ -447,7 +526,7 @@ impl Dbscan {
                 }
             }
         }
-        let max_cells = (AXIS_MASK as i64 - 2 * PAD - 1) as f64;
+        let max_cells = (AXIS_MASK as i64 - 2 * self.pad - 1) as f64;
         for i in 0..3 {
             let extent_m = hi[i] - lo[i];
             // NaN cannot arrive (finite f32 inputs), but the comparison also rejects it.
@@ -460,7 +539,7 @@ impl Dbscan {
         }
         self.origin = lo;
         // Sized from this grid's cell count of the last call, so a run of similar frames never grows it.
-        let grid = usize::from(self.reach == PAD);
+        let grid = usize::from(self.fine);
         self.table
             .reset(self.last_cells[grid].max(points.len() / 16));
         self.unsorted_keys.clear();
@@ -471,7 +550,7 @@ impl Dbscan {
         let mut last_cell = 0u32;
         for p in points {
             // Non-negative, so truncation is the floor (and avoids a libm call without SSE4.1).
-            let k = [0, 1, 2].map(|i| ((f64::from(p[i]) - lo[i]) * inv) as i64 + PAD);
+            let k = [0, 1, 2].map(|i| ((f64::from(p[i]) - lo[i]) * inv) as i64 + self.pad);
             let key = pack(k);
             if key != last_key {
                 let fresh = self.unsorted_keys.len() as u32;
@@ -534,6 +613,12 @@ impl Dbscan {
             self.sz[pos] = f64::from(p[2]);
             self.sorted_index[pos] = i as u32;
         }
+        if self.per_pair {
+            self.se2.resize(points.len(), 0.0);
+            for (pos, &i) in self.sorted_index.iter().enumerate() {
+                self.se2[pos] = self.eps2_in[i as usize];
+            }
+        }
         // Column (x, y) -> its index; its cells are contiguous in sorted order.
         self.columns.reset(cells);
         self.column_range.clear();
@@ -553,7 +638,7 @@ impl Dbscan {
         for &key in &self.keys {
             let k = unpack(key);
             self.cell_lo
-                .push([0, 1, 2].map(|i| self.origin[i] + (k[i] - PAD) as f64 * self.cell_m));
+                .push([0, 1, 2].map(|i| self.origin[i] + (k[i] - self.pad) as f64 * self.cell_m));
         }
     }
 
@@ -666,12 +751,52 @@ impl Dbscan {
             .sum()
     }
 
-    /// The first core point of `range` within eps of `p`.
+    /// The number of points of `range` that are neighbours of `p`, whose eps² is `eps2`: within
+    /// eps of it, or with per-point eps within the larger of the pair's.
+    #[inline]
+    fn count_near(&self, p: &[f64; 3], range: std::ops::Range<usize>, eps2: f64) -> usize {
+        if !self.per_pair {
+            return self.count_within(p, range, eps2);
+        }
+        let xs = &self.sx[range.clone()];
+        let ys = &self.sy[range.clone()];
+        let zs = &self.sz[range.clone()];
+        let es = &self.se2[range];
+        xs.iter()
+            .zip(ys)
+            .zip(zs)
+            .zip(es)
+            .map(|(((x, y), z), e)| {
+                let (dx, dy, dz) = (x - p[0], y - p[1], z - p[2]);
+                let pair2 = if *e > eps2 { *e } else { eps2 };
+                usize::from(dx * dx + dy * dy + dz * dz <= pair2)
+            })
+            .sum()
+    }
+
+    /// The eps² of the point at sorted position `j`: its own with per-point eps, else `eps2`.
+    #[inline]
+    fn eps2_of(&self, j: usize, eps2: f64) -> f64 {
+        if self.per_pair { self.se2[j] } else { eps2 }
+    }
+
+    /// Whether the point at sorted position `s` is a neighbour of `p` (eps² `eps2`) at squared
+    /// distance `d2`.
+    #[inline]
+    fn is_near(&self, s: usize, d2: f64, eps2: f64) -> bool {
+        if self.per_pair {
+            d2 <= self.se2[s].max(eps2)
+        } else {
+            d2 <= eps2
+        }
+    }
+
+    /// The first core point of `range` that is a neighbour of `p` (eps² `eps2`).
     #[inline]
     fn core_within(&self, p: &[f64; 3], range: std::ops::Range<usize>, eps2: f64) -> Option<usize> {
         range.into_iter().find(|&s| {
             let (dx, dy, dz) = (self.sx[s] - p[0], self.sy[s] - p[1], self.sz[s] - p[2]);
-            self.sorted_core[s] && dx * dx + dy * dy + dz * dz <= eps2
+            self.sorted_core[s] && self.is_near(s, dx * dx + dy * dy + dz * dz, eps2)
         })
     }
 

@@ -15,10 +15,24 @@ impl Dbscan {
         core
     }
 
+    /// Core flags given per input point (`given`), for this grid's cells.
+    pub(super) fn set_core_points(&mut self, given: &[bool]) {
+        let mut core = self.take_cleared_core_flags();
+        for r in 0..self.keys.len() {
+            for pos in self.cell_points(r) {
+                if given[self.sorted_index[pos] as usize] {
+                    core[pos] = true;
+                    self.has_core[r] = true;
+                }
+            }
+        }
+        self.sorted_core = core;
+    }
+
     /// Core flags on the coarse grid: every point counts its neighbours point by point in its own and
     /// the 26 surrounding cells, stopping at min_points.
     pub(super) fn find_core_points_sparse(&mut self) {
-        let eps2 = self.eps_m * self.eps_m;
+        let eps2 = self.eps_lo * self.eps_lo;
         let min_points = self.min_points;
         let mut core = self.take_cleared_core_flags();
         for r in 0..self.keys.len() {
@@ -33,13 +47,14 @@ impl Dbscan {
             }
             for j in self.cell_points(r) {
                 let p = self.point(j);
-                let mut count = self.count_within(&p, self.cell_points(r), eps2);
+                let own2 = self.eps2_of(j, eps2);
+                let mut count = self.count_near(&p, self.cell_points(r), own2);
                 // A run's points are consecutive: one vectorised count per run of cells.
                 for &w in self.neighbour_runs(r) {
                     if count >= min_points {
                         break;
                     }
-                    count += self.count_within(&p, self.run_points(w), eps2);
+                    count += self.count_near(&p, self.run_points(w), own2);
                 }
                 if count >= min_points {
                     core[j] = true;
@@ -53,7 +68,7 @@ impl Dbscan {
     /// Clusters on the coarse grid: a point-level union-find over core pairs within eps, then border
     /// points join a core point within eps.
     pub(super) fn cluster_points_sparse(&mut self) {
-        let eps2 = self.eps_m * self.eps_m;
+        let eps2 = self.eps_lo * self.eps_lo;
         let n = self.sorted.len();
         let mut parent = std::mem::take(&mut self.point_parent);
         parent.clear();
@@ -67,6 +82,7 @@ impl Dbscan {
                     continue;
                 }
                 let p = self.point(j);
+                let own2 = self.eps2_of(j, eps2);
                 // Pairs inside the cell once (s > j), and each neighbour cell pair once (q > r).
                 let later = (j + 1)..self.start[r + 1] as usize;
                 let others = self
@@ -75,7 +91,7 @@ impl Dbscan {
                     .flat_map(|q| self.cell_points(q));
                 for s in later.chain(others) {
                     let (dx, dy, dz) = (self.sx[s] - p[0], self.sy[s] - p[1], self.sz[s] - p[2]);
-                    if self.sorted_core[s] && dx * dx + dy * dy + dz * dz <= eps2 {
+                    if self.sorted_core[s] && self.is_near(s, dx * dx + dy * dy + dz * dz, own2) {
                         let (a, b) = (
                             Self::find_root(&mut parent, j as u32),
                             Self::find_root(&mut parent, s as u32),
@@ -116,12 +132,13 @@ impl Dbscan {
                     continue;
                 }
                 let p = self.point(j);
+                let own2 = self.eps2_of(j, eps2);
                 let cells = std::iter::once(r).chain(self.neighbours(r));
                 for q in cells {
                     if !self.has_core[q] {
                         continue;
                     }
-                    if let Some(s) = self.core_within(&p, self.cell_points(q), eps2) {
+                    if let Some(s) = self.core_within(&p, self.cell_points(q), own2) {
                         let root = Self::find_root(&mut parent, s as u32) as usize;
                         labels[self.sorted_index[j] as usize] = root_cluster[root];
                         break;

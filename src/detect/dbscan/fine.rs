@@ -7,9 +7,11 @@ impl Dbscan {
     /// Core flags on the fine grid: dense cells are all core; other points count whole neighbour cells
     /// wholly within eps from their totals and check points only where the eps-ball cuts a cell.
     pub(super) fn find_core_points(&mut self) {
-        let eps2 = self.eps_m * self.eps_m;
-        // Margins against rounding at cell boundaries (relative 1e-9, far above f64 error).
-        let (near_eps2, far_eps2) = (eps2 * (1.0 + 1e-9), eps2 * (1.0 - 1e-9));
+        let eps2 = self.eps_lo * self.eps_lo;
+        // Margins against rounding at cell boundaries (relative 1e-9, far above f64 error). A cell
+        // lies wholly within reach when within the point's own eps (no pair's eps is smaller), and
+        // out of reach when beyond the largest.
+        let near_eps2 = self.eps_hi * self.eps_hi * (1.0 + 1e-9);
         let min_points = self.min_points;
         let mut core = self.take_cleared_core_flags();
         for r in 0..self.keys.len() {
@@ -31,6 +33,8 @@ impl Dbscan {
             }
             for j in own.clone() {
                 let p = self.point(j);
+                let own2 = self.eps2_of(j, eps2);
+                let far_eps2 = own2 * (1.0 - 1e-9);
                 let mut count = own.len();
                 for q in self.neighbours(r) {
                     if count >= min_points {
@@ -39,14 +43,14 @@ impl Dbscan {
                     let cell = self.cell_points(q);
                     if cell.len() <= 2 {
                         // Checking one or two points costs less than the box test.
-                        count += self.count_within(&p, cell, eps2);
+                        count += self.count_near(&p, cell, own2);
                         continue;
                     }
                     let (near, far) = self.box_dist2(&p, q);
                     if far <= far_eps2 {
                         count += cell.len();
                     } else if near <= near_eps2 {
-                        count += self.count_within(&p, cell, eps2);
+                        count += self.count_near(&p, cell, own2);
                     }
                 }
                 if count >= min_points {
@@ -69,13 +73,14 @@ impl Dbscan {
 
     /// True when some core point of cell `a` lies within eps of some core point of cell `b`.
     pub(super) fn cores_touch(&self, a: usize, b: usize) -> bool {
-        let eps2 = self.eps_m * self.eps_m;
-        let near_eps2 = eps2 * (1.0 + 1e-9);
+        let eps2 = self.eps_lo * self.eps_lo;
+        let near_eps2 = self.eps_hi * self.eps_hi * (1.0 + 1e-9);
         for i in self.cell_points(a) {
             if !self.sorted_core[i] {
                 continue;
             }
             let p = self.point(i);
+            let own2 = self.eps2_of(i, eps2);
             let (lo, hi) = &self.core_bounds[b];
             let gap2: f64 = (0..3)
                 .map(|k| {
@@ -86,7 +91,7 @@ impl Dbscan {
             if gap2 > near_eps2 {
                 continue;
             }
-            if self.core_within(&p, self.cell_points(b), eps2).is_some() {
+            if self.core_within(&p, self.cell_points(b), own2).is_some() {
                 return true;
             }
         }
@@ -129,7 +134,7 @@ impl Dbscan {
             bounds.push((lo, hi));
         }
         self.core_bounds = bounds;
-        let near_eps2 = self.eps_m * self.eps_m * (1.0 + 1e-9);
+        let near_eps2 = self.eps_hi * self.eps_hi * (1.0 + 1e-9);
         // Clusters are the components of the core cells, edges between cells whose core points
         // touch: a flood fill from each unreached core cell in sorted order, so cluster indices go in
         // sorted cell order. A neighbour already reached costs one load (a union-find pays a root
@@ -169,8 +174,8 @@ impl Dbscan {
     }
 
     pub(super) fn label_points(&mut self) {
-        let eps2 = self.eps_m * self.eps_m;
-        let near_eps2 = eps2 * (1.0 + 1e-9);
+        let eps2 = self.eps_lo * self.eps_lo;
+        let near_eps2 = self.eps_hi * self.eps_hi * (1.0 + 1e-9);
         let n = self.sorted.len();
         let mut labels = std::mem::take(&mut self.labels);
         labels.clear();
@@ -193,12 +198,13 @@ impl Dbscan {
                     continue;
                 }
                 let p = self.point(j);
+                let own2 = self.eps2_of(j, eps2);
                 for &q in &around {
                     let q = q as usize;
                     if !self.has_core[q] || self.box_dist2(&p, q).0 > near_eps2 {
                         continue;
                     }
-                    if self.core_within(&p, self.cell_points(q), eps2).is_some() {
+                    if self.core_within(&p, self.cell_points(q), own2).is_some() {
                         labels[i] = self.cell_cluster[q];
                         break;
                     }

@@ -9,18 +9,18 @@ thread_local! {
     static PATHS: std::cell::RefCell<[usize; 3]> = const { std::cell::RefCell::new([0; 3]) };
 }
 
-/// O(n²) DBSCAN: (labels, core flags), clusters numbered in order of their first core point.
-pub(crate) fn brute_force(
+/// O(n²) DBSCAN with an eps² per point, a pair being neighbours within the larger of its two:
+/// (labels, core flags), clusters numbered in order of their first core point.
+fn brute_force_pairs(
     points: &[[f32; 3]],
-    eps_m: f64,
+    eps2: &[f64],
     min_points: usize,
 ) -> (Vec<i32>, Vec<bool>) {
     let n = points.len();
-    let eps2 = eps_m * eps_m;
     let nbrs: Vec<Vec<usize>> = (0..n)
         .map(|i| {
             (0..n)
-                .filter(|&j| dist2(&points[i], &points[j]) <= eps2)
+                .filter(|&j| dist2(&points[i], &points[j]) <= eps2[i].max(eps2[j]))
                 .collect()
         })
         .collect();
@@ -57,9 +57,15 @@ pub(crate) fn assert_matches_brute_force(
     min_points: usize,
 ) -> (usize, usize, usize) {
     let mut dbscan = Dbscan::new(eps_m, min_points).unwrap();
+    assert_matches(&mut dbscan, points, &vec![eps_m * eps_m; points.len()])
+}
+
+/// [`assert_matches_brute_force`] for a built clusterer whose points have eps² `eps2` each.
+fn assert_matches(dbscan: &mut Dbscan, points: &[[f32; 3]], eps2: &[f64]) -> (usize, usize, usize) {
+    let min_points = dbscan.min_points();
     let clusters = dbscan.cluster(points).unwrap();
     PATHS.with(|p| p.borrow_mut()[usize::from(dbscan.path)] += 1);
-    let (want, want_core) = brute_force(points, eps_m, min_points);
+    let (want, want_core) = brute_force_pairs(points, eps2, min_points);
     let got = dbscan.labels();
     assert_eq!(dbscan.is_core(), &want_core[..], "core flags");
     let want_clusters = want.iter().copied().max().map_or(0, |m| (m + 1) as usize);
@@ -82,11 +88,13 @@ pub(crate) fn assert_matches_brute_force(
             back[g] = w as i32;
         }
     }
-    let eps2 = eps_m * eps_m;
     for i in 0..points.len() {
         if got[i] != NOISE && !want_core[i] {
-            let ok = (0..points.len())
-                .any(|j| want_core[j] && got[j] == got[i] && dist2(&points[i], &points[j]) <= eps2);
+            let ok = (0..points.len()).any(|j| {
+                want_core[j]
+                    && got[j] == got[i]
+                    && dist2(&points[i], &points[j]) <= eps2[i].max(eps2[j])
+            });
             assert!(
                 ok,
                 "border point {i} is not near a core point of its cluster"
@@ -346,4 +354,122 @@ fn the_oracle_checks_every_path() {
             "path {path} not run: {before:?} -> {after:?}"
         );
     }
+}
+
+/// An eps table rising from `eps0_m` at `from_m` by `slope` per metre of range (linear, or with
+/// `square` as the square of range beyond `from_m`), flat before.
+fn rising_table(
+    depth_axis: Option<[f64; 3]>,
+    eps0_m: f64,
+    from_m: f64,
+    slope: f64,
+    square: bool,
+) -> RangeEps {
+    let eps: Vec<f64> = (0..=600)
+        .map(|i| {
+            let r = i as f64 * 0.01;
+            let x = (r - from_m).max(0.0);
+            eps0_m + slope * if square { x * x } else { x }
+        })
+        .collect();
+    RangeEps::new(depth_axis, 0.0, 0.01, eps).unwrap()
+}
+
+/// Per-point eps² of `points` under `table`.
+fn eps2_by_range(table: &RangeEps, points: &[[f32; 3]]) -> Vec<f64> {
+    points
+        .iter()
+        .map(|p| table.eps_at(table.range_m(p)).powi(2))
+        .collect()
+}
+
+#[test]
+fn range_tables_that_are_not_usable_are_errors() {
+    assert!(RangeEps::new(None, 0.0, 0.0, vec![0.03]).is_err());
+    assert!(RangeEps::new(None, 0.0, 0.01, vec![]).is_err());
+    assert!(RangeEps::new(None, 0.0, 0.01, vec![0.03, 0.02]).is_err());
+    assert!(RangeEps::new(None, 0.0, 0.01, vec![0.03, f64::NAN]).is_err());
+    assert!(RangeEps::new(Some([0.0; 3]), 0.0, 0.01, vec![0.03]).is_err());
+    let t = RangeEps::new(Some([0.0, 0.0, 2.0]), 1.0, 0.5, vec![0.02, 0.04]).unwrap();
+    // Depth along the normalised axis; eps clamped outside the table, linear inside.
+    assert_eq!(t.range_m(&[3.0, 4.0, 1.25]), 1.25);
+    assert_eq!(t.eps_at(0.0), 0.02);
+    assert!((t.eps_at(1.25) - 0.03).abs() < 1e-12);
+    assert_eq!(t.eps_at(9.0), 0.04);
+}
+
+#[test]
+fn one_eps_by_range_is_the_one_eps_result() {
+    // A flat table: exactly the one-eps clusterer's labels and core flags.
+    let pts = random_cloud(11, 5, 200, 300);
+    let flat = RangeEps::new(None, 0.0, 0.1, vec![0.03; 40]).unwrap();
+    let mut by_range = Dbscan::with_range_eps(flat, 10).unwrap();
+    let mut fixed = Dbscan::new(0.03, 10).unwrap();
+    assert_eq!(
+        by_range.cluster(&pts).unwrap(),
+        fixed.cluster(&pts).unwrap()
+    );
+    assert_eq!(by_range.labels(), fixed.labels());
+    assert_eq!(by_range.is_core(), fixed.is_core());
+    assert!(by_range.cluster(&[]).is_ok_and(|k| k == 0));
+}
+
+#[test]
+fn eps_by_range_matches_brute_force_across_shells() {
+    // Blobs along 1–5 m of range (LiDAR-like: range from the origin) and of depth (camera-like),
+    // with eps rising fast enough that the cloud needs several shells.
+    let (mut multi, mut noise, mut border, mut shells) = (0, 0, 0, 0);
+    for seed in 0..4u64 {
+        let base = random_cloud(20 + seed, 8, 120, 300);
+        let pts: Vec<[f32; 3]> = base
+            .iter()
+            .map(|p| [p[0] * 0.6 - 0.3, p[1] * 0.6 - 0.3, 1.0 + p[2] * 4.0])
+            .collect();
+        for (axis, square) in [(None, false), (Some([0.0, 0.0, 1.0]), true)] {
+            let table = rising_table(axis, 0.02, 1.5, if square { 0.01 } else { 0.02 }, square);
+            let eps2 = eps2_by_range(&table, &pts);
+            for min_points in [4, 12] {
+                let mut d = Dbscan::with_range_eps(table.clone(), min_points).unwrap();
+                let (k, n, b) = assert_matches(&mut d, &pts, &eps2);
+                shells = shells.max(d.shells.bounds.len());
+                multi += usize::from(k > 1);
+                noise += n;
+                border += b;
+            }
+        }
+    }
+    assert!(
+        shells >= 3 && multi >= 12 && noise > 500 && border > 50,
+        "{shells} {multi} {noise} {border}"
+    );
+}
+
+#[test]
+fn eps_by_range_matches_brute_force_on_a_receding_surface() {
+    // A camera-like 3 mm grid on a floor strip receding from 1 m to 3.2 m in depth, and a wall at
+    // its end: dense and very dense grid runs inside the shells.
+    let mut pts = Vec::new();
+    for i in 0..30 {
+        for j in 0..700 {
+            pts.push([i as f32 * 0.003, 0.5, 1.0 + j as f32 * 0.003]);
+        }
+    }
+    for i in 0..40 {
+        for j in 0..40 {
+            pts.push([i as f32 * 0.004, 0.5 - j as f32 * 0.004, 3.2]);
+        }
+    }
+    let table = rising_table(Some([0.0, 0.0, 1.0]), 0.012, 1.8, 0.02, true);
+    let eps2 = eps2_by_range(&table, &pts);
+    let before = PATHS.with(|p| *p.borrow());
+    for min_points in [30, 200] {
+        let mut d = Dbscan::with_range_eps(table.clone(), min_points).unwrap();
+        assert_matches(&mut d, &pts, &eps2);
+        assert!(d.shells.bounds.len() >= 2, "{:?}", d.shells.bounds);
+    }
+    let after = PATHS.with(|p| *p.borrow());
+    assert!(
+        after[1] + after[2] > before[1] + before[2],
+        "{before:?} -> {after:?}"
+    );
 }
