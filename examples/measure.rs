@@ -14,7 +14,12 @@
 //! robot, that seed's build, for every noise seed),
 //! RATE (the D435i's frame rate in Hz), RANDOM (the random scene of each seed instead of the
 //! demo scene's two paths), VERBOSE (the frames where the robot was missed, each with its cause, and the counts by cause in the aggregate), NEES (the position NEES along and across the
-//! sensor ray, by track phase), FILLS (every measured candidate's fill, `src/detect/silhouette.rs`). The preset comments in src/config.rs cite its figures; run it with
+//! sensor ray, by track phase), FILLS (every measured candidate's fill, `src/detect/silhouette.rs`),
+//! EPS_MODE (fixed|range: `cluster.eps`), BANDS (the detection rate by 0.5 m band of the robot's
+//! horizontal range, 1–5 m, over the runs), STAGES (for each frame whose robot shows ≥ 50 points but
+//! gives no candidate within 0.4 m, where its points went: `Detector::detect_traced`, on a
+//! detector-only pass), TRAJ=far (a straight path away from the sensor's line of sight, from 5.3 m to
+//! 1.1 m in the demo scene, with the operation area widened to 5.7 m ahead). The preset comments in src/config.rs cite its figures; run it with
 //! `cargo run --release --example measure` (add e.g. `PAPER=true` or `SEED=1` in front).
 use rayon::prelude::*;
 use startrack::Candidate;
@@ -53,6 +58,13 @@ fn config_for(sensor: Sensor) -> Config {
     }
     if let Some(e) = env("EPS") {
         c.cluster.eps_m = e;
+    }
+    if let Some(e) = env::<String>("EPS_MODE") {
+        c.cluster.eps = match e.as_str() {
+            "range" => startrack::EpsMode::Range,
+            "fixed" => startrack::EpsMode::Fixed,
+            other => panic!("EPS_MODE: fixed or range, got {other}"),
+        };
     }
     if let Some(e) = env("MINPTS") {
         c.cluster.min_points = e;
@@ -156,10 +168,13 @@ fn main() {
             name: "random".into(),
             ..Trajectory::straight()
         }],
-        Some(t) => vec![Trajectory::preset(&t).expect("TRAJ: straight, turn or corner")],
+        Some(t) if t == "far" => vec![far_path()],
+        Some(t) => vec![Trajectory::preset(&t).expect("TRAJ: straight, turn, corner or far")],
         None => vec![Trajectory::straight(), Trajectory::turn()],
     };
     let verbose: bool = env("VERBOSE").unwrap_or(false);
+    let bands: bool = env("BANDS").unwrap_or(false);
+    let stages: bool = env("STAGES").unwrap_or(false);
     let fills: bool = env("FILLS").unwrap_or(false);
     let seeds: Vec<u64> = match std::env::var("SEEDS").ok() {
         Some(s) => parse_seeds(&s),
@@ -184,6 +199,13 @@ fn main() {
                 scenario = scene.scenario;
                 config.area = scene.config.area;
                 config.ground.initial_plane = scene.config.ground.initial_plane;
+            }
+            if traj.name == "far" {
+                // A user widens the operation area to where the robot drives: 5.7 m ahead.
+                match sensor {
+                    Sensor::Cube1 => config.area.max_m[1] = 5.7,
+                    Sensor::D435i => config.area.max_m[2] = 5.7,
+                }
             }
             if let Some(r) = env("RATE") {
                 scenario.stereo.rate_hz = r;
@@ -212,8 +234,20 @@ fn main() {
                 }
             }
             let mut log = String::new();
+            if stages {
+                log += &stage_traces(&scenario, &config, *sensor, &traj.name, seed);
+            }
             let mut causes = std::collections::BTreeMap::new();
+            let mut band_counts = [[0usize; 2]; BANDS];
             let run = run_simulated(&scenario, &config, &robot, |out, t| {
+                if t.visible_points >= 50
+                    && let Some(b) = band_of(t)
+                {
+                    band_counts[b][0] += 1;
+                    band_counts[b][1] += usize::from(out.robot_candidate().is_some_and(|c| {
+                        (c.center_floor.x - t.x_m).hypot(c.center_floor.y - t.y_m) <= 0.25
+                    }));
+                }
                 if verbose
                     && let Some((line, cause)) =
                         missed_frame(out, t, *sensor, &traj.name, config.target.max_cost)
@@ -259,6 +293,7 @@ fn main() {
                     * m.track_frames as f64,
                 track_frames: m.track_frames,
                 causes,
+                bands: band_counts,
             };
             let line = format!(
                 "{log}{sensor} {:8} seed {seed:2} frames {:3} det-rate {:5.1}% ({}/{}) false {:3} rmse {:.4} bias r {:+.4} ±{:.4} t {:+.4} ±{:.4} heading {:.3} ({}) iou {:.3} nees {:.2} shape {:.4} track {} plane d {:.3} tilt {:.2}° from the initial guess",
@@ -317,6 +352,9 @@ fn main() {
                 if verbose {
                     println!("  missed frames by cause: {:?}", sum.causes);
                 }
+                if bands {
+                    println!("{}", band_line(*sensor, &traj.name, &sum));
+                }
             }
         }
     }
@@ -334,6 +372,8 @@ struct Tally {
     /// RMSE² × tracked frames, so that the aggregate RMSE weighs every tracked frame alike.
     squared_error_m2: f64,
     track_frames: usize,
+    /// Per range band ([`band_of`]): [visible frames, detected frames].
+    bands: [[usize; 2]; BANDS],
 }
 
 impl Tally {
@@ -346,6 +386,10 @@ impl Tally {
         self.track_frames += o.track_frames;
         for (cause, n) in &o.causes {
             *self.causes.entry(cause).or_insert(0) += n;
+        }
+        for (b, o) in self.bands.iter_mut().zip(&o.bands) {
+            b[0] += o[0];
+            b[1] += o[1];
         }
     }
 }
@@ -601,4 +645,97 @@ fn missed_frame(
         offered
     );
     Some((line, cause))
+}
+
+/// Range bands of the detection table: 0.5 m wide from 1 m to 5 m.
+const BANDS: usize = 8;
+
+/// The band of the robot's horizontal range from the sensor's foot (the floor frame's origin).
+fn band_of(t: &TruthRow) -> Option<usize> {
+    let b = ((t.x_m.hypot(t.y_m) - 1.0) / 0.5).floor();
+    (b >= 0.0 && b < BANDS as f64).then_some(b as usize)
+}
+
+/// One line of the band table: detection rate (detected/visible) per band, `-` without frames.
+fn band_line(sensor: Sensor, traj: &str, sum: &Tally) -> String {
+    let mut line = format!("BANDS {sensor} {traj}");
+    for (b, [visible, detected]) in sum.bands.iter().enumerate() {
+        let lo = 1.0 + 0.5 * b as f64;
+        let rate = if *visible == 0 {
+            "-".to_string()
+        } else {
+            format!(
+                "{:.1} % ({detected}/{visible})",
+                100.0 * *detected as f64 / *visible as f64
+            )
+        };
+        line += &format!(" | {lo:.1}-{:.1} m {rate}", lo + 0.5);
+    }
+    line
+}
+
+/// `TRAJ=far`: in the demo scene, a straight path 0.2 m right of the world x axis (clear of the
+/// table and the chair), from x = 5.3 m back to 1.1 m, heading away from nothing: the robot comes
+/// towards the sensors at 0.3 m/s (14 s), its range sweeping 5.3 → 1.1 m.
+fn far_path() -> Trajectory {
+    Trajectory {
+        name: "far".into(),
+        speed_mps: 0.3,
+        start_m: [5.3, -0.2],
+        heading_deg: 180.0,
+        segments: vec![startrack::sim::Segment::Straight { length_m: 4.2 }],
+    }
+}
+
+/// `STAGES`: a detector-only pass over the scenario; for each frame whose robot shows ≥ 50 points
+/// and gives no candidate within 0.4 m of its centre, the robot's point count after each stage.
+fn stage_traces(
+    scenario: &Scenario,
+    config: &Config,
+    sensor: Sensor,
+    traj: &str,
+    seed: u64,
+) -> String {
+    let simulator = startrack::sim::Simulator::new(scenario).expect("the scenario runs");
+    let mut detector: Option<startrack::Detector> = None;
+    let mut out = String::new();
+    for i in 0..simulator.frame_count() {
+        let (frame, rows) = simulator.frame_all(i);
+        let detector = match &mut detector {
+            Some(d) => d,
+            None => detector
+                .insert(startrack::Detector::new(config, &frame.cloud).expect("a ground plane")),
+        };
+        let (found, t) = detector.detect_traced(&frame.cloud, 1);
+        let truth = &rows[0];
+        let near = found
+            .candidates
+            .iter()
+            .any(|c| (c.center_floor.x - truth.x_m).hypot(c.center_floor.y - truth.y_m) < 0.4);
+        if truth.visible_points < 50 || near {
+            continue;
+        }
+        let clusters: Vec<String> = t
+            .clusters
+            .iter()
+            .take(4)
+            .map(|(n, mine, l1)| format!("{mine}/{n} pts l1 {l1:.2}"))
+            .collect();
+        out += &format!(
+            "  STAGES {sensor} {traj} seed {seed} f{} range {:.2} robot points: input {} in area {} above ground {} below cap {} -> core {} border {} noise {}; clusters {:?}; in candidates {} (best {:?})\n",
+            truth.frame,
+            truth.x_m.hypot(truth.y_m),
+            t.input,
+            t.in_area,
+            t.above_ground,
+            t.clustered,
+            t.core,
+            t.border,
+            t.noise,
+            clusters,
+            t.in_candidates,
+            t.best_candidate,
+        );
+    }
+    out
 }

@@ -83,8 +83,8 @@ pub use cloud::{Frame, PointCloud};
 /// ```
 pub use config::Config;
 pub use config::{
-    AreaConfig, BandSource, ClusterConfig, ConfigError, ContourConfig, ContourEstimator, GpMean,
-    GroundConfig, KernelDerivative, LimitSource, ManagerConfig, Motion, PriorShape, Sensor,
+    AreaConfig, BandSource, ClusterConfig, ConfigError, ContourConfig, ContourEstimator, EpsMode,
+    GpMean, GroundConfig, KernelDerivative, LimitSource, ManagerConfig, Motion, PriorShape, Sensor,
     SensorConfig, SensorNoise, ShapeKnowledge, StopTest, TargetConfig, TrackerConfig,
     TrackerPreset,
 };

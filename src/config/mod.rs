@@ -272,10 +272,29 @@ pub struct AreaConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ClusterConfig {
-    /// Neighbourhood radius, in metres.
+    /// Neighbourhood radius, in metres; with `eps = "range"` the least eps, where the sensor's
+    /// spacing needs no more.
     pub eps_m: f64,
-    /// A core point has at least this many neighbours within `eps_m`, itself included.
+    /// A core point has at least this many neighbours within eps, itself included.
     pub min_points: usize,
+    /// How eps is chosen: `fixed` (the default, the paper: `eps_m` everywhere) or `range` (each
+    /// point's eps from its range: the eps at which a surface facing the sensor there has twice
+    /// `min_points` returns within it, given the sensor's angular spacing and range noise, and never
+    /// below `eps_m`; a pair of points are neighbours within the larger of their two eps;
+    /// `detect::range_eps`, measured in `docs/presets.md`, "Clustering by range").
+    pub eps: EpsMode,
+}
+
+/// How DBSCAN's eps is chosen (`cluster.eps`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EpsMode {
+    /// `cluster.eps_m` for every point (the paper).
+    #[default]
+    Fixed,
+    /// From each point's range, the sensor's spacing and noise there (`detect::range_eps`), at
+    /// least `cluster.eps_m`.
+    Range,
 }
 
 impl Default for ClusterConfig {
@@ -283,6 +302,7 @@ impl Default for ClusterConfig {
         Self {
             eps_m: 0.03,
             min_points: 30,
+            eps: EpsMode::Fixed,
         }
     }
 }

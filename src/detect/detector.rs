@@ -23,7 +23,7 @@ use std::path::PathBuf;
 use nalgebra::Vector3;
 
 use super::crop::Area;
-use super::dbscan::{Dbscan, DbscanError};
+use super::dbscan::{Dbscan, DbscanError, RangeEps};
 use super::features::{box_features, cost, prior_features};
 use super::ground::{GroundError, fit_ground_plane, height_above};
 use super::limits::Limits;
@@ -38,6 +38,9 @@ use crate::cloud::PointCloud;
 use crate::config::{Config, Sensor};
 use crate::geometry::{FloorFrame, Plane};
 use crate::robot::{RobotError, RobotModel};
+
+mod trace;
+pub use trace::StageTrace;
 
 /// Why a detector cannot be built.
 #[derive(Debug, thiserror::Error)]
@@ -148,6 +151,7 @@ fn view_table(
     robot: &RobotModel,
     floor: &FloorFrame,
     limits: &Limits,
+    range_eps: Option<&RangeEps>,
 ) -> ViewTable {
     let far_m = super::limits::area_corners(config)
         .iter()
@@ -167,11 +171,18 @@ fn view_table(
         min_candidate_points: config.target.min_points,
         stack_span_m: limits.stack_span_m,
     };
-    ViewTable::new(
+    // With eps by range, each view clusters with the eps at the sensor's range to the robot's
+    // middle (the distance; for a pitched camera its depth is a little less, and eps a little
+    // larger than the detector's there).
+    let mid_drop_m = floor.sensor_height_m - 0.5 * robot.height_m();
+    let eps_of =
+        |range_m: f64| range_eps.map_or(setup.eps_m, |t| t.eps_at(range_m.hypot(mid_drop_m)));
+    ViewTable::with_eps(
         robot,
         &setup,
         RANGE_STEP_M,
         far_m.min(MAX_VIEW_RANGE_M) + reach_m,
+        &eps_of,
     )
 }
 
@@ -264,9 +275,13 @@ impl Detector {
         let robot = robot_of(config)?;
         let prior = Prior::of(config, &robot);
         let limits = Limits::from_config(config, &robot);
+        let range_eps = super::range_eps::range_eps(config)?;
         let views = (config.target.views && prior.source != PriorSource::Config)
-            .then(|| view_table(config, &robot, &floor, &limits));
-        let dbscan = Dbscan::new(config.cluster.eps_m, config.cluster.min_points)?;
+            .then(|| view_table(config, &robot, &floor, &limits, range_eps.as_ref()));
+        let dbscan = match range_eps {
+            Some(table) => Dbscan::with_range_eps(table, config.cluster.min_points)?,
+            None => Dbscan::new(config.cluster.eps_m, config.cluster.min_points)?,
+        };
         // Cropped points lie in the area, so DBSCAN accepts every frame when it accepts the area.
         let area = Area::from_config(&config.area);
         let extent_m = (0..3)

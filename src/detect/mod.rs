@@ -2,7 +2,7 @@
 //! ground removal, DBSCAN, a PCA box per cluster, and the lowest-cost cluster against the robot prior.
 //!
 //! Stages, one file each: [`ground`] (initial band, RANSAC, ground removal), [`voxel`], [`crop`],
-//! [`dbscan`], [`obb`] (PCA box), [`features`] (features and cost), [`limits`] (the height cap, cut
+//! [`dbscan`] (with [`range_eps`], its eps by range), [`obb`] (PCA box), [`features`] (features and cost), [`limits`] (the height cap, cut
 //! test and minimum length from the robot description and the sensor's noise), and [`detector`],
 //! which strings them together. `Pipeline::detect_only` (in `crate::pipeline`) runs it over a whole recording.
 
@@ -13,6 +13,7 @@ pub mod features;
 pub mod ground;
 pub mod limits;
 pub mod obb;
+pub mod range_eps;
 pub mod silhouette;
 pub mod stack;
 pub mod views;
@@ -22,7 +23,7 @@ use nalgebra::{Matrix3, Vector3};
 
 pub use dbscan::{Dbscan, DbscanError, NOISE};
 pub use detector::{
-    DetectError, DetectStats, Detector, FrameDetection, Prior, PriorSource, robot_of,
+    DetectError, DetectStats, Detector, FrameDetection, Prior, PriorSource, StageTrace, robot_of,
 };
 pub use ground::{GroundError, GroundFit, fit_ground_plane, refine_plane};
 pub use limits::Limits;

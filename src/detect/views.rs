@@ -148,6 +148,19 @@ impl ViewTable {
     /// Renders the views of `robot` for ranges from `near_m` to `far_m` (horizontal, sensor foot to
     /// robot centre; widened to whole steps), as the module docs describe.
     pub fn new(robot: &RobotModel, setup: &ViewSetup, near_m: f64, far_m: f64) -> Self {
+        Self::with_eps(robot, setup, near_m, far_m, &|_| setup.eps_m)
+    }
+
+    /// [`ViewTable::new`] with DBSCAN's eps a function of the view's horizontal range, `eps_m_at`
+    /// (`cluster.eps = "range"`: the view clusters with one eps, that of the robot's range, in
+    /// place of `setup.eps_m`).
+    pub fn with_eps(
+        robot: &RobotModel,
+        setup: &ViewSetup,
+        near_m: f64,
+        far_m: f64,
+        eps_m_at: &(dyn Fn(f64) -> f64 + Sync),
+    ) -> Self {
         let first = (near_m.max(RANGE_STEP_M) / RANGE_STEP_M).floor() * RANGE_STEP_M;
         let count = (((far_m - first) / RANGE_STEP_M).ceil().max(0.0) as usize) + 1;
         // Ranges render in parallel, each from its own seed, so the table does not depend on the
@@ -157,7 +170,10 @@ impl ViewTable {
             .map(|i| {
                 let range_m = first + i as f64 * RANGE_STEP_M;
                 let mut rng = ChaCha8Rng::seed_from_u64(NOISE_SEED ^ i as u64);
-                let mut renderer = Renderer::new(setup);
+                let mut renderer = Renderer::new(&ViewSetup {
+                    eps_m: eps_m_at(range_m),
+                    ..*setup
+                });
                 std::array::from_fn(|k| {
                     let yaw = std::f64::consts::PI * k as f64 / HEADINGS as f64;
                     renderer.features(robot, yaw, range_m, &mut rng)
