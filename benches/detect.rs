@@ -9,6 +9,9 @@
 //!   the area (~200k+). Target ≤ 40 ms for ~200k (stretch 20 ms).
 //! - `detect/cube_20k`: the whole detection on a ~20k-point Cube-like frame. Target ≤ 0.3 ms.
 //!
+//! Each DBSCAN and detection figure also runs with `cluster.eps = "range"` (`cpu/…_range`: eps by
+//! range, `startrack::internals::detect::range_eps`).
+//!
 //! Run: `cargo bench --bench detect`. The point counts of each stage are printed once.
 
 #[path = "../tests/support/detect_scene.rs"]
@@ -20,6 +23,7 @@ use startrack::Detector;
 use startrack::internals::detect::Dbscan;
 use startrack::internals::detect::crop::Area;
 use startrack::internals::detect::ground::is_ground;
+use startrack::internals::detect::range_eps::range_eps;
 use startrack::{Config, PointCloud, Sensor};
 
 fn report(name: &str, detector: &mut Detector, cloud: &PointCloud) {
@@ -141,6 +145,18 @@ fn benches(c: &mut Criterion) {
             .filter(|p| !is_ground(&plane, config.ground.remove_m, p)),
     );
     let mut dbscan = Dbscan::new(config.cluster.eps_m, config.cluster.min_points).expect("valid");
+    let mut range_config = config.clone();
+    range_config.cluster.eps = startrack::EpsMode::Range;
+    let table = range_eps(&range_config)
+        .expect("a valid eps table")
+        .expect("range mode");
+    let mut by_range =
+        Dbscan::with_range_eps(table, config.cluster.min_points).expect("valid parameters");
+    let mut range_detector =
+        Detector::new(&range_config, &cloud).expect("the synthetic floor fits");
+    cpu_median("cpu/detect/d435i_848x480_range", 15, 10, || {
+        std::hint::black_box(range_detector.detect(&cloud));
+    });
     eprintln!(
         "dbscan inputs: {} kept points, {} cropped points (floor included)",
         kept.len(),
@@ -156,8 +172,14 @@ fn benches(c: &mut Criterion) {
     cpu_median("cpu/stage/dbscan_kept_848x480", 15, 10, || {
         std::hint::black_box(dbscan.cluster(&kept).expect("in range"));
     });
+    cpu_median("cpu/stage/dbscan_kept_848x480_range", 15, 10, || {
+        std::hint::black_box(by_range.cluster(&kept).expect("in range"));
+    });
     cpu_median("cpu/dbscan/cropped_frame", 7, 3, || {
         std::hint::black_box(dbscan.cluster(&cropped).expect("in range"));
+    });
+    cpu_median("cpu/dbscan/cropped_frame_range", 7, 3, || {
+        std::hint::black_box(by_range.cluster(&cropped).expect("in range"));
     });
     c.bench_function("dbscan/cropped_frame", |b| {
         b.iter(|| {
@@ -182,6 +204,9 @@ fn benches(c: &mut Criterion) {
     cpu_median("cpu/dbscan/cropped_frame_wall_inside", 7, 3, || {
         std::hint::black_box(dbscan.cluster(&cropped_200k).expect("in range"));
     });
+    cpu_median("cpu/dbscan/cropped_frame_wall_inside_range", 7, 3, || {
+        std::hint::black_box(by_range.cluster(&cropped_200k).expect("in range"));
+    });
     c.bench_function("dbscan/cropped_frame_wall_inside", |b| {
         b.iter(|| {
             dbscan
@@ -196,6 +221,13 @@ fn benches(c: &mut Criterion) {
     report("cube", &mut cube_detector, &cube);
     cpu_median("cpu/detect/cube_20k", 15, 50, || {
         std::hint::black_box(cube_detector.detect(&cube));
+    });
+    let mut cube_range_config = cube_config.clone();
+    cube_range_config.cluster.eps = startrack::EpsMode::Range;
+    let mut cube_range =
+        Detector::new(&cube_range_config, &cube).expect("the synthetic floor fits");
+    cpu_median("cpu/detect/cube_20k_range", 15, 50, || {
+        std::hint::black_box(cube_range.detect(&cube));
     });
     c.bench_function("detect/cube_20k", |b| {
         b.iter(|| cube_detector.detect(std::hint::black_box(&cube)))

@@ -12,7 +12,8 @@
 //! `wall` (DBSCAN on the 407k-point frame with the wall inside the area), `cube` (the whole detection
 //! of the 20k Cube-like frame). Each builds its frame, then runs its workload `ROUNDS` times inside
 //! `measured`, so callgrind's count with `--toggle-collect='*measured*'` over `ROUNDS` is the
-//! per-call count.
+//! per-call count. With `EPS_MODE=range` every mode clusters with `cluster.eps = "range"` (eps by
+//! range, `startrack::internals::detect::range_eps`).
 
 #[path = "../tests/support/detect_scene.rs"]
 mod scene;
@@ -21,7 +22,8 @@ use scene::{bench_camera_frame, bench_cube_frame};
 use startrack::internals::detect::Dbscan;
 use startrack::internals::detect::crop::Area;
 use startrack::internals::detect::ground::is_ground;
-use startrack::{Config, Detector, Sensor};
+use startrack::internals::detect::range_eps::range_eps;
+use startrack::{Config, Detector, EpsMode, Sensor};
 
 const ROUNDS: usize = 10;
 
@@ -33,8 +35,19 @@ fn measured(mut work: impl FnMut() -> usize) -> usize {
 
 fn main() {
     let mode = std::env::args().nth(1).unwrap_or_else(|| "detect".into());
-    let config = Config::preset(Sensor::D435i);
-    let (eps, min_points) = (config.cluster.eps_m, config.cluster.min_points);
+    let by_range = std::env::var("EPS_MODE").is_ok_and(|m| m == "range");
+    let with_mode = |mut c: Config| {
+        if by_range {
+            c.cluster.eps = EpsMode::Range;
+        }
+        c
+    };
+    let config = with_mode(Config::preset(Sensor::D435i));
+    let min_points = config.cluster.min_points;
+    let new_dbscan = || match range_eps(&config).expect("a valid eps table") {
+        Some(table) => Dbscan::with_range_eps(table, min_points).expect("valid"),
+        None => Dbscan::new(config.cluster.eps_m, min_points).expect("valid"),
+    };
     let area = Area::from_config(&config.area);
     let mut sink = 0usize;
     match mode.as_str() {
@@ -53,7 +66,7 @@ fn main() {
                 .filter(|p| !is_ground(&plane, config.ground.remove_m, p))
                 .copied()
                 .collect();
-            let mut dbscan = Dbscan::new(eps, min_points).expect("valid");
+            let mut dbscan = new_dbscan();
             sink += match mode.as_str() {
                 "detect" => measured(|| detector.detect(&cloud).candidates.len()),
                 "kept" => measured(|| dbscan.cluster(&kept).expect("in range")),
@@ -68,11 +81,11 @@ fn main() {
                 .filter(|p| area.contains(p))
                 .copied()
                 .collect();
-            let mut dbscan = Dbscan::new(eps, min_points).expect("valid");
+            let mut dbscan = new_dbscan();
             sink += measured(|| dbscan.cluster(&cropped).expect("in range"));
         }
         "cube" => {
-            let cube_config = Config::preset(Sensor::Cube1);
+            let cube_config = with_mode(Config::preset(Sensor::Cube1));
             let cloud = bench_cube_frame();
             let mut detector = Detector::new(&cube_config, &cloud).expect("the floor fits");
             sink += measured(|| detector.detect(&cloud).candidates.len());

@@ -206,7 +206,7 @@ fn config_prints_a_preset_that_reads_back() {
         path.to_str().unwrap(),
     ]);
     assert_eq!(text, again);
-    std::fs::write(&path, "[cluster]\neps = 0.05\n").unwrap();
+    std::fs::write(&path, "[cluster]\nepsilon = 0.05\n").unwrap();
     let out = startrack(&[
         "config",
         "--sensor",
@@ -216,7 +216,7 @@ fn config_prints_a_preset_that_reads_back() {
     ]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("eps") && err.contains("c.toml"), "{err}");
+    assert!(err.contains("epsilon") && err.contains("c.toml"), "{err}");
 }
 
 #[test]

@@ -22,6 +22,7 @@ mod multi_robot;
 mod peers;
 mod person;
 mod quality;
+mod range_eps;
 mod robots;
 mod shape;
 mod silhouette;

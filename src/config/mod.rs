@@ -286,7 +286,7 @@ pub struct ClusterConfig {
 }
 
 /// How DBSCAN's eps is chosen (`cluster.eps`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum EpsMode {
     /// `cluster.eps_m` for every point (the paper).
@@ -295,6 +295,29 @@ pub enum EpsMode {
     /// From each point's range, the sensor's spacing and noise there (`detect::range_eps`), at
     /// least `cluster.eps_m`.
     Range,
+}
+
+impl<'de> Deserialize<'de> for EpsMode {
+    /// `"fixed"` or `"range"`; a number (the radius, whose key is `eps_m`) or another word is an
+    /// error that says so.
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(untagged)]
+        enum Text {
+            Word(String),
+            Number(f64),
+        }
+        match Text::deserialize(d)? {
+            Text::Word(w) if w == "fixed" => Ok(Self::Fixed),
+            Text::Word(w) if w == "range" => Ok(Self::Range),
+            Text::Word(w) => Err(serde::de::Error::custom(format!(
+                "expected `fixed` or `range`, got \"{w}\""
+            ))),
+            Text::Number(v) => Err(serde::de::Error::custom(format!(
+                "expected `fixed` or `range`, got the number {v}: the radius in metres is `eps_m`"
+            ))),
+        }
+    }
 }
 
 impl Default for ClusterConfig {
@@ -914,11 +937,36 @@ mod tests {
     }
 
     #[test]
-    fn unknown_keys_are_named() {
-        let err = Config::preset_with_overrides(Sensor::D435i, "[cluster]\neps = 0.05\n")
+    fn cluster_eps_mode_reads_and_names_its_choices() {
+        assert_eq!(Config::preset(Sensor::Cube1).cluster.eps, EpsMode::Fixed);
+        let c =
+            Config::preset_with_overrides(Sensor::Cube1, "[cluster]\neps = \"range\"\n").unwrap();
+        assert_eq!(c.cluster.eps, EpsMode::Range);
+        c.validate().unwrap();
+        assert!(c.to_toml().contains("eps = \"range\""));
+        let err = Config::preset_with_overrides(Sensor::Cube1, "[cluster]\neps = \"adaptive\"\n")
             .unwrap_err()
             .to_string();
-        assert!(err.contains("eps"), "{err}");
+        assert!(
+            err.contains("cluster.eps") && err.contains("`fixed`") && err.contains("`range`"),
+            "{err}"
+        );
+        // A radius where the mode goes points at the radius's key.
+        let err = Config::preset_with_overrides(Sensor::Cube1, "[cluster]\neps = 0.05\n")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("cluster.eps") && err.contains("line 2") && err.contains("eps_m"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn unknown_keys_are_named() {
+        let err = Config::preset_with_overrides(Sensor::D435i, "[cluster]\nepsilon = 0.05\n")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("epsilon"), "{err}");
     }
 
     #[test]

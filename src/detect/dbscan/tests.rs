@@ -449,8 +449,8 @@ fn eps_by_range_matches_brute_force_on_a_receding_surface() {
     // A camera-like 3 mm grid on a floor strip receding from 1 m to 3.2 m in depth, and a wall at
     // its end: dense and very dense grid runs inside the shells.
     let mut pts = Vec::new();
-    for i in 0..30 {
-        for j in 0..700 {
+    for i in 0..12 {
+        for j in 0..734 {
             pts.push([i as f32 * 0.003, 0.5, 1.0 + j as f32 * 0.003]);
         }
     }
