@@ -352,16 +352,17 @@ impl Dbscan {
         self.eps_lo = self.eps_m;
         self.eps_hi = self.eps_m;
         self.per_pair = false;
-        self.run(points, None)
+        self.run(points, None, false)
     }
 
     /// One grid run over `points` with the current eps (`eps_lo`, `eps_hi`, and with `per_pair`
     /// each point's `eps2_in`): core flags counted, or taken from `given_core` (per input point),
-    /// then clusters and labels.
+    /// then clusters and labels; with `core_only`, the core flags alone (`core`, no cluster).
     fn run(
         &mut self,
         points: &[[f32; 3]],
         given_core: Option<&[bool]>,
+        core_only: bool,
     ) -> Result<usize, DbscanError> {
         self.clusters = 0;
         self.labels.clear();
@@ -394,6 +395,10 @@ impl Dbscan {
                 Some(core) => self.set_core_points(core),
                 None => self.find_core_points(),
             }
+            if core_only {
+                self.core_flags_by_input();
+                return Ok(0);
+            }
             self.merge_cells();
             self.label_points();
             self.build_members();
@@ -404,6 +409,10 @@ impl Dbscan {
         match given_core {
             Some(core) => self.set_core_points(core),
             None => self.find_core_points_sparse(),
+        }
+        if core_only {
+            self.core_flags_by_input();
+            return Ok(0);
         }
         // Mostly core points make the point-level union-find quadratic in the cell population;
         // merging fine cells is then cheaper even at moderate density.
@@ -815,6 +824,15 @@ impl Dbscan {
     /// The points of a run of cells.
     fn run_points(&self, (a, b): (u32, u32)) -> std::ops::Range<usize> {
         self.start[a as usize] as usize..self.start[b as usize] as usize
+    }
+
+    /// `core` per input point from the grid's `sorted_core`.
+    fn core_flags_by_input(&mut self) {
+        self.core.clear();
+        self.core.resize(self.sorted_index.len(), false);
+        for (pos, &i) in self.sorted_index.iter().enumerate() {
+            self.core[i as usize] = self.sorted_core[pos];
+        }
     }
 
     /// Each cluster's members (input indices, ascending) from the labels.

@@ -95,7 +95,8 @@ impl RangeEps {
     pub fn eps_at(&self, range_m: f64) -> f64 {
         let x = (range_m - self.first_m) / self.step_m;
         let last = self.eps_m.len() - 1;
-        if !(x > 0.0) {
+        // Below the table, or a NaN range (which no finite point has).
+        if x.is_nan() || x <= 0.0 {
             return self.eps_m[0];
         }
         let i = x.floor() as usize;
@@ -229,7 +230,7 @@ impl Dbscan {
             self.eps_lo = if points.is_empty() { self.eps_m } else { e_lo };
             self.eps_hi = self.eps_lo;
             self.per_pair = false;
-            self.run(points, None)
+            self.run(points, None, false)
         } else {
             table.shells(lo_m, hi_m, &mut s.bounds);
             self.per_pair = true;
@@ -237,7 +238,7 @@ impl Dbscan {
                 self.eps_lo = e_lo;
                 self.eps_hi = e_hi;
                 std::mem::swap(&mut self.eps2_in, &mut s.eps2);
-                let k = self.run(points, None);
+                let k = self.run(points, None, false);
                 std::mem::swap(&mut self.eps2_in, &mut s.eps2);
                 k
             } else {
@@ -286,7 +287,7 @@ impl Dbscan {
                 continue;
             }
             let sub = std::mem::take(&mut s.points);
-            let run = self.run(&sub, None);
+            let run = self.run(&sub, None, true);
             s.points = sub;
             run?;
             let [a, b, _, _] = s.bounds[k];
@@ -309,7 +310,7 @@ impl Dbscan {
             s.given.clear();
             s.given.extend(s.index.iter().map(|&i| s.core[i as usize]));
             let (sub, given) = (std::mem::take(&mut s.points), std::mem::take(&mut s.given));
-            let run = self.run(&sub, Some(&given));
+            let run = self.run(&sub, Some(&given), false);
             (s.points, s.given) = (sub, given);
             let clusters = run?;
             let [a, b, _, _] = s.bounds[k];
