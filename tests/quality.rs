@@ -395,8 +395,13 @@ fn paper_settings_fail_where_the_presets_differ() {
 
 /// Without the preset's minimum candidate length (`target.min_length_m = 0`, the paper's) the D435i
 /// `turn` run reports clutter fragments as the robot in some frames (measured: 7 false, none with the
-/// preset); the track itself now holds (RMSE 0.10 cm; before the trusted extent prior and the
-/// silhouette bins of `docs/presets.md` it followed the fragments, RMSE 28 cm).
+/// preset). In frames 1–9 the robot stands under the chair, its candidate cut, and a 0.24 × 0.17 m
+/// fragment 1.9 m away is the one robot-like object in view: its track is reported in 7 of them,
+/// until the robot's track takes over (RMSE 25 cm over the run, all of it those 7 frames, 1.9 m
+/// off). Before the track manager allowed for the view's offset (`src/track/view.rs`) the
+/// fragment's track was not reported there (RMSE 0.4 cm, the same 7 false frames outside the
+/// track's rows); before the trusted extent prior and the silhouette bins of `docs/presets.md` the track
+/// followed the fragments all run (RMSE 28 cm).
 #[test]
 fn small_clusters_mislead_the_d435i_without_the_length_filter() {
     let mut config = Config::preset(Sensor::D435i);
@@ -408,8 +413,9 @@ fn small_clusters_mislead_the_d435i_without_the_length_filter() {
         paper.false_detections.unwrap() >= 3,
         "min_length_m = 0: {paper:?}"
     );
+    // After the first frames the track is the robot's: found in ≥ 90 % of the frames.
     assert!(
-        paper.position_rmse_m.unwrap() <= 0.015,
+        paper.detection_rate.unwrap() >= 0.9,
         "min_length_m = 0: {paper:?}"
     );
     assert_eq!(preset.false_detections, Some(0), "preset: {preset:?}");
