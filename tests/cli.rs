@@ -303,9 +303,10 @@ fn demo_writes_the_report_the_summary_and_the_figures() {
     }
     // The fused rows: per trajectory known and calibrated extrinsics, updating faster than the
     // camera alone; on `turn` the calibration within 1 cm and 0.3° of the simulator's pose. On
-    // `straight` it is not: 8.9 mm / 0.24° with a robot exactly its URDF, 11.0 mm / 0.31° with
-    // seed 0's robot as built, whose few millimetres of lopsidedness each sensor sees from its
-    // own side, and a straight path leaves a shift along it unobservable (docs/fusion.md).
+    // `straight` it is within them only just, so not asserted: 8.9 mm / 0.24° with a robot exactly
+    // its URDF, 9.2 mm / 0.26° with seed 0's robot as built, whose few millimetres of lopsidedness
+    // each sensor sees from its own side, and a straight path leaves a shift along it unobservable
+    // (docs/fusion.md).
     let fused = summary["fused"].as_array().unwrap();
     assert_eq!(fused.len(), 4);
     for f in fused {

@@ -8,8 +8,10 @@
 //! 1. **Predict** every track once (constant velocity); a track unseen for `max_coast_s`, or whose
 //!    position std passes `max_position_std_m`, is deleted.
 //! 2. **Gate** each track–candidate pair: the candidate's box centre within the Mahalanobis gate
-//!    `d² = eᵀ (P_pos + σ_c² I)⁻¹ e ≤ gate_chi2` of the predicted centre, and no farther from the
-//!    track's last associated position than the robot can drive (`max_speed_mps`).
+//!    `d² = eᵀ (P_pos + σ_c² I)⁻¹ e ≤ gate_chi2` of the predicted centre plus the track's view
+//!    offset (a one-sided view's box lies towards the sensor, [`ViewOffset`]), and, less that
+//!    offset, no farther from the track's last associated position than the robot can drive
+//!    (`max_speed_mps`).
 //! 3. **Associate** globally (Hungarian method on d² + `cost_weight` × J of the gated pairs,
 //!    [`Assigner`]), not greedily.
 //! 4. **Update** each associated track with its candidate's contour. The contour gate drops points,
@@ -114,9 +116,9 @@ pub struct ManagedTrack {
     start_cov: Matrix2<f64>,
     last_hit_s: f64,
     last_hit_m: Vector2<f64>,
-    /// Where its whole candidate's box centre lay from its centre at the last contour update, in
-    /// the ray frame (along the sensor's ray to the centre, then across it): the offset of the view
-    /// the sensor has of the robot ([`ViewOffset`]).
+    /// Where its whole candidate's box centre lay from its centre at the last contour update,
+    /// along the sensor's ray (bounded): the offset of the view the sensor has of the robot
+    /// ([`ViewOffset`]).
     view_offset: ViewOffset,
     cost_sum: f64,
     facing: Facing,
@@ -345,7 +347,7 @@ impl TrackManager {
         let m = &self.config.manager;
         self.costs.clear();
         for t in &self.tracks {
-            // Where the track's candidate's box centre should lie, and its centre's own position.
+            // Where the track's candidate's box centre should lie.
             let offset = t.view_offset.at(sensor_m, &t.estimate.position());
             let p = t.estimate.position() + offset;
             let s = t.estimate.pos_cov() + Matrix2::identity() * m.centre_std_m.powi(2);
