@@ -477,9 +477,7 @@ impl Dbscan {
     /// The bytes reserved by all scratch buffers: constant from frame to frame once they have grown
     /// to the largest frame (what the bounded-memory tests check).
     pub fn reserved_bytes(&self) -> usize {
-        fn bytes<T>(v: &Vec<T>) -> usize {
-            v.capacity() * std::mem::size_of::<T>()
-        }
+        use crate::detect::heap_bytes as bytes;
         bytes(&self.cell_of)
             + bytes(&self.labels)
             + bytes(&self.core)

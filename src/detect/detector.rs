@@ -539,9 +539,7 @@ impl Detector {
     /// The bytes reserved by the per-frame buffers (DBSCAN's included): constant from frame to frame
     /// once they have grown to the largest frame, so a long recording runs in bounded memory.
     pub fn reserved_bytes(&self) -> usize {
-        fn bytes<T>(v: &Vec<T>) -> usize {
-            v.capacity() * std::mem::size_of::<T>()
-        }
+        use crate::detect::heap_bytes as bytes;
         self.dbscan.reserved_bytes()
             + bytes(&self.kept)
             + bytes(&self.cut_xy)

@@ -88,3 +88,9 @@ pub struct Detection {
     /// The other clusters, sorted by cost (for debugging).
     pub others: Vec<Candidate>,
 }
+
+/// The heap bytes a buffer holds (its capacity, not its length): the unit of the detector's
+/// `reserved_bytes` reports, which the bounded-memory tests compare across frames.
+pub(crate) fn heap_bytes<T>(v: &Vec<T>) -> usize {
+    v.capacity() * std::mem::size_of::<T>()
+}

@@ -179,9 +179,7 @@ impl Stacker {
 
     /// The heap bytes its buffers hold (capacity, not length).
     pub fn reserved_bytes(&self) -> usize {
-        fn bytes<T>(v: &Vec<T>) -> usize {
-            v.capacity() * std::mem::size_of::<T>()
-        }
+        use crate::detect::heap_bytes as bytes;
         bytes(&self.parent)
             + bytes(&self.boxes)
             + bytes(&self.open)

@@ -179,9 +179,7 @@ pub(super) struct ShellScratch {
 
 impl ShellScratch {
     pub(super) fn reserved_bytes(&self) -> usize {
-        fn bytes<T>(v: &Vec<T>) -> usize {
-            v.capacity() * std::mem::size_of::<T>()
-        }
+        use crate::detect::heap_bytes as bytes;
         bytes(&self.range)
             + bytes(&self.eps2)
             + bytes(&self.bounds)
