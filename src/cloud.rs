@@ -1,8 +1,9 @@
 //! Point clouds and frames: the data every stage passes along.
 //!
 //! A [`PointCloud`] stores points as `f32` triples in the frame of the sensor that produced them, with
-//! an optional per-point label (the simulator marks robot points with 1). A [`Frame`] is a cloud with
-//! its time stamp.
+//! an optional per-point label (the simulator marks robot points with 1) and an optional per-point
+//! time (a scanning sensor fires its points one after another). A [`Frame`] is a cloud with its time
+//! stamp.
 
 /// A cloud of 3D points in one frame, optionally labelled point by point.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -14,6 +15,11 @@ pub struct PointCloud {
     /// `(width, height)` of the source when it was organized (height > 1), before invalid points were
     /// dropped; `None` for an unorganized source.
     pub organized: Option<(u32, u32)>,
+    /// Each point's time, in seconds after the frame's stamp (negative before it), when the source
+    /// gives one (`times.len() == points.len()`): the Cube 1 fires one pulse at a time over 0.23 s,
+    /// so a moving robot's points were taken at different places. The tracker moves them to where
+    /// the robot was at the stamp (docs/tracker.md, "Points taken over a scan").
+    pub times: Option<Vec<f32>>,
 }
 
 impl PointCloud {
@@ -23,6 +29,7 @@ impl PointCloud {
             points,
             labels: None,
             organized: None,
+            times: None,
         }
     }
 
@@ -41,6 +48,9 @@ impl PointCloud {
         self.points.clear();
         if let Some(labels) = &mut self.labels {
             labels.clear();
+        }
+        if let Some(times) = &mut self.times {
+            times.clear();
         }
         self.organized = None;
     }

@@ -366,6 +366,7 @@ fn test_cloud(i: usize, n: usize) -> PointCloud {
         points,
         labels: Some(labels),
         organized: None,
+        times: None,
     }
 }
 

@@ -441,6 +441,7 @@ fn write_then_read_round_trips() {
                 points: points.clone(),
                 labels,
                 organized: None,
+                times: None,
             };
             let mut b = Vec::new();
             write_binary(&mut b, &cloud).unwrap();
@@ -455,6 +456,7 @@ fn write_then_read_round_trips() {
         points: vec![[1.0, 2.0, 3.0], [-4.5, 0.0, 1e-3]],
         labels: Some(vec![0, 1]),
         organized: None,
+        times: None,
     };
     write_file(&path, &cloud).unwrap();
     assert_eq!(read_pcd_file(&path).unwrap().cloud, cloud);
@@ -485,6 +487,7 @@ fn reading_a_file_equals_reading_its_bytes() {
         points,
         labels: Some(labels),
         organized: None,
+        times: None,
     };
     let tmp = tempfile::tempdir().unwrap();
     let path = tmp.path().join("nan.pcd");

@@ -317,6 +317,7 @@ fn write_mcap_frame(
         points,
         labels: frame.cloud.labels.clone(),
         organized: None,
+        times: frame.cloud.times.clone(),
     };
     m.write_cloud(topics::POINTS, FRAME_ID, frame.stamp_s, &cloud)?;
     let (Some(odometry), Some(polygon)) = (

@@ -12,7 +12,8 @@
 //!   max |elevation|(|az|), interpolated linearly in the real recording's measurements (14.8° at 0°,
 //!   13.4° at 21°, 10.5° at 33°, 7.9° at 36°);
 //! - each pulse at its own time, `line + fraction of the sweep` / line rate after the frame start, so a
-//!   moving robot is smeared; the frame is stamped at the middle of its scan;
+//!   moving robot is smeared; the frame is stamped at the middle of its scan, and each point carries
+//!   its time from the stamp ([`PointCloud::times`]);
 //! - range noise N(0, 1.5 cm), 5 % of pulses without return, no return below 1.5 m or beyond 75 m.
 
 use nalgebra::{Isometry3, Vector3};
@@ -220,7 +221,10 @@ impl LidarSim {
             points: Vec::with_capacity(self.pulses.len()),
             labels: Some(Vec::with_capacity(self.pulses.len())),
             organized: None,
+            times: Some(Vec::with_capacity(self.pulses.len())),
         };
+        // The frame is stamped at the middle of its scan.
+        let stamp_offset_s = m.scan_s() / 2.0;
         for (i, p) in self.pulses.iter().enumerate() {
             let ray = Ray {
                 origin: self.origin_world,
@@ -263,6 +267,9 @@ impl LidarSim {
             cloud.points.push([q.x as f32, q.y as f32, q.z as f32]);
             if let Some(l) = &mut cloud.labels {
                 l.push(label);
+            }
+            if let Some(t) = &mut cloud.times {
+                t.push((p.offset_s - stamp_offset_s) as f32);
             }
         }
         cloud

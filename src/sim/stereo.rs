@@ -272,6 +272,7 @@ impl StereoSim {
             points: Vec::with_capacity(capacity),
             labels: Some(Vec::with_capacity(capacity)),
             organized: m.organized.then_some((m.width_px, m.height_px)),
+            times: None,
         };
         let noise = key.frame(frame);
         let block_hole = self.block_holes(&noise);

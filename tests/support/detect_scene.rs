@@ -221,6 +221,7 @@ pub fn camera_frame(
         points,
         labels: Some(labels),
         organized: None,
+        times: None,
     }
 }
 
@@ -263,6 +264,7 @@ pub fn lidar_frame(
         points,
         labels: Some(labels),
         organized: None,
+        times: None,
     }
 }
 
@@ -368,6 +370,7 @@ pub fn sampled_frame(
         points,
         labels: Some(labels),
         organized: None,
+        times: None,
     }
 }
 

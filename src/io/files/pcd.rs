@@ -666,6 +666,7 @@ mod tests {
             points: vec![[0.1, -2.5, 3.0], [1e-7, 4e6, -0.0]],
             labels: Some(vec![1, 0]),
             organized: None,
+            times: None,
         };
         let mut bytes = Vec::new();
         write_binary(&mut bytes, &cloud).unwrap();

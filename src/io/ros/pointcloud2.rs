@@ -669,6 +669,7 @@ mod tests {
             points: vec![[1.0, -2.0, 3.5], [0.0, 0.0, 0.0]],
             labels: Some(vec![1, 0]),
             organized: None,
+            times: None,
         };
         let mut e = Encoder::new();
         encode_cdr(&mut e, 3.25, "lidar", &cloud);
