@@ -109,13 +109,14 @@ fn bench_management(c: &mut Criterion) {
         centre_m: [2.05, 0.0],
         cost: 0.2,
         points: &cluster,
+        times: None,
         part: false,
     }];
     let extractor = ContourExtractor::new(&config, &robot);
     let mut tracker = Tracker::new(&config, &robot).unwrap();
     let mut manager = TrackManager::new(&config, &robot).unwrap();
     for k in 0..10 {
-        let contour = extractor.extract(&cluster, &floor, None);
+        let contour = extractor.extract(&cluster, None, &floor, None);
         tracker
             .step(k, k as f64 * 0.1, Some(&contour.points))
             .unwrap();
@@ -127,7 +128,7 @@ fn bench_management(c: &mut Criterion) {
             k += 1;
             let prediction = tracker.predict(k, k as f64 * 0.1).unwrap();
             let gate = prediction.estimate().map(|e| (e, tracker.model()));
-            let contour = extractor.extract(&cluster, &floor, gate);
+            let contour = extractor.extract(&cluster, None, &floor, gate);
             tracker.update_points(prediction, Some(&contour.points))
         })
     });

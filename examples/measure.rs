@@ -2,7 +2,7 @@
 //! the library pipeline (`startrack::experiment::run_simulated`), evaluated by `startrack::eval`. Env: SENSOR, TRAJ, SEED, SEEDS
 //! (a range `0-9` or a list `0,3,5`: every run on each seed, then the aggregate per sensor and
 //! trajectory), PAPER (start from the paper's settings), EPS, MINPTS, N, ITER (ground.max_iterations),
-//! REFIT, SIGMA_M, SIGMA_PSI, SIGMA_C, FORGET, SIGMA_F, SIGMA_R, MOTION (cv|ct), CMIN (target.min_points), HMIN, HMAX, CGATE,
+//! REFIT, SIGMA_M, DESKEW (tracker.contour.deskew), SIGMA_PSI, SIGMA_C, FORGET, SIGMA_F, SIGMA_R, MOTION (cv|ct), CMIN (target.min_points), HMIN, HMAX, CGATE,
 //! MAXPTS, LMIN (target.min_length_m), HCAP (ground.max_height_m), MAXCOST, PPRIOR (paper f_p),
 //! VIEWS (true|false: `target.views`), LIMITS (config|robot: `target.limits`), CUTBAND, CUTR (`ground.cut_band_m`, `ground.cut_radius_m`),
 //! MARGIN, CENTRE_STD (`tracker.manager.speed_margin_m`, `centre_std_m`), SHAPE (known|learn: `tracker.shape`; with `learn`, also the learnt shape's figures after the
@@ -80,6 +80,9 @@ fn config_for(sensor: Sensor) -> Config {
     }
     if let Some(e) = env("SIGMA_M") {
         c.tracker.sigma_m_m = e;
+    }
+    if let Some(e) = env("DESKEW") {
+        c.tracker.contour.deskew = e;
     }
     if let Some(e) = env("SIGMA_PSI") {
         c.tracker.sigma_psi = e;

@@ -56,6 +56,7 @@ fn main() {
         centre_m: [2.05, 0.0],
         cost: 0.2,
         points: &cluster,
+        times: None,
         part: false,
     }];
     let mut tracker = Tracker::new(&config, &robot).expect("the default config");
@@ -67,7 +68,7 @@ fn main() {
             "tracker" => {
                 let prediction = tracker.predict(k, stamp_s).expect("stamps go forward");
                 let gate = prediction.estimate().map(|e| (e, tracker.model()));
-                let contour = extractor.extract(&cluster, &floor, gate);
+                let contour = extractor.extract(&cluster, None, &floor, gate);
                 let out = tracker.update_points(prediction, Some(&contour.points));
                 tracked += usize::from(out.status.has_track());
             }

@@ -152,6 +152,7 @@ pub use robot::RobotModel;
 ///                 centre_m: [c.center_floor.x, c.center_floor.y],
 ///                 cost: c.cost,
 ///                 points: detector.candidate_points(k),
+///                 times: detector.candidate_times(k),
 ///                 part: false,
 ///             }
 ///         })

@@ -246,6 +246,7 @@ impl Pipeline {
                         centre_m: [c.center_floor.x, c.center_floor.y],
                         cost: c.cost,
                         points: detector.candidate_points(i),
+                        times: detector.candidate_times(i),
                         part: k >= whole,
                     }
                 })

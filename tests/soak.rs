@@ -86,6 +86,7 @@ fn soak(frames: usize, seed: u64) {
                 centre_m: *centre_m,
                 cost: *cost,
                 points,
+                times: None,
                 part: false,
             })
             .collect();

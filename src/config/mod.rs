@@ -443,9 +443,10 @@ impl Config {
                 c.cluster.min_points = 8;
                 // γ2 0.05 m: floor points of rays grazing the floor (σ 1.5 cm) chain clusters.
                 c.ground.remove_m = 0.05;
-                // σ_m 0.015 m beside the per-point sensor noise below: the Cube's scan smear,
-                // v T / √12 = 1.3 cm at 0.2 m/s over 1/4.4 s (docs/presets.md, "Measurement noise").
-                c.tracker.sigma_m_m = 0.015;
+                // σ_m 0.01 m beside the per-point sensor noise below: what the model leaves out
+                // once each pulse is moved to the stamp (`tracker.contour.deskew`); the value at
+                // which the Cube's runs are consistent (docs/presets.md, "Measurement noise").
+                c.tracker.sigma_m_m = 0.01;
                 // Per-point noise from the Cube 1's range σ and pulse spacing (docs/sensors.md).
                 c.tracker.noise = SensorNoise::Lidar {
                     range_sigma_m: 0.015,

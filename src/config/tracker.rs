@@ -200,6 +200,11 @@ pub struct ContourConfig {
     pub gate_m: f64,
     /// See `gate_m`; widens the gate while the position is uncertain.
     pub gate_std_factor: f64,
+    /// Points that carry their own time ([`crate::PointCloud::times`], a scanning LiDAR's pulses)
+    /// are moved to where the robot was at the frame's stamp, by the track's predicted motion,
+    /// before they are binned (default true; `docs/tracker.md`, "Points taken over a scan"). No
+    /// effect on clouds without times, nor on a track's first frame.
+    pub deskew: bool,
 }
 
 impl Default for ContourConfig {
@@ -214,6 +219,7 @@ impl Default for ContourConfig {
             max_points: 40,
             gate_m: 0.1,
             gate_std_factor: 3.0,
+            deskew: true,
         }
     }
 }

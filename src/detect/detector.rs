@@ -238,6 +238,8 @@ pub struct Detector {
     min_points: usize,
     dbscan: Dbscan,
     kept: Vec<[f32; 3]>,
+    /// The times of `kept` ([`crate::PointCloud::times`]), when the frame has them (else empty).
+    kept_times: Vec<f32>,
     /// Floor-frame (x, y) of the points just above the height cap (within `limits.cut_band_m`).
     cut_xy: Vec<[f64; 2]>,
     /// `cut_xy` on a grid of `limits.continue_radius_m` cells, sorted by cell, for the continuation
@@ -245,6 +247,8 @@ pub struct Detector {
     cut_cells: Vec<([i64; 2], [f64; 2])>,
     /// The candidates' points, one after the other in candidate order (`candidate_ranges`).
     cluster_points: Vec<[f32; 3]>,
+    /// The times of `cluster_points`, when the frame has them (else empty).
+    cluster_times: Vec<f32>,
     candidate_ranges: Vec<std::ops::Range<usize>>,
     /// The grid of the free-space test (`super::silhouette`).
     silhouette: Silhouette,
@@ -309,9 +313,11 @@ impl Detector {
             min_points: config.target.min_points,
             dbscan,
             kept: Vec::new(),
+            kept_times: Vec::new(),
             cut_xy: Vec::new(),
             cut_cells: Vec::new(),
             cluster_points: Vec::new(),
+            cluster_times: Vec::new(),
             silhouette: Silhouette::default(),
             candidate_ranges: Vec::new(),
             dbscan_eps_m: config.cluster.eps_m,
@@ -364,13 +370,21 @@ impl Detector {
             ..DetectStats::default()
         };
         self.kept.clear();
+        self.kept_times.clear();
         self.cut_xy.clear();
-        for p in &cloud.points {
+        let times = cloud
+            .times
+            .as_deref()
+            .filter(|t| t.len() == cloud.points.len());
+        for (i, p) in cloud.points.iter().enumerate() {
             if self.area.contains(p) {
                 stats.after_crop += 1;
                 let h = height_above(&self.plane, p);
                 if h.abs() > self.remove_m && h <= self.max_height_m {
                     self.kept.push(*p);
+                    if let Some(t) = times {
+                        self.kept_times.push(t[i]);
+                    }
                 } else if h > self.max_height_m && h <= self.max_height_m + self.limits.cut_band_m {
                     let q = self.floor.point_to_floor(p);
                     self.cut_xy.push([q.x, q.y]);
@@ -395,14 +409,22 @@ impl Detector {
     fn score(&mut self, clusters: usize, frame: &[[f32; 3]]) -> Vec<Candidate> {
         let mut scored: Vec<(Candidate, std::ops::Range<usize>)> = Vec::with_capacity(clusters);
         self.cluster_points.clear();
+        self.cluster_times.clear();
         self.silhouette.new_frame();
         self.group_stacked(clusters);
         for g in 0..self.stacker.len() {
             let start = self.cluster_points.len();
             let kept = &self.kept;
+            let has_times = !self.kept_times.is_empty();
             for &k in self.stacker.members(g) {
+                let members = self.dbscan.members(k);
                 self.cluster_points
-                    .extend(self.dbscan.members(k).iter().map(|&i| kept[i as usize]));
+                    .extend(members.iter().map(|&i| kept[i as usize]));
+                if has_times {
+                    let times = &self.kept_times;
+                    self.cluster_times
+                        .extend(members.iter().map(|&i| times[i as usize]));
+                }
             }
             let points = &self.cluster_points[start..];
             let accepted = (points.len() >= self.min_points)
@@ -411,6 +433,7 @@ impl Detector {
                 .filter(|obb| obb.edges_m[0] >= self.limits.min_length_m);
             let Some(obb) = accepted else {
                 self.cluster_points.truncate(start);
+                self.cluster_times.truncate(start);
                 continue;
             };
             let features = box_features(obb.edges_m);
@@ -542,9 +565,11 @@ impl Detector {
         use crate::detect::heap_bytes as bytes;
         self.dbscan.reserved_bytes()
             + bytes(&self.kept)
+            + bytes(&self.kept_times)
             + bytes(&self.cut_xy)
             + bytes(&self.cut_cells)
             + bytes(&self.cluster_points)
+            + bytes(&self.cluster_times)
             + bytes(&self.candidate_ranges)
             + bytes(&self.floor_boxes)
             + self.stacker.reserved_bytes()
@@ -560,6 +585,16 @@ impl Detector {
         &self.cluster_points[self.candidate_ranges[i].clone()]
     }
 
+    /// The times of [`Detector::candidate_points`] ([`crate::PointCloud::times`]), when the last frame had
+    /// them; valid until the next frame.
+    ///
+    /// # Panics
+    /// When `i` is not an index into the last frame's candidates.
+    pub fn candidate_times(&self, i: usize) -> Option<&[f32]> {
+        let range = self.candidate_ranges[i].clone();
+        (!self.cluster_times.is_empty()).then(|| &self.cluster_times[range])
+    }
+
     /// The robot among the `scored` candidates: the lowest cost with J ≤ γ3 that is not a cut
     /// object.
     fn select(&self, scored: &[Candidate]) -> Option<Detection> {
@@ -567,6 +602,7 @@ impl Detector {
         let best = &scored[i];
         Some(Detection {
             points: self.candidate_points(i).to_vec(),
+            times: self.candidate_times(i).map(<[f32]>::to_vec),
             robot: best.clone(),
             others: scored
                 .iter()

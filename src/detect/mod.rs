@@ -83,6 +83,8 @@ impl Candidate {
 pub struct Detection {
     /// The robot cluster's points, in the sensor frame.
     pub points: Vec<[f32; 3]>,
+    /// Their times from the frame's stamp, when the cloud had them ([`crate::PointCloud::times`]).
+    pub times: Option<Vec<f32>>,
     /// The robot cluster's box, features and cost.
     pub robot: Candidate,
     /// The other clusters, sorted by cost (for debugging).

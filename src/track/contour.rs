@@ -140,12 +140,15 @@ impl ContourExtractor {
 
     /// Extracts the contour points of a cluster's `points` (sensor frame, as
     /// [`crate::detect::Detection`] holds them); `gate` = the current estimate (predicted to this
-    /// frame) and the model, or `None` for no gating (a new track).
+    /// frame) and the model, or `None` for no gating (a new track). With `times` (each point's time
+    /// from the frame's stamp, [`crate::PointCloud::times`]) and a gate, each point is first moved
+    /// to where the robot was at the stamp by the estimate's motion (`contour.deskew`).
     ///
     /// Returns at most `contour.max_points` points, sorted by azimuth about the floor-frame origin.
     pub fn extract(
         &self,
         points: &[[f32; 3]],
+        times: Option<&[f32]>,
         floor: &FloorFrame,
         gate: Option<(&Estimate, &Model)>,
     ) -> Contour {
@@ -157,10 +160,17 @@ impl ContourExtractor {
         // One margin for the frame, from the mean of the band's points: a margin from each point's
         // own (noisy) distance would cut far-pushed points more often than near-pushed ones, a
         // bias towards the sensor (1.8 mm at 5 m for the D435i).
+        let motion = gate
+            .filter(|_| config.deskew)
+            .zip(times.filter(|t| t.len() == points.len()))
+            .map(|((estimate, _), times)| (Motion::of(estimate), times));
         let mut floor_points: Vec<(usize, Vector3<f64>)> = Vec::with_capacity(points.len());
         let mut sum = Vector3::zeros();
         for (i, p) in points.iter().enumerate() {
-            let q = floor.point_to_floor(p);
+            let mut q = floor.point_to_floor(p);
+            if let Some((motion, times)) = &motion {
+                motion.carry_back(&mut q, f64::from(times[i]));
+            }
             if q.x.is_finite() && q.y.is_finite() && q.z >= lo && q.z <= hi {
                 floor_points.push((i, q));
                 sum += Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]));
@@ -246,6 +256,40 @@ impl ContourExtractor {
             in_band,
             bins,
             gated_out,
+        }
+    }
+}
+
+/// The robot's motion about the frame's stamp, to move a point taken `dt` after the stamp to where
+/// it was on the robot at the stamp (docs/tracker.md, "Points taken over a scan").
+#[derive(Debug, Clone, Copy)]
+struct Motion {
+    centre: Vector2<f64>,
+    velocity: Vector2<f64>,
+    yaw_rate: f64,
+}
+
+impl Motion {
+    fn of(estimate: &Estimate) -> Self {
+        Self {
+            centre: estimate.position(),
+            velocity: estimate.velocity(),
+            yaw_rate: estimate.yaw_rate(),
+        }
+    }
+
+    /// At `dt` the robot stood at c + v dt, turned by ω dt: the point's place on the body, carried
+    /// back to the stamp, is c + R(−ω dt) (q − c − v dt). Heights are kept.
+    fn carry_back(&self, q: &mut Vector3<f64>, dt: f64) {
+        if !dt.is_finite() {
+            return;
+        }
+        let rel = Vector2::new(q.x, q.y) - self.centre - self.velocity * dt;
+        let (sin, cos) = (-self.yaw_rate * dt).sin_cos();
+        let back = self.centre + Vector2::new(cos * rel.x - sin * rel.y, sin * rel.x + cos * rel.y);
+        if back.x.is_finite() && back.y.is_finite() {
+            q.x = back.x;
+            q.y = back.y;
         }
     }
 }
@@ -387,6 +431,7 @@ mod tests {
         let config = tracker_config(contour);
         ContourExtractor::new(&config, &RobotModel::turtlebot4()).extract(
             points,
+            None,
             &cube_floor(),
             None,
         )
@@ -478,6 +523,7 @@ mod tests {
         });
         let c = ContourExtractor::new(&config, &RobotModel::turtlebot4()).extract(
             &pts,
+            None,
             &cube_floor(),
             Some((&est, &model)),
         );
@@ -618,7 +664,7 @@ mod bias {
         let (mut sum, mut n) = (0.0, 0);
         for _ in 0..frames {
             let points = sensor.frame(range, &mut rng);
-            let c = extractor.extract(&points, &floor, None);
+            let c = extractor.extract(&points, None, &floor, None);
             for p in &c.points {
                 let phi = p.y.atan2(p.x);
                 let disc = R_ROBOT * R_ROBOT - (range * phi.sin()).powi(2);
@@ -686,7 +732,7 @@ mod bias {
                 [2.0, 0.0, (z - h) as f32]
             })
             .collect();
-        let c = extractor.extract(&points, &floor, None);
+        let c = extractor.extract(&points, None, &floor, None);
         assert_eq!(c.points.len(), 1);
         let cov = c.noise[0];
         let want_along: f64 = points
@@ -713,6 +759,122 @@ mod bias {
         assert!(
             (cov[(1, 1)] - want_across).abs() < 1e-6 * want_across,
             "{cov}"
+        );
+    }
+
+    /// An estimate of the cylinder at (`range`, 0) moving at `velocity`, turning at `yaw_rate`
+    /// (the state's first six entries; no extent, so the radial gate keeps every point).
+    fn moving(range: f64, velocity: Vector2<f64>, yaw_rate: f64) -> Estimate {
+        let mut x = nalgebra::DVector::zeros(6);
+        x[0] = range;
+        x[3] = velocity.x;
+        x[4] = velocity.y;
+        x[5] = yaw_rate;
+        Estimate {
+            stamp_s: 0.0,
+            x,
+            p: nalgebra::DMatrix::identity(6, 6) * 1e-4,
+            axis_fixed: false,
+        }
+    }
+
+    #[test]
+    fn a_point_is_carried_back_to_the_stamp() {
+        // Body point b at the stamp; taken dt later the robot stood at c + v dt, turned by ω dt.
+        let (c, v, w) = (Vector2::new(2.0, -0.3), Vector2::new(0.25, -0.1), 0.8);
+        let motion = Motion::of(&Estimate {
+            x: {
+                let mut x = moving(0.0, v, w).x;
+                x[0] = c.x;
+                x[1] = c.y;
+                x
+            },
+            ..moving(0.0, v, w)
+        });
+        let b = Vector2::new(0.1, 0.15);
+        for dt in [-0.11, -0.02, 0.0, 0.07, 0.11] {
+            let (sin, cos) = (w * dt).sin_cos();
+            let at = c + v * dt + Vector2::new(cos * b.x - sin * b.y, sin * b.x + cos * b.y);
+            let mut q = Vector3::new(at.x, at.y, 0.05);
+            motion.carry_back(&mut q, dt);
+            assert!(
+                (q.xy() - (c + b)).norm() < 1e-12 && q.z == 0.05,
+                "{dt}: {q}"
+            );
+        }
+    }
+
+    /// The RMS and mean of the contour points' radial residual about the cylinder's place at the
+    /// stamp, its points taken over a Cube-like scan (each at its own time in ±0.115 s, the robot
+    /// moving at 0.3 m/s across the ray), with and without their times.
+    fn scanned_residual_m(with_times: bool) -> (f64, f64) {
+        let config = TrackerConfig {
+            noise: Sensor::Lidar.noise(),
+            contour: ContourConfig {
+                max_points: 1000,
+                ..ContourConfig::default()
+            },
+            ..TrackerConfig::default()
+        };
+        let extractor = ContourExtractor::new(&config, &RobotModel::turtlebot4());
+        let model = Model::new(&config, &RobotModel::turtlebot4()).unwrap();
+        let floor = floor(Sensor::Lidar.height_m());
+        let range = 2.5;
+        let velocity = Vector2::new(0.0, 0.3);
+        let estimate = moving(range, velocity, 0.0);
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let (mut sum, mut sum2, mut n) = (0.0, 0.0, 0usize);
+        for _ in 0..200 {
+            let mut points = sensor_frame_moving(range, velocity, &mut rng);
+            let times: Vec<f32> = points.iter().map(|p| p.1).collect();
+            let xyz: Vec<[f32; 3]> = points.drain(..).map(|p| p.0).collect();
+            let times = with_times.then_some(&times[..]);
+            let c = extractor.extract(&xyz, times, &floor, Some((&estimate, &model)));
+            for p in &c.points {
+                let e = (p - Vector2::new(range, 0.0)).norm() - R_ROBOT;
+                sum += e;
+                sum2 += e * e;
+                n += 1;
+            }
+        }
+        assert!(n > 1000, "{n} points");
+        ((sum2 / n as f64).sqrt(), sum / n as f64)
+    }
+
+    /// The LiDAR frame of the cylinder, each point taken at a random time in the scan and moved
+    /// with the cylinder to where it was then: the up and the down ramp see it at different times.
+    fn sensor_frame_moving(
+        range: f64,
+        velocity: Vector2<f64>,
+        rng: &mut ChaCha8Rng,
+    ) -> Vec<([f32; 3], f32)> {
+        Sensor::Lidar
+            .frame(range, rng)
+            .into_iter()
+            .map(|p| {
+                let dt = (rng.random::<f64>() - 0.5) * 0.23;
+                let q = [
+                    p[0] + (velocity.x * dt) as f32,
+                    p[1] + (velocity.y * dt) as f32,
+                    p[2],
+                ];
+                (q, dt as f32)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn points_taken_over_a_scan_are_moved_to_the_stamp() {
+        // At 0.3 m/s over ±0.115 s the robot moves ±3.5 cm across the ray: its flanks are seen
+        // where it was, not where it is at the stamp.
+        let (rms_smeared, _) = scanned_residual_m(false);
+        let (rms, mean) = scanned_residual_m(true);
+        assert!(mean.abs() < 0.001, "mean {:.2} mm", mean * 1e3);
+        assert!(
+            rms < 0.7 * rms_smeared,
+            "RMS {:.2} mm with the times, {:.2} mm without",
+            rms * 1e3,
+            rms_smeared * 1e3
         );
     }
 }

@@ -65,6 +65,8 @@ pub struct Offer<'a> {
     pub cost: f64,
     /// Its points, in the sensor frame.
     pub points: &'a [[f32; 3]],
+    /// Their times from the frame's stamp, when the cloud has them ([`crate::PointCloud::times`]).
+    pub times: Option<&'a [f32]>,
     /// A part of the robot, not all of it: it costs more than γ3 but fits inside the robot
     /// ([`crate::Candidate::may_be_part`]). It may update a confirmed track whose gate it lies in
     /// when its contour agrees with the track's, and nothing else: it starts, confirms and
@@ -396,9 +398,12 @@ impl TrackManager {
     /// it, the filter fails, or the speed is implausible).
     fn update_track(&mut self, i: usize, offer: &Offer, stamp_s: f64, floor: &FloorFrame) -> Step {
         let t = &self.tracks[i];
-        let gated = self
-            .contour
-            .extract(offer.points, floor, Some((&t.estimate, &self.model)));
+        let gated = self.contour.extract(
+            offer.points,
+            offer.times,
+            floor,
+            Some((&t.estimate, &self.model)),
+        );
         let mut step = Step::default();
         let wrong_track = gated.bins > 0 && 2 * gated.gated_out > gated.bins;
         let updated = if wrong_track || gated.points.is_empty() {
@@ -499,7 +504,7 @@ impl TrackManager {
         floor: &FloorFrame,
         step: &mut Step,
     ) -> Option<Estimate> {
-        let contour = self.contour.extract(offer.points, floor, None);
+        let contour = self.contour.extract(offer.points, offer.times, floor, None);
         let initial = self
             .model
             .initial_estimate(stamp_s, &contour.points, &self.config)?;
@@ -853,6 +858,7 @@ mod tests {
                     centre_m: *c,
                     cost: *cost,
                     points: p,
+                    times: None,
                     part: false,
                 })
                 .collect()
@@ -900,6 +906,7 @@ mod tests {
                 centre_m: stop,
                 cost: 0.2,
                 points: &points,
+                times: None,
                 part: false,
             };
             let out = m.step(k, k as f64 * 0.1, &[offer], &floor()).unwrap();
@@ -946,6 +953,7 @@ mod tests {
             centre_m: [2.0, 1.0],
             cost: 0.2,
             points: &top,
+            times: None,
             part: false,
         });
         let out = m.step(5, 0.5, &offers, &floor()).unwrap();

@@ -221,7 +221,8 @@ impl Tracker {
     ) -> (TrackOutput, Contour) {
         let contour = detection.map_or_else(Contour::default, |d| {
             let gate = prediction.estimate().map(|e| (e, &self.model));
-            self.contour.extract(&d.points, floor, gate)
+            self.contour
+                .extract(&d.points, d.times.as_deref(), floor, gate)
         });
         let out = self.update_points_from(
             prediction,
@@ -542,6 +543,7 @@ mod tests {
         pts.push([-0.8, 2.0, -0.95]); // 0.8 m to the side: an outlier
         let detection = Detection {
             points: pts,
+            times: None,
             robot: Candidate {
                 obb: OrientedBox {
                     center: Vector3::zeros(),
