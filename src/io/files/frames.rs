@@ -58,6 +58,19 @@ impl CloudFile {
                 .count();
             lines.push(("points labelled 1 (robot)".to_string(), robot.to_string()));
         }
+        if let Some(times) = &self.cloud.times {
+            let (lo, hi) = times
+                .iter()
+                .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &t| {
+                    (lo.min(t), hi.max(t))
+                });
+            let span = if times.is_empty() {
+                "none (no points)".to_string()
+            } else {
+                format!("{lo:.6} .. {hi:.6} s after the stamp (field `time`)")
+            };
+            lines.push(("point times".to_string(), span));
+        }
         lines
     }
 }

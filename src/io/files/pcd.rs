@@ -1,9 +1,12 @@
 //! PCD files (Point Cloud Library): the reader (PCD v0.5–v0.7, ascii, binary and binary_compressed)
-//! and the writer (binary, `x y z` F4 plus an optional `label` U1).
+//! and the writer (binary, `x y z` F4 plus an optional `label` U1 and an optional `time` F4).
 //!
 //! The reader takes the file's bytes and gives a [`PcdCloud`]: the finite points as a [`PointCloud`]
-//! (with `label` when the file has one, organized when HEIGHT > 1) and the number of non-finite points
-//! it dropped. It follows PCL's `pcd_io.cpp` layout: binary data is point after point, binary_compressed
+//! (with `label` when the file has one, `time` — seconds after the frame's stamp — when it has one,
+//! organized when HEIGHT > 1) and the number of non-finite points it dropped. A kept point whose
+//! `time` is not finite is an error naming the file and the point: a cloud with times for some
+//! points only cannot be moved to its stamp, and a time the sensor did not give is not ours to make
+//! up (a dropped point's `time` is not looked at). It follows PCL's `pcd_io.cpp` layout: binary data is point after point, binary_compressed
 //! data is one LZF block holding field after field. Every size the header claims is checked against the
 //! bytes that are really there before anything is allocated.
 
@@ -22,7 +25,8 @@ pub use header::{FieldType, PcdEncoding, PcdField, PcdHeader, read_header};
 /// A PCD file read into memory.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PcdCloud {
-    /// The finite points; `labels` when the file has a `label` field; `organized` when HEIGHT > 1.
+    /// The finite points; `labels` when the file has a `label` field; `times` when it has a `time`
+    /// field; `organized` when HEIGHT > 1.
     pub cloud: PointCloud,
     /// Points dropped because x, y or z was not finite (NaN marks invalid pixels in organized clouds).
     pub dropped_non_finite: usize,
@@ -41,6 +45,14 @@ impl Column {
     fn f64_at(self, data: &[u8], i: usize) -> f64 {
         self.ty.read_f64(&data[self.base + i * self.step..])
     }
+}
+
+/// The columns the reader takes: x, y, z, and `label` and `time` when the file has them.
+#[derive(Debug, Clone, Copy)]
+struct Columns {
+    xyz: [Column; 3],
+    label: Option<Column>,
+    time: Option<Column>,
 }
 
 /// Reads the PCD file at `path`.
@@ -95,6 +107,7 @@ pub fn read_pcd_file(path: &Path) -> Result<PcdCloud, ReadError> {
             file.read_exact(&mut buf[start..]).map_err(io)?;
         }
     }
+    check_times(&cloud, path)?;
     let dropped_non_finite = if non_finite {
         drop_non_finite(&mut cloud)
     } else {
@@ -127,7 +140,8 @@ fn truncated_binary(header: &PcdHeader, need: usize, present: u64, path: &Path) 
 /// Reads a PCD file from its bytes; `path` names it in errors.
 ///
 /// Non-finite points are dropped and counted; a `label` field of any type becomes
-/// [`PointCloud::labels`] (values saturated to 0..=255).
+/// [`PointCloud::labels`] (values saturated to 0..=255), a `time` field of any type
+/// [`PointCloud::times`] (seconds after the frame's stamp; not finite on a kept point is an error).
 ///
 /// ```
 /// let text = b"VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 2\nHEIGHT 1\nPOINTS 2\nDATA ascii\n1 2 3\nnan 0 0\n";
@@ -147,7 +161,10 @@ pub fn read_pcd_bytes(bytes: &[u8], path: &Path) -> Result<PcdCloud, ReadError> 
                 return Err(truncated_binary(&header, need, data.len() as u64, path));
             }
             let columns = aos_columns(&header);
-            if decode_columns(header.points, header.point_size, data, columns, &mut cloud) {
+            let non_finite =
+                decode_columns(header.points, header.point_size, data, columns, &mut cloud);
+            check_times(&cloud, path)?;
+            if non_finite {
                 drop_non_finite(&mut cloud)
             } else {
                 0
@@ -156,7 +173,10 @@ pub fn read_pcd_bytes(bytes: &[u8], path: &Path) -> Result<PcdCloud, ReadError> 
         PcdEncoding::BinaryCompressed => {
             let raw = decompress(&header, data, path)?;
             let columns = soa_columns(&header);
-            if decode_columns(header.points, header.point_size, &raw, columns, &mut cloud) {
+            let non_finite =
+                decode_columns(header.points, header.point_size, &raw, columns, &mut cloud);
+            check_times(&cloud, path)?;
+            if non_finite {
                 drop_non_finite(&mut cloud)
             } else {
                 0
@@ -187,33 +207,41 @@ fn data_size(header: &PcdHeader, path: &Path) -> Result<usize, ReadError> {
     })
 }
 
-/// Where x, y, z and label are in point-after-point data.
-fn aos_columns(header: &PcdHeader) -> ([Column; 3], Option<Column>) {
+/// Where x, y, z, label and time are in point-after-point data.
+fn aos_columns(header: &PcdHeader) -> Columns {
     let column = |k: usize| Column {
         base: header.offset(k),
         step: header.point_size,
         ty: header.fields[k].ty,
     };
-    (header.xyz.map(column), header.label.map(column))
+    Columns {
+        xyz: header.xyz.map(column),
+        label: header.label.map(column),
+        time: header.time.map(column),
+    }
 }
 
-/// Where x, y, z and label are in field-after-field data (binary_compressed).
-fn soa_columns(header: &PcdHeader) -> ([Column; 3], Option<Column>) {
+/// Where x, y, z, label and time are in field-after-field data (binary_compressed).
+fn soa_columns(header: &PcdHeader) -> Columns {
     let column = |k: usize| Column {
         base: header.offset(k) * header.points,
         step: header.fields[k].ty.size(),
         ty: header.fields[k].ty,
     };
-    (header.xyz.map(column), header.label.map(column))
+    Columns {
+        xyz: header.xyz.map(column),
+        label: header.label.map(column),
+        time: header.time.map(column),
+    }
 }
 
-/// Appends the `n` points of `data` (and their labels) to `cloud`, finite or not; true when one of
-/// them is not finite.
+/// Appends the `n` points of `data` (and their labels and times) to `cloud`, finite or not; true
+/// when one of them is not finite.
 fn decode_columns(
     n: usize,
     point_size: usize,
     data: &[u8],
-    (xyz, label): ([Column; 3], Option<Column>),
+    Columns { xyz, label, time }: Columns,
     cloud: &mut PointCloud,
 ) -> bool {
     let mut non_finite = false;
@@ -254,7 +282,42 @@ fn decode_columns(
         let labels = cloud.labels.get_or_insert_with(Vec::new);
         labels.extend((0..n).map(|i| saturate_label(c.f64_at(data, i))));
     }
+    if let Some(c) = time {
+        let times = cloud.times.get_or_insert_with(Vec::new);
+        if c.ty == FieldType::F32 {
+            times.extend((0..n).map(|i| f32_le(&data[c.base + i * c.step..])));
+        } else {
+            times.extend((0..n).map(|i| c.f64_at(data, i) as f32));
+        }
+    }
     non_finite
+}
+
+/// Checks that every point with finite coordinates has a finite time (before the non-finite
+/// points are dropped, so that the index is the point's in the file).
+fn check_times(cloud: &PointCloud, path: &Path) -> Result<(), ReadError> {
+    let Some(times) = &cloud.times else {
+        return Ok(());
+    };
+    let bad = cloud
+        .points
+        .iter()
+        .zip(times)
+        .position(|(p, t)| is_finite(p) && !t.is_finite());
+    match bad {
+        None => Ok(()),
+        Some(i) => Err(bad_time(path, format!("point {i}"), times[i])),
+    }
+}
+
+fn bad_time(path: &Path, at: String, t: f32) -> ReadError {
+    ReadError::malformed(
+        path,
+        at,
+        format!(
+            "field time is {t} for a point with finite x y z (expected seconds after the frame's stamp)"
+        ),
+    )
 }
 
 fn is_finite(p: &[f32; 3]) -> bool {
@@ -262,7 +325,7 @@ fn is_finite(p: &[f32; 3]) -> bool {
     p[0].is_finite() & p[1].is_finite() & p[2].is_finite()
 }
 
-/// Removes the points with a non-finite coordinate (and their labels); returns how many.
+/// Removes the points with a non-finite coordinate (and their labels and times); returns how many.
 fn drop_non_finite(cloud: &mut PointCloud) -> usize {
     let before = cloud.points.len();
     let finite = cloud.points.iter().filter(|p| is_finite(p)).count();
@@ -272,6 +335,10 @@ fn drop_non_finite(cloud: &mut PointCloud) -> usize {
     if let Some(labels) = &mut cloud.labels {
         let mut points = cloud.points.iter();
         labels.retain(|_| points.next().is_some_and(is_finite));
+    }
+    if let Some(times) = &mut cloud.times {
+        let mut points = cloud.points.iter();
+        times.retain(|_| points.next().is_some_and(is_finite));
     }
     cloud.points.retain(is_finite);
     before - finite
@@ -351,12 +418,14 @@ fn decode_ascii(
     let token = |k: usize| header.fields[..k].iter().map(|f| f.count).sum::<usize>();
     let [tx, ty, tz] = header.xyz.map(token);
     let tl = header.label.map(token);
+    let tt = header.time.map(token);
     // Each value takes at least two bytes (a digit and a separator): bounds the allocation.
     let n = header
         .points
         .min(data.len() / values_per_point.saturating_mul(2) + 1);
     cloud.points.reserve_exact(n);
     let mut labels = tl.map(|_| Vec::with_capacity(n));
+    let mut times = tt.map(|_| Vec::with_capacity(n));
     let mut dropped = 0;
     let mut found = 0;
     for (k, line) in data.split(|&b| b == b'\n').enumerate() {
@@ -376,6 +445,7 @@ fn decode_ascii(
         found += 1;
         let mut p = [0.0f32; 3];
         let mut label = 0.0;
+        let mut time = 0.0;
         let mut count = 0;
         for (t, word) in line.split_ascii_whitespace().enumerate() {
             count += 1;
@@ -387,6 +457,8 @@ fn decode_ascii(
                 Some(2)
             } else if Some(t) == tl {
                 Some(3)
+            } else if Some(t) == tt {
+                Some(4)
             } else {
                 None
             };
@@ -396,6 +468,7 @@ fn decode_ascii(
                 })?;
                 match slot {
                     3 => label = v,
+                    4 => time = v as f32,
                     s => p[s] = v as f32,
                 }
             }
@@ -415,6 +488,12 @@ fn decode_ascii(
         if let Some(labels) = &mut labels {
             labels.push(saturate_label(label));
         }
+        if let Some(times) = &mut times {
+            if !time.is_finite() {
+                return Err(bad_time(path, at(), time));
+            }
+            times.push(time);
+        }
     }
     if found != header.points {
         return Err(ReadError::malformed(
@@ -427,23 +506,39 @@ fn decode_ascii(
         ));
     }
     cloud.labels = labels;
+    cloud.times = times;
     Ok(dropped)
 }
 
-/// Writes `cloud` as a binary PCD v0.7 (fields `x y z` F4, plus `label` U1 when the cloud has labels).
+/// Writes `cloud` as a binary PCD v0.7: fields `x y z` F4, then `label` U1 when the cloud has labels,
+/// then `time` F4 (seconds after the frame's stamp) when it has times.
 pub fn write_binary<W: Write>(w: &mut W, cloud: &PointCloud) -> std::io::Result<()> {
     let n = cloud.points.len();
     let labels = cloud.labels.as_deref().filter(|l| l.len() == n);
-    let (fields, size, ty, count) = if labels.is_some() {
-        ("x y z label", "4 4 4 1", "F F F U", "1 1 1 1")
-    } else {
-        ("x y z", "4 4 4", "F F F", "1 1 1")
-    };
+    let times = cloud.times.as_deref().filter(|t| t.len() == n);
+    let (mut fields, mut size, mut ty, mut count) = (
+        String::from("x y z"),
+        String::from("4 4 4"),
+        String::from("F F F"),
+        String::from("1 1 1"),
+    );
+    let mut stride = 12;
+    for (present, name, bytes, letter) in [
+        (labels.is_some(), "label", 1, 'U'),
+        (times.is_some(), "time", 4, 'F'),
+    ] {
+        if present {
+            fields += &format!(" {name}");
+            size += &format!(" {bytes}");
+            ty += &format!(" {letter}");
+            count += " 1";
+            stride += bytes;
+        }
+    }
     write!(
         w,
         "# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\nFIELDS {fields}\nSIZE {size}\nTYPE {ty}\nCOUNT {count}\nWIDTH {n}\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\nDATA binary\n"
     )?;
-    let stride = if labels.is_some() { 13 } else { 12 };
     let mut buf = Vec::with_capacity(n * stride);
     for (i, p) in cloud.points.iter().enumerate() {
         for c in p {
@@ -451,6 +546,9 @@ pub fn write_binary<W: Write>(w: &mut W, cloud: &PointCloud) -> std::io::Result<
         }
         if let Some(l) = labels {
             buf.push(l[i]);
+        }
+        if let Some(t) = times {
+            buf.extend_from_slice(&t[i].to_le_bytes());
         }
     }
     w.write_all(&buf)
@@ -676,6 +774,194 @@ mod tests {
         bytes.clear();
         write_binary(&mut bytes, &unlabelled).unwrap();
         assert_eq!(read_pcd_bytes(&bytes, path()).unwrap().cloud, unlabelled);
+    }
+
+    /// A cloud with labels and times whose second point is not finite, as the reader keeps it.
+    fn timed_cloud() -> PointCloud {
+        PointCloud {
+            points: vec![[0.5, -1.0, 2.0], [3.0, 4.0, -5.5], [1e-3, 7.0, 0.0]],
+            labels: Some(vec![1, 0, 1]),
+            organized: None,
+            times: Some(vec![-0.115, 0.0, 0.114_9]),
+        }
+    }
+
+    #[test]
+    fn times_round_trip_with_and_without_labels() {
+        let cloud = timed_cloud();
+        let mut bytes = Vec::new();
+        write_binary(&mut bytes, &cloud).unwrap();
+        let pcd = read_pcd_bytes(&bytes, path()).unwrap();
+        assert_eq!(
+            pcd.header.fields_text(),
+            "x F4, y F4, z F4, label U1, time F4"
+        );
+        assert_eq!(pcd.cloud, cloud);
+        let mut unlabelled = cloud.clone();
+        unlabelled.labels = None;
+        bytes.clear();
+        write_binary(&mut bytes, &unlabelled).unwrap();
+        let pcd = read_pcd_bytes(&bytes, path()).unwrap();
+        assert_eq!(pcd.header.fields_text(), "x F4, y F4, z F4, time F4");
+        assert_eq!(pcd.cloud, unlabelled);
+        // Times of the wrong length are not written (the cloud breaks its own invariant).
+        let mut short = cloud.clone();
+        short.times = Some(vec![0.0]);
+        bytes.clear();
+        write_binary(&mut bytes, &short).unwrap();
+        assert_eq!(read_pcd_bytes(&bytes, path()).unwrap().cloud.times, None);
+    }
+
+    #[test]
+    fn times_through_the_streamed_file_reader() {
+        // More points than one stream block holds, with NaN points spread over the blocks.
+        let n = 3 * STREAM_BLOCK_BYTES / 17 + 5;
+        let mut cloud = PointCloud::default();
+        let mut times = Vec::new();
+        for i in 0..n {
+            let x = if i % 1000 == 7 { f32::NAN } else { i as f32 };
+            cloud.points.push([x, 1.0, 2.0]);
+            times.push(i as f32 * 1e-5 - 0.1);
+        }
+        cloud.labels = Some((0..n).map(|i| (i % 2) as u8).collect());
+        cloud.times = Some(times);
+        let tmp = tempfile::tempdir().unwrap();
+        let file = tmp.path().join("timed.pcd");
+        write_file(&file, &cloud).unwrap();
+        let pcd = read_pcd_file(&file).unwrap();
+        let dropped = (0..n).filter(|i| i % 1000 == 7).count();
+        assert_eq!(pcd.dropped_non_finite, dropped);
+        let times = pcd.cloud.times.as_ref().unwrap();
+        assert_eq!(times.len(), n - dropped);
+        // Each kept point has its own time and label: x is the index in the file.
+        for ((p, t), l) in pcd
+            .cloud
+            .points
+            .iter()
+            .zip(times)
+            .zip(pcd.cloud.labels.unwrap())
+        {
+            let i = p[0] as usize;
+            assert_eq!(*t, i as f32 * 1e-5 - 0.1, "point {i}");
+            assert_eq!(l, (i % 2) as u8);
+        }
+        assert_eq!(pcd.cloud.points.len(), n - dropped);
+    }
+
+    #[test]
+    fn times_of_any_type_in_ascii_and_binary_compressed() {
+        // ascii, time F8 before x: the NaN point's time goes with it.
+        let text = header("time x y z", "8 4 4 4", "F F F F", "1 1 1 1", 3, 1, "ascii")
+            + "-0.05 1 2 3\n0.01 nan 0 0\n0.1 4 5 6\n";
+        let pcd = read_pcd_bytes(text.as_bytes(), path()).unwrap();
+        assert_eq!(pcd.cloud.points, vec![[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]);
+        assert_eq!(pcd.cloud.times, Some(vec![-0.05, 0.1]));
+        assert_eq!(pcd.dropped_non_finite, 1);
+        // binary_compressed, time F8 (as drivers write it) between y and z, and a NaN point.
+        let head = header(
+            "x y time z",
+            "4 4 8 4",
+            "F F F F",
+            "1 1 1 1",
+            3,
+            1,
+            "binary_compressed",
+        );
+        let mut raw = Vec::new();
+        for v in [1.0f32, f32::NAN, 7.0, 2.0, 0.0, 8.0] {
+            raw.extend_from_slice(&v.to_le_bytes());
+        }
+        for t in [0.125f64, f64::NAN, -0.0625] {
+            raw.extend_from_slice(&t.to_le_bytes());
+        }
+        for v in [3.0f32, 0.0, 9.0] {
+            raw.extend_from_slice(&v.to_le_bytes());
+        }
+        let pcd = read_pcd_bytes(&compressed(&head, &raw), path()).unwrap();
+        assert_eq!(pcd.cloud.points, vec![[1.0, 2.0, 3.0], [7.0, 8.0, 9.0]]);
+        assert_eq!(pcd.cloud.times, Some(vec![0.125, -0.0625]));
+        // binary, time I4 (whole seconds are still seconds).
+        let mut bin = header(
+            "x y z time",
+            "4 4 4 4",
+            "F F F I",
+            "1 1 1 1",
+            1,
+            1,
+            "binary",
+        )
+        .into_bytes();
+        for v in [1.0f32, 2.0, 3.0] {
+            bin.extend_from_slice(&v.to_le_bytes());
+        }
+        bin.extend_from_slice(&(-2i32).to_le_bytes());
+        assert_eq!(
+            read_pcd_bytes(&bin, path()).unwrap().cloud.times,
+            Some(vec![-2.0])
+        );
+    }
+
+    #[test]
+    fn bad_time_fields_are_errors_naming_file_and_field() {
+        let ok =
+            header("x y z time", "4 4 4 4", "F F F F", "1 1 1 1", 1, 1, "ascii") + "1 2 3 0.5\n";
+        assert_eq!(
+            read_pcd_bytes(ok.as_bytes(), path()).unwrap().cloud.times,
+            Some(vec![0.5])
+        );
+        let cases = [
+            (
+                ok.replace("COUNT 1 1 1 1", "COUNT 1 1 1 2")
+                    .replace("0.5", "0.5 0.6"),
+                "unsupported: field time with COUNT 2",
+            ),
+            (
+                ok.replace("TYPE F F F F", "TYPE F F F X"),
+                "field time: TYPE `X` with SIZE 4",
+            ),
+            (
+                ok.replace("SIZE 4 4 4 4", "SIZE 4 4 4 2"),
+                "field time: TYPE `F` with SIZE 2",
+            ),
+            (
+                header(
+                    "x y z time time",
+                    "4 4 4 4 4",
+                    "F F F F F",
+                    "1 1 1 1 1",
+                    1,
+                    1,
+                    "ascii",
+                ) + "1 2 3 0.5 0.5\n",
+                "field time given more than once",
+            ),
+            (ok.replace("0.5", "nan"), "line 12: field time is NaN"),
+            (ok.replace("0.5", "-inf"), "field time is -inf"),
+        ];
+        for (text, expected) in cases {
+            let e = error_text(text.as_bytes());
+            assert!(e.starts_with("t.pcd: "), "{e}");
+            assert!(e.contains(expected), "`{e}` lacks `{expected}`");
+        }
+        // Binary: a finite point with an infinite time, named by its index in the file (the NaN
+        // point before it counts).
+        let mut bin = header(
+            "x y z time",
+            "4 4 4 4",
+            "F F F F",
+            "1 1 1 1",
+            3,
+            1,
+            "binary",
+        )
+        .into_bytes();
+        for (p, t) in [(1.0f32, 0.0f32), (f32::NAN, f32::NAN), (2.0, f32::INFINITY)] {
+            for v in [p, p, p, t] {
+                bin.extend_from_slice(&v.to_le_bytes());
+            }
+        }
+        let e = error_text(&bin);
+        assert!(e.contains("point 2: field time is inf"), "{e}");
     }
 
     #[test]

@@ -152,6 +152,8 @@ pub struct PcdHeader {
     pub xyz: [usize; 3],
     /// The index in `fields` of `label`, when there is one.
     pub label: Option<usize>,
+    /// The index in `fields` of `time` (seconds after the frame's stamp), when there is one.
+    pub time: Option<usize>,
 }
 
 /// Parses the header of a PCD file from its bytes, checking the fields x, y and z are there.
@@ -320,7 +322,7 @@ impl RawHeader {
         let types = list("TYPE", self.types, (!v07).then_some("F"))?;
         let counts = list("COUNT", self.counts, Some("1"))?;
         let (fields, point_size) = typed_fields(names, sizes, types, counts, path)?;
-        let (xyz, label) = xyz_and_label(&fields, path)?;
+        let (xyz, label, time) = named_fields(&fields, path)?;
         let (width, height, points) = dimensions(self.width, self.height, self.points, path)?;
         let to_u32 = |key: &str, v: u64| {
             u32::try_from(v).map_err(|_| bad(format!("{key} {v} is larger than {}", u32::MAX)))
@@ -341,6 +343,7 @@ impl RawHeader {
             header_lines,
             xyz,
             label,
+            time,
         })
     }
 }
@@ -397,19 +400,20 @@ fn typed_fields(
     Ok((fields, point_size))
 }
 
-/// The indices of x, y and z (required) and of `label` (optional), each a single value given once.
-fn xyz_and_label(
+/// The indices of x, y and z (required) and of `label` and `time` (optional), each a single value
+/// given once.
+fn named_fields(
     fields: &[PcdField],
     path: &Path,
-) -> Result<([usize; 3], Option<usize>), ReadError> {
+) -> Result<([usize; 3], Option<usize>, Option<usize>), ReadError> {
     let bad = |what: String| ReadError::malformed(path, "header", what);
-    let mut special = [None; 4];
-    for (slot, required) in special.iter_mut().zip(["x", "y", "z", "label"]) {
+    let mut special = [None; 5];
+    for (slot, required) in special.iter_mut().zip(["x", "y", "z", "label", "time"]) {
         let found: Vec<usize> = (0..fields.len())
             .filter(|&k| fields[k].name == required)
             .collect();
         match found.as_slice() {
-            [] if required == "label" => {}
+            [] if required == "label" || required == "time" => {}
             [] => {
                 return Err(bad(format!(
                     "field {required} missing (x, y and z are required)"
@@ -425,10 +429,10 @@ fn xyz_and_label(
             _ => return Err(bad(format!("field {required} given more than once"))),
         }
     }
-    let [Some(kx), Some(ky), Some(kz), label] = special else {
+    let [Some(kx), Some(ky), Some(kz), label, time] = special else {
         return Err(bad("fields x, y and z are required".into()));
     };
-    Ok(([kx, ky, kz], label))
+    Ok(([kx, ky, kz], label, time))
 }
 
 /// WIDTH, HEIGHT and the point count from the lines given: HEIGHT defaults to 1, POINTS must equal
