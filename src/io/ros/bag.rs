@@ -108,6 +108,8 @@ pub struct BagSource {
     images_before_camera_info: u64,
     dropped_points: u64,
     fields: Option<String>,
+    /// Where the first message's point times come from (`PointCloud2::times_summary`).
+    times: Option<String>,
     first_stamp_zero: bool,
     /// An error to return from the first `next()`, and its text for `describe()`.
     pending: Option<ReadError>,
@@ -311,6 +313,7 @@ impl BagSource {
             images_before_camera_info: 0,
             dropped_points: 0,
             fields: None,
+            times: None,
             first_stamp_zero: false,
             unusable: pending.as_ref().map(first_line),
             pending,
@@ -339,8 +342,9 @@ impl BagSource {
                 Kind::Unusable => return Ok(()),
             }
         }
-        let (stamp_ns, fields) = self.first_message_facts()?;
+        let (stamp_ns, fields, times) = self.first_message_facts()?;
         self.fields = Some(fields);
+        self.times = times;
         self.first_stamp_zero = stamp_ns == 0;
         self.ahead.push_back(std::mem::take(&mut self.msg));
         if let Err(e) = self.read_extrinsics_ahead() {
@@ -389,21 +393,23 @@ impl BagSource {
         message_error(self.store.as_ref(), &self.msg, e)
     }
 
-    fn first_message_facts(&self) -> Result<(i64, String), ReadError> {
+    /// The first message's stamp, its fields and where its point times come from.
+    fn first_message_facts(&self) -> Result<(i64, String, Option<String>), ReadError> {
         let enc = self.encoding();
         match self.kind {
             Kind::Cloud { .. } => {
                 let m = PointCloud2::parse(&self.msg.data, enc).map_err(|e| self.malformed(e))?;
-                Ok((m.stamp_ns, m.fields_summary()))
+                Ok((m.stamp_ns, m.fields_summary(), m.times_summary()))
             }
             Kind::Depth { .. } => {
                 let m = DepthImage::parse(&self.msg.data, enc).map_err(|e| self.malformed(e))?;
                 Ok((
                     m.stamp_ns,
                     format!("depth image {}x{} {}", m.width, m.height, m.encoding),
+                    None,
                 ))
             }
-            Kind::Unusable => Ok((0, String::new())),
+            Kind::Unusable => Ok((0, String::new(), None)),
         }
     }
 
@@ -655,6 +661,9 @@ impl FrameSource for BagSource {
         }
         if let Some(f) = &self.fields {
             out.push(("point fields".into(), f.clone()));
+        }
+        if let Some(t) = &self.times {
+            out.push(("point times".into(), t.clone()));
         }
         let stamps = if self.header_stamps + self.receive_stamps == 0 {
             if self.first_stamp_zero {

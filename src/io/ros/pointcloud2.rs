@@ -5,7 +5,14 @@
 //! FLOAT64), offset and count, `point_step`, `row_step`, `is_bigendian`, organized (height > 1) and
 //! unorganized clouds. Non-finite points are dropped; (0,0,0) points are dropped only in organized
 //! clouds that are not dense, which is how the RealSense wrapper marks invalid pixels. A field named
-//! `label` (any integer type) becomes the cloud's labels. Little-endian float32 x y z take a fast path.
+//! `label` (any integer type) becomes the cloud's labels. A FLOAT32 or FLOAT64 field named `time`
+//! becomes the cloud's times: seconds after the header stamp (negative before it), the convention of
+//! velodyne_pointcloud's `time` and of what [`encode_cdr`] writes; a kept point whose time is not
+//! finite makes the message an error. Other drivers' per-point times are left alone, since their
+//! origin or unit differs and is not in the message: Ouster's `t` (UINT32 ns from the scan's first
+//! column, whose stamp need not be the header's), Hesai's and Robosense's `timestamp` (FLOAT64
+//! absolute seconds), Livox's `timestamp` (absolute ns), an integer `time`. Little-endian float32 x y
+//! z take a fast path, with or without times.
 
 use super::cdr::{DecodeError, Decoder, Encoder, Encoding};
 use crate::cloud::PointCloud;
@@ -150,6 +157,33 @@ impl<'a> PointCloud2<'a> {
         s.join(" ")
     }
 
+    /// Where the points' times come from, for `startrack info`: the `time` field, or which other
+    /// time field is left alone and why; `None` when there is no such field.
+    pub fn times_summary(&self) -> Option<String> {
+        if let Some(f) = self.field("time") {
+            return Some(
+                if f.datatype == datatype::FLOAT32 || f.datatype == datatype::FLOAT64 {
+                    "field `time` (seconds after the header stamp)".to_string()
+                } else {
+                    format!(
+                        "none: field `time` is {}, read only as FLOAT32 or FLOAT64 seconds",
+                        datatype_name(f.datatype)
+                    )
+                },
+            );
+        }
+        [
+            ("t", "Ouster's: ns from the scan's first column"),
+            (
+                "timestamp",
+                "absolute: s for Hesai and Robosense, ns for Livox",
+            ),
+        ]
+        .into_iter()
+        .find(|(name, _)| self.field(name).is_some())
+        .map(|(name, why)| format!("none: field `{name}` is not read ({why})"))
+    }
+
     fn coordinate(&self, name: &str) -> Result<(usize, u8), DecodeError> {
         let f = self.field(name).ok_or_else(|| DecodeError {
             at: 0,
@@ -175,8 +209,27 @@ impl<'a> PointCloud2<'a> {
         Ok((f.offset as usize, f.datatype))
     }
 
-    /// Decodes the finite points (and labels) into `cloud`, replacing its content and reusing its
-    /// allocations.
+    /// The `time` field when it is ours to read: FLOAT32 or FLOAT64, one value per point.
+    fn time_field(&self) -> Result<Option<(usize, u8)>, DecodeError> {
+        match self.field("time") {
+            Some(f) if f.datatype == datatype::FLOAT32 || f.datatype == datatype::FLOAT64 => {
+                if f.count > 1 {
+                    return Err(DecodeError {
+                        at: 0,
+                        what: format!(
+                            "field `time` has count {} (expected 1: seconds after the header stamp)",
+                            f.count
+                        ),
+                    });
+                }
+                Ok(Some(self.checked_field(f)?))
+            }
+            _ => Ok(None),
+        }
+    }
+
+    /// Decodes the finite points (and labels and times) into `cloud`, replacing its content and
+    /// reusing its allocations.
     pub fn decode_into(&self, cloud: &mut PointCloud) -> Result<DropCounts, DecodeError> {
         let x = self.coordinate("x")?;
         let y = self.coordinate("y")?;
@@ -187,6 +240,7 @@ impl<'a> PointCloud2<'a> {
             }
             _ => None,
         };
+        let time = self.time_field()?;
         let (w, h) = (u64::from(self.width), u64::from(self.height));
         let step = u64::from(self.point_step);
         let row_step = u64::from(self.row_step);
@@ -215,6 +269,7 @@ impl<'a> PointCloud2<'a> {
             // No points, whatever row_step says (the rows below would index past the data).
             cloud.points.clear();
             cloud.labels = label.map(|_| Vec::new());
+            cloud.times = time.map(|_| Vec::new());
             cloud.organized = None;
             return Ok(DropCounts::default());
         }
@@ -233,6 +288,20 @@ impl<'a> PointCloud2<'a> {
             (0..h as usize).map(|r| &self.data[r * row_stride..r * row_stride + w as usize * step]);
         if fast && y.0 == x.0 + 4 && z.0 == x.0 + 8 {
             let mut labels = label.map(|_| cloud.labels.take().unwrap_or_default());
+            // Every point's time first, in a pass of its own: the point loops stay as they are
+            // without times, and the times are then compacted with the points.
+            let mut times = time.map(|(off, ty)| {
+                let mut t = cloud.times.take().unwrap_or_default();
+                t.clear();
+                t.reserve(n);
+                for row in rows.clone() {
+                    t.extend(
+                        row.chunks_exact(step)
+                            .map(|pt| time_value(pt, off, ty, false)),
+                    );
+                }
+                t
+            });
             decode_packed_xyz(
                 rows,
                 n,
@@ -241,16 +310,26 @@ impl<'a> PointCloud2<'a> {
                 drop_zero,
                 &mut cloud.points,
                 labels.as_mut().zip(label),
+                times.as_mut(),
                 &mut dropped,
             );
             cloud.labels = labels;
-            return Ok(dropped);
+            cloud.times = times;
+            return self.check_times(cloud, dropped, (x, y, z, time));
         }
         cloud.points.clear();
         let mut labels = match (label, cloud.labels.take()) {
             (Some(_), Some(mut l)) => {
                 l.clear();
                 Some(l)
+            }
+            (Some(_), None) => Some(Vec::new()),
+            (None, _) => None,
+        };
+        let mut times = match (time, cloud.times.take()) {
+            (Some(_), Some(mut t)) => {
+                t.clear();
+                Some(t)
             }
             (Some(_), None) => Some(Vec::new()),
             (None, _) => None,
@@ -279,15 +358,75 @@ impl<'a> PointCloud2<'a> {
                 if let (Some(l), Some((off, ty))) = (labels.as_mut(), label) {
                     l.push(value(pt, off, ty, big).clamp(0.0, 255.0) as u8);
                 }
+                if let (Some(t), Some((off, ty))) = (times.as_mut(), time) {
+                    t.push(time_value(pt, off, ty, big));
+                }
             }
         }
         cloud.labels = labels;
-        Ok(dropped)
+        cloud.times = times;
+        self.check_times(cloud, dropped, (x, y, z, time))
+    }
+
+    /// `dropped` when every kept point's time is finite, else an error naming the first such point
+    /// by its index in the message (found by a second pass, on this error path only).
+    fn check_times(
+        &self,
+        cloud: &PointCloud,
+        dropped: DropCounts,
+        (x, y, z, time): ((usize, u8), (usize, u8), (usize, u8), Option<(usize, u8)>),
+    ) -> Result<DropCounts, DecodeError> {
+        let (Some(times), Some((off, ty))) = (&cloud.times, time) else {
+            return Ok(dropped);
+        };
+        if times.iter().all(|t| t.is_finite()) {
+            return Ok(dropped);
+        }
+        let big = self.is_bigendian;
+        let drop_zero = self.height > 1 && !self.is_dense;
+        let step = (self.point_step as usize).max(1);
+        let row_stride = if self.height > 1 {
+            self.row_step as usize
+        } else {
+            self.width as usize * step
+        };
+        let mut index = 0usize;
+        for r in 0..self.height as usize {
+            let row = &self.data[r * row_stride..r * row_stride + self.width as usize * step];
+            for pt in row.chunks_exact(step) {
+                let p = [x, y, z].map(|(o, t)| value(pt, o, t, big) as f32);
+                let kept = p.iter().all(|c| c.is_finite()) && !(drop_zero && p == [0.0; 3]);
+                let t = time_value(pt, off, ty, big);
+                if kept && !t.is_finite() {
+                    return Err(DecodeError {
+                        at: 0,
+                        what: format!(
+                            "point {index}: field `time` is {t} for a point with finite x y z (expected seconds after the header stamp)"
+                        ),
+                    });
+                }
+                index += 1;
+            }
+        }
+        Err(DecodeError {
+            at: 0,
+            what: "field `time` is not finite for a point with finite x y z".into(),
+        })
     }
 }
 
-/// The fast path: little-endian float32 x y z stored together at `offset` of every point, and a
-/// label at `label`'s offset and integer datatype. Every point is read in one pass that the
+/// A point's time in seconds (FLOAT32 or FLOAT64), offsets already checked.
+fn time_value(pt: &[u8], off: usize, datatype: u8, big_endian: bool) -> f32 {
+    if datatype == datatype::FLOAT32 && !big_endian {
+        le_f32(pt, off)
+    } else {
+        value(pt, off, datatype, big_endian) as f32
+    }
+}
+
+/// The fast path: little-endian float32 x y z stored together at `offset` of every point, a label at
+/// `label`'s offset and integer datatype, and `times` already read (one per point), compacted with
+/// the points. Every point is read in one pass that the
 /// compiler keeps free of per-point branches and capacity checks (an exact-size extend per row,
 /// into buffers that keep their allocation from frame to frame), which also counts the points to
 /// drop (non-finite, and zeros when `drop_zero`); only when there are any are they removed, in
@@ -301,6 +440,7 @@ fn decode_packed_xyz<'a>(
     drop_zero: bool,
     points: &mut Vec<[f32; 3]>,
     labels: Option<(&mut Vec<u8>, (usize, u8))>,
+    mut times: Option<&mut Vec<f32>>,
     dropped: &mut DropCounts,
 ) {
     const EXP: u32 = 0x7f80_0000;
@@ -372,12 +512,18 @@ fn decode_packed_xyz<'a>(
             if let Some(l) = labels.as_mut() {
                 l[kept] = l[i];
             }
+            if let Some(t) = times.as_mut() {
+                t[kept] = t[i];
+            }
             kept += 1;
         }
     }
     points.truncate(kept);
     if let Some(l) = labels {
         l.truncate(kept);
+    }
+    if let Some(t) = times {
+        t.truncate(kept);
     }
 }
 
@@ -411,11 +557,19 @@ fn value(pt: &[u8], off: usize, datatype: u8, big_endian: bool) -> f64 {
 }
 
 /// Encodes `cloud` as a CDR `sensor_msgs/msg/PointCloud2`: unorganized, little endian, dense, fields
-/// x y z FLOAT32 (point_step 12), plus `label` UINT8 at offset 12 (point_step 16) when labelled.
+/// x y z FLOAT32 (point_step 12), plus `label` UINT8 at offset 12 (point_step 16) when labelled,
+/// plus `time` FLOAT32 (seconds after `stamp_s`) after them (offset 12 or 16, point_step 16 or 20)
+/// when the cloud has times.
 pub fn encode_cdr(e: &mut Encoder, stamp_s: f64, frame_id: &str, cloud: &PointCloud) {
     let n = cloud.points.len();
     let labels = cloud.labels.as_deref().filter(|l| l.len() == n);
-    let step: usize = if labels.is_some() { 16 } else { 12 };
+    let times = cloud.times.as_deref().filter(|t| t.len() == n);
+    let time_at: usize = if labels.is_some() { 16 } else { 12 };
+    let step = if times.is_some() {
+        time_at + 4
+    } else {
+        time_at
+    };
     e.reset();
     e.reserve(n * step + 128);
     e.header(stamp_s, frame_id);
@@ -429,6 +583,9 @@ pub fn encode_cdr(e: &mut Encoder, stamp_s: f64, frame_id: &str, cloud: &PointCl
     if labels.is_some() {
         fields.push(("label", 12, datatype::UINT8));
     }
+    if times.is_some() {
+        fields.push(("time", time_at as u32, datatype::FLOAT32));
+    }
     e.sequence_len(fields.len());
     for (name, offset, ty) in fields {
         e.string(name);
@@ -441,12 +598,15 @@ pub fn encode_cdr(e: &mut Encoder, stamp_s: f64, frame_id: &str, cloud: &PointCl
     e.u32((n * step) as u32);
     e.sequence_len(n * step);
     for (i, p) in cloud.points.iter().enumerate() {
-        let mut b = [0u8; 16];
+        let mut b = [0u8; 20];
         for (k, c) in p.iter().enumerate() {
             b[k * 4..k * 4 + 4].copy_from_slice(&c.to_le_bytes());
         }
         if let Some(l) = labels {
             b[12] = l[i];
+        }
+        if let Some(t) = times {
+            b[time_at..time_at + 4].copy_from_slice(&t[i].to_le_bytes());
         }
         e.raw(&b[..step]);
     }
@@ -564,56 +724,65 @@ mod tests {
 
     /// The packed fast path against the general per-field one on the same points: x y z packed
     /// (fast) and the same values in another field order (general), with NaN, infinite, zero and
-    /// negative-zero points, labels of two integer types, decoded twice into one reused cloud.
+    /// negative-zero points, labels of two integer types, with and without a FLOAT32 time (NaN on
+    /// a NaN point, which is dropped with it), decoded twice into one reused cloud.
     #[test]
     fn packed_fast_path_equals_the_general_path() {
-        let values: Vec<([f32; 3], u16)> = vec![
-            ([1.0, 2.0, 3.0], 1),
-            ([f32::NAN, 0.5, 1.0], 1),
-            ([0.0, 0.0, 0.0], 0),
-            ([-0.0, 0.0, -0.0], 1),
-            ([0.0, f32::INFINITY, 2.0], 0),
-            ([-4.5, 0.25, 7.0], 300),
-            ([0.0, 0.0, 1e-30], 1),
-            ([9.0, -9.0, f32::NEG_INFINITY], 1),
-            ([0.5, 0.5, 0.5], 0),
+        let values: Vec<([f32; 3], u16, f32)> = vec![
+            ([1.0, 2.0, 3.0], 1, -0.1),
+            ([f32::NAN, 0.5, 1.0], 1, f32::NAN),
+            ([0.0, 0.0, 0.0], 0, -0.05),
+            ([-0.0, 0.0, -0.0], 1, -0.04),
+            ([0.0, f32::INFINITY, 2.0], 0, 0.0),
+            ([-4.5, 0.25, 7.0], 300, 0.01),
+            ([0.0, 0.0, 1e-30], 1, 0.02),
+            ([9.0, -9.0, f32::NEG_INFINITY], 1, f32::INFINITY),
+            ([0.5, 0.5, 0.5], 0, 0.115),
         ];
-        for (label_type, label_bytes) in [(datatype::UINT8, 1usize), (datatype::UINT16, 2)] {
-            // Fast: x@0 y@4 z@8 label@12; general: label@0 z@4 y@8 x@12. Step 16 in both.
-            let packed = [
+        let cases = [(datatype::UINT8, 1usize), (datatype::UINT16, 2)];
+        for ((label_type, label_bytes), timed) in
+            cases.into_iter().flat_map(|c| [(c, false), (c, true)])
+        {
+            // Fast: x@0 y@4 z@8 label@12 time@16; general: time@0 label@4 z@8 y@12 x@16. Step 20.
+            let mut packed = vec![
                 ("x", 0, 7),
                 ("y", 4, 7),
                 ("z", 8, 7),
                 ("label", 12, label_type),
             ];
-            let shuffled = [
-                ("label", 0, label_type),
-                ("z", 4, 7),
-                ("y", 8, 7),
-                ("x", 12, 7),
+            let mut shuffled = vec![
+                ("label", 4, label_type),
+                ("z", 8, 7),
+                ("y", 12, 7),
+                ("x", 16, 7),
             ];
-            let bytes = |order: [usize; 3], label_at: usize| {
+            if timed {
+                packed.push(("time", 16, datatype::FLOAT32));
+                shuffled.insert(0, ("time", 0, datatype::FLOAT32));
+            }
+            let bytes = |order: [usize; 3], label_at: usize, time_at: usize| {
                 let mut data = Vec::new();
-                for (p, l) in &values {
-                    let mut b = [0u8; 16];
+                for (p, l, t) in &values {
+                    let mut b = [0u8; 20];
                     for (k, &at) in order.iter().enumerate() {
                         b[at..at + 4].copy_from_slice(&p[k].to_le_bytes());
                     }
                     b[label_at..label_at + label_bytes]
                         .copy_from_slice(&l.to_le_bytes()[..label_bytes]);
+                    b[time_at..time_at + 4].copy_from_slice(&t.to_le_bytes());
                     data.extend_from_slice(&b);
                 }
                 data
             };
-            let fast_data = bytes([0, 4, 8], 12);
-            let general_data = bytes([12, 8, 4], 0);
+            let fast_data = bytes([0, 4, 8], 12, 16);
+            let general_data = bytes([16, 12, 8], 4, 0);
             let mut fast = PointCloud::default();
             let mut general = PointCloud::default();
             // Organized 3×3 not dense (zeros dropped), then unorganized 1×9 (zeros kept), then 3×3
             // again: the reused buffers hold the previous frame's points at each decode.
             for (h, w, dense) in [(3, 3, false), (1, 9, false), (3, 3, false), (3, 3, true)] {
-                let a = message(h, w, &packed, false, 16, w * 16, &fast_data, dense);
-                let b = message(h, w, &shuffled, false, 16, w * 16, &general_data, dense);
+                let a = message(h, w, &packed, false, 20, w * 20, &fast_data, dense);
+                let b = message(h, w, &shuffled, false, 20, w * 20, &general_data, dense);
                 let da = PointCloud2::parse(&a, Encoding::Cdr)
                     .unwrap()
                     .decode_into(&mut fast)
@@ -632,8 +801,154 @@ mod tests {
                 assert_eq!(l.len(), fast.len());
                 // 300 saturates to 255 as a UINT16 label; as UINT8 its low byte is 44.
                 assert!(l.contains(&if label_bytes == 1 { 44 } else { 255 }));
+                if timed {
+                    // Each kept point has its own time: the times expected, in point order.
+                    let expected: Vec<f32> = values
+                        .iter()
+                        .filter(|(p, _, _)| p.iter().all(|c| c.is_finite()))
+                        .filter(|(p, _, _)| !(zeros > 0 && *p == [0.0; 3]))
+                        .map(|(_, _, t)| *t)
+                        .collect();
+                    assert_eq!(fast.times.as_ref(), Some(&expected), "{h}x{w}");
+                } else {
+                    assert_eq!(fast.times, None);
+                }
             }
         }
+    }
+
+    /// Decodes `m` into `cloud`; the error text when it fails.
+    fn decode(m: &[u8], cloud: &mut PointCloud) -> Result<DropCounts, String> {
+        PointCloud2::parse(m, Encoding::Cdr)
+            .unwrap()
+            .decode_into(cloud)
+            .map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn times_are_reset_by_a_message_without_them() {
+        let mut cloud = PointCloud {
+            points: vec![[1.0, 2.0, 3.0]],
+            labels: None,
+            organized: None,
+            times: Some(vec![0.5]),
+        };
+        let mut e = Encoder::new();
+        encode_cdr(&mut e, 1.0, "lidar", &cloud);
+        let timed = e.as_bytes().to_vec();
+        let xyz = [("x", 0, 7), ("y", 4, 7), ("z", 8, 7)];
+        let mut data = Vec::new();
+        for v in [4.0f32, 5.0, 6.0] {
+            data.extend_from_slice(&v.to_le_bytes());
+        }
+        let plain = message(1, 1, &xyz, false, 12, 12, &data, true);
+        let padded = message(
+            1,
+            1,
+            &[("z", 8, 7), ("y", 4, 7), ("x", 0, 8)],
+            false,
+            16,
+            16,
+            &[0; 16],
+            true,
+        );
+        let empty = message(1, 0, &xyz, false, 12, 0, &[], true);
+        for other in [&plain, &padded, &empty] {
+            decode(&timed, &mut cloud).unwrap();
+            assert_eq!(cloud.times, Some(vec![0.5]));
+            decode(other, &mut cloud).unwrap();
+            assert_eq!(cloud.times, None);
+        }
+    }
+
+    #[test]
+    fn float64_big_endian_time_and_other_conventions() {
+        // x y z FLOAT32 and time FLOAT64, big endian: the general path.
+        let fields = [("x", 0, 7), ("y", 4, 7), ("z", 8, 7), ("time", 12, 8)];
+        let mut data = Vec::new();
+        for (p, t) in [([1.0f32, 2.0, 3.0], -0.0625f64), ([4.0, 5.0, 6.0], 0.03125)] {
+            for c in p {
+                data.extend_from_slice(&c.to_be_bytes());
+            }
+            data.extend_from_slice(&t.to_be_bytes());
+        }
+        let m = message(1, 2, &fields, true, 20, 40, &data, true);
+        let mut cloud = PointCloud::default();
+        decode(&m, &mut cloud).unwrap();
+        assert_eq!(cloud.times, Some(vec![-0.0625, 0.03125]));
+        // Ouster's `t` (UINT32 ns), Hesai's `timestamp` (FLOAT64 absolute) and an integer `time`
+        // are not read: their origin is not the header stamp, or their unit not known.
+        for fields in [
+            [("x", 0, 7), ("y", 4, 7), ("z", 8, 7), ("t", 12, 6)],
+            [("x", 0, 7), ("y", 4, 7), ("z", 8, 7), ("timestamp", 12, 8)],
+            [("x", 0, 7), ("y", 4, 7), ("z", 8, 7), ("time", 12, 6)],
+        ] {
+            let m = message(1, 2, &fields, true, 20, 40, &data, true);
+            decode(&m, &mut cloud).unwrap();
+            assert_eq!(cloud.points, vec![[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]);
+            assert_eq!(cloud.times, None, "{fields:?}");
+        }
+    }
+
+    #[test]
+    fn bad_times_are_errors_that_name_the_point() {
+        // Point 0 is NaN (dropped, its NaN time with it), point 2 has an infinite time.
+        let fields = [("x", 0, 7), ("y", 4, 7), ("z", 8, 7), ("time", 12, 7)];
+        let mut data = Vec::new();
+        for (p, t) in [(f32::NAN, f32::NAN), (1.0, 0.0), (2.0, f32::INFINITY)] {
+            for v in [p, p, p, t] {
+                data.extend_from_slice(&v.to_le_bytes());
+            }
+        }
+        for (h, w) in [(1, 3), (3, 1)] {
+            let m = message(h, w, &fields, false, 16, 16 * w, &data, true);
+            let e = decode(&m, &mut PointCloud::default()).unwrap_err();
+            assert!(e.contains("point 2: field `time` is inf"), "{e}");
+        }
+        // The general path (time before x y z).
+        let shuffled = [("x", 4, 7), ("y", 8, 7), ("z", 12, 7), ("time", 0, 7)];
+        let mut data = Vec::new();
+        for (p, t) in [(1.0f32, 0.0f32), (2.0, f32::NAN)] {
+            for v in [t, p, p, p] {
+                data.extend_from_slice(&v.to_le_bytes());
+            }
+        }
+        let m = message(1, 2, &shuffled, false, 16, 32, &data, true);
+        let e = decode(&m, &mut PointCloud::default()).unwrap_err();
+        assert!(e.contains("point 1: field `time` is NaN"), "{e}");
+        // A time that overruns the point, and a time of count 2.
+        let over = [("x", 0, 7), ("y", 4, 7), ("z", 8, 7), ("time", 12, 8)];
+        let m = message(1, 1, &over, false, 16, 16, &[0; 16], true);
+        let e = decode(&m, &mut PointCloud::default()).unwrap_err();
+        assert!(
+            e.contains("field `time` at offset 12 (8 bytes) overruns point_step 16"),
+            "{e}"
+        );
+        // `message` writes count 1: this one by hand.
+        let mut e = Encoder::new();
+        e.header(12.5, "cam");
+        e.u32(1);
+        e.u32(1);
+        e.sequence_len(4);
+        for (name, off, ty, count) in [
+            ("x", 0, 7, 1),
+            ("y", 4, 7, 1),
+            ("z", 8, 7, 1),
+            ("time", 12, 7, 2),
+        ] {
+            e.string(name);
+            e.u32(off);
+            e.u8(ty);
+            e.u32(count);
+        }
+        e.bool(false);
+        e.u32(20);
+        e.u32(20);
+        e.sequence_len(20);
+        e.raw(&[0; 20]);
+        e.bool(true);
+        let e = decode(e.as_bytes(), &mut PointCloud::default()).unwrap_err();
+        assert!(e.contains("field `time` has count 2"), "{e}");
     }
 
     #[test]
@@ -679,5 +994,20 @@ mod tests {
         let mut back = PointCloud::default();
         msg.decode_into(&mut back).unwrap();
         assert_eq!(back, cloud);
+        // With times: after the label (step 20), or after x y z without labels (step 16).
+        let mut timed = cloud.clone();
+        timed.times = Some(vec![-0.115, 0.0625]);
+        for (labels, step) in [(timed.labels.clone(), 20), (None, 16)] {
+            timed.labels = labels;
+            encode_cdr(&mut e, 3.25, "lidar", &timed);
+            let msg = PointCloud2::parse(e.as_bytes(), Encoding::Cdr).unwrap();
+            assert_eq!(msg.point_step, step);
+            assert_eq!(
+                msg.field("time").map(|f| (f.offset, f.datatype)),
+                Some((step - 4, datatype::FLOAT32))
+            );
+            msg.decode_into(&mut back).unwrap();
+            assert_eq!(back, timed);
+        }
     }
 }
