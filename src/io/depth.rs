@@ -180,7 +180,9 @@ impl CameraModel {
                 img.step
             )));
         }
+        // A depth image is taken all at once: no labels and no per-point times.
         cloud.labels = None;
+        cloud.times = None;
         if w == 0 || h == 0 {
             cloud.clear();
             return Ok(0);
@@ -575,9 +577,17 @@ mod tests {
             step: 6,
             data: &data,
         };
-        let mut c = PointCloud::default();
+        // A reused cloud: the previous frame's labels and times do not survive.
+        let mut c = PointCloud {
+            points: vec![[9.0; 3]; 7],
+            labels: Some(vec![1; 7]),
+            organized: None,
+            times: Some(vec![0.1; 7]),
+        };
         let invalid = cam.deproject(&img, &mut c).unwrap();
         assert_eq!(invalid, 2);
+        assert_eq!((c.labels.as_ref(), c.times.as_ref()), (None, None));
+        assert_eq!(c.len(), 4);
         // (u=0,v=0,z=1): x = (0-1)/2 = -0.5, y = (0-0.5)/4 = -0.125.
         assert_eq!(c.points[0], [-0.5, -0.125, 1.0]);
         assert_eq!(c.points[1], [1.0, -0.25, 2.0]);
