@@ -349,6 +349,20 @@ fn bfpc_frames_are_consistent_and_the_gap_is_reported() {
     assert!((frames[0].stamp_s - stamps[0] as f64 * 1e-9).abs() < 1e-6);
     let mean = frames.iter().map(|f| f.cloud.len()).sum::<usize>() as f64 / 10.0;
     assert!((11_500.0..11_800.0).contains(&mean), "mean {mean}");
+    // Every return has its pulse's time from the stamp (the frame start): the Cube fires one pulse
+    // after another, so the times never go back, from 0 to 121.2 ms, within the frame period.
+    for f in &frames {
+        let t = f
+            .cloud
+            .times
+            .as_ref()
+            .expect("every point of the recording has start_offset_ns");
+        assert_eq!(t.len(), f.cloud.len());
+        assert!(t.windows(2).all(|w| w[0] <= w[1]), "times go back");
+        let (first, last) = (t[0], t[t.len() - 1]);
+        assert!((0.0..0.001).contains(&first), "first {first}");
+        assert!((0.118..0.12217).contains(&last), "last {last}");
+    }
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -4,7 +4,10 @@
 //! then `file.PointCloud.Data` messages holding a `data.Frame` (field 1) or a footer (field 2). Gives
 //! one [`Frame`] per `data.Frame`, stamped with its `start_time_ns`, holding every return's cartesian
 //! point (x right, y forward, z up, metres) from the nested scanlines → points → returns form or the
-//! packed form (big-endian float32 arrays). Field numbers are in `docs/sensors.md`; unknown fields are
+//! packed form (big-endian float32 arrays), with each return's time: its point's `start_offset_ns`,
+//! which the protos define from `Frame.start_time_ns`, so the times run from 0 to the scan's length
+//! after the stamp (the real recording's: 0 to 121.2 ms in a 122.2 ms frame). A frame in which some
+//! return's point has no `start_offset_ns` gets no times. Field numbers are in `docs/sensors.md`; unknown fields are
 //! skipped, as protobuf requires. Gaps in the frame ids are counted and listed by `describe()`, not
 //! hidden: `describe()` scans the file once (on its first call, without keeping points) for the
 //! frame count, ids, gaps and time span. Frames are decoded one at a time; a message may be no
@@ -40,6 +43,11 @@ pub struct BfpcFrame {
     pub start_time_ns: u64,
     /// Every return's cartesian point, in file order.
     pub points: Vec<[f32; 3]>,
+    /// Each point's `start_offset_ns` (ns after `start_time_ns`; its pulse's, shared by its returns),
+    /// 0 where the file has none.
+    pub start_offsets_ns: Vec<u64>,
+    /// The number of points whose pulse has no `start_offset_ns`.
+    pub missing_offsets: usize,
     /// The returns with range and direction, when asked for (nested form only).
     pub returns: Vec<BfpcReturn>,
     /// `total_number_of_points` (pulses) and `total_number_of_returns` as the frame states them.
@@ -53,6 +61,8 @@ pub struct BfpcFrame {
 pub fn decode_frame(buf: &[u8], detail: bool, out: &mut BfpcFrame) -> Result<(), String> {
     out.points.clear();
     out.returns.clear();
+    out.start_offsets_ns.clear();
+    out.missing_offsets = 0;
     out.packed = false;
     out.stated_points = None;
     out.stated_returns = None;
@@ -88,8 +98,11 @@ fn decode_point(buf: &[u8], detail: bool, out: &mut BfpcFrame) -> Result<(), Str
     let mut direction = (f32::NAN, f32::NAN);
     let mut w = Wire::new(buf);
     let first_return = out.returns.len();
+    let first_point = out.points.len();
+    let mut offset_ns = None;
     while let Some((field, v)) = w.next_field()? {
         match field {
+            3 => offset_ns = Some(varint(v)?),
             2 => {
                 let r = decode_return(bytes(v)?).map_err(|e| format!("return: {e}"))?;
                 out.points.push(r.xyz_m);
@@ -114,6 +127,14 @@ fn decode_point(buf: &[u8], detail: bool, out: &mut BfpcFrame) -> Result<(), Str
         r.azimuth_rad = direction.0;
         r.elevation_rad = direction.1;
     }
+    // The returns come before or after the offset in the message: given to them at the end.
+    let returns = out.points.len() - first_point;
+    if offset_ns.is_none() {
+        out.missing_offsets += returns;
+    }
+    let offset_ns = offset_ns.unwrap_or(0);
+    out.start_offsets_ns
+        .extend(std::iter::repeat_n(offset_ns, returns));
     Ok(())
 }
 
@@ -161,9 +182,11 @@ fn decode_return(buf: &[u8]) -> Result<BfpcReturn, String> {
 fn decode_packed(buf: &[u8], out: &mut BfpcFrame) -> Result<(), String> {
     let mut w = Wire::new(buf);
     let mut length = None;
+    let mut offsets: Option<&[u8]> = None;
     while let Some((field, v)) = w.next_field()? {
         match field {
             1 => length = Some(varint(v)?),
+            7 => offsets = Some(bytes(v)?),
             2 => {
                 let b = bytes(v)?;
                 if b.len() % 12 != 0 {
@@ -187,6 +210,23 @@ fn decode_packed(buf: &[u8], out: &mut BfpcFrame) -> Result<(), String> {
             "length {n} but {} cartesian points",
             out.points.len()
         ));
+    }
+    match offsets {
+        Some(b) if b.len() != 8 * out.points.len() => {
+            return Err(format!(
+                "start_offset_ns holds {} bytes, expected 8 (uint64) for each of the {} points",
+                b.len(),
+                out.points.len()
+            ));
+        }
+        Some(b) => out.start_offsets_ns.extend(
+            b.chunks_exact(8)
+                .map(|c| u64::from_be_bytes(c.try_into().expect("chunks_exact gives 8 bytes"))),
+        ),
+        None => {
+            out.missing_offsets = out.points.len();
+            out.start_offsets_ns.resize(out.points.len(), 0);
+        }
     }
     Ok(())
 }
@@ -515,15 +555,23 @@ impl Iterator for BfpcSource {
 
     fn next(&mut self) -> Option<Self::Item> {
         Some(self.next_frame(false)?.map(|()| {
+            let f = &self.frame;
             let mut cloud = PointCloud::default();
-            cloud.points.reserve(self.frame.points.len());
-            for p in &self.frame.points {
+            cloud.points.reserve(f.points.len());
+            // Times only when every point has one (offsets from the stamp, start_time_ns).
+            let timed = f.missing_offsets == 0 && f.start_offsets_ns.len() == f.points.len();
+            let mut times = timed.then(|| Vec::with_capacity(f.points.len()));
+            for (i, p) in f.points.iter().enumerate() {
                 if p.iter().all(|c| c.is_finite()) {
                     cloud.points.push(*p);
+                    if let Some(t) = &mut times {
+                        t.push((f.start_offsets_ns[i] as f64 * 1e-9) as f32);
+                    }
                 } else {
                     self.non_finite += 1;
                 }
             }
+            cloud.times = times;
             Frame {
                 stamp_s: self.frame.start_time_ns as f64 / 1e9,
                 cloud,
@@ -542,7 +590,8 @@ impl FrameSource for BfpcSource {
             ("file".to_string(), self.path.display().to_string()),
             (
                 "point fields".to_string(),
-                "x y z (return cartesian, m)".to_string(),
+                "x y z (return cartesian, m); time from the point's start_offset_ns when every point has one"
+                    .to_string(),
             ),
             ("stamps".to_string(), "frame start_time_ns".to_string()),
         ];
@@ -648,6 +697,13 @@ mod tests {
         let mut point = Vec::new();
         ld(2, &ret, &mut point);
         ld(5, &dir, &mut point);
+        // Two returns, the offset between them; a second point without an offset.
+        ld(2, &ret, &mut point);
+        key(3, 0, &mut point);
+        varint_to(13_888, &mut point);
+        ld(2, &ret, &mut point);
+        let mut bare = Vec::new();
+        ld(2, &ret, &mut bare);
         let mut line = Vec::new();
         ld(3, &point, &mut line);
         let mut frame = Vec::new();
@@ -660,7 +716,9 @@ mod tests {
         decode_frame(&frame, true, &mut f).unwrap();
         assert_eq!(f.id, 42);
         assert_eq!(f.start_time_ns, 1_000_000_123);
-        assert_eq!(f.points, vec![[1.0, 2.0, 3.0]]);
+        assert_eq!(f.points, vec![[1.0, 2.0, 3.0]; 3]);
+        assert_eq!(f.start_offsets_ns, vec![13_888; 3]);
+        assert_eq!(f.missing_offsets, 0);
         assert_eq!(f.returns[0].range_m, 3.5);
         assert_eq!(
             (f.returns[0].azimuth_rad, f.returns[0].elevation_rad),
@@ -669,7 +727,18 @@ mod tests {
         // Truncating the frame anywhere inside is an error or fewer points, never a panic.
         for n in 0..frame.len() {
             let _ = decode_frame(&frame[..n], true, &mut f);
+            assert_eq!(f.start_offsets_ns.len(), f.points.len());
         }
+        // A point without start_offset_ns is counted (the frame then gets no times).
+        let mut line = Vec::new();
+        ld(3, &point, &mut line);
+        ld(3, &bare, &mut line);
+        let mut frame = Vec::new();
+        ld(2, &line, &mut frame);
+        decode_frame(&frame, false, &mut f).unwrap();
+        assert_eq!(f.points.len(), 4);
+        assert_eq!(f.missing_offsets, 1);
+        assert_eq!(f.start_offsets_ns, vec![13_888, 13_888, 13_888, 0]);
     }
 
     #[test]
@@ -688,6 +757,29 @@ mod tests {
         decode_frame(&frame, false, &mut f).unwrap();
         assert!(f.packed);
         assert_eq!(f.points, vec![[1.5, -2.0, 0.25], [4.0, 5.0, 6.0]]);
+        assert_eq!(f.missing_offsets, 2);
+        // With start_offset_ns (uint64 big-endian), and with one value too few.
+        let offsets: Vec<u8> = [7u64, 1 << 40]
+            .iter()
+            .flat_map(|o| o.to_be_bytes())
+            .collect();
+        for (bytes, ok) in [(&offsets[..], true), (&offsets[..8], false)] {
+            let mut timed = packed.clone();
+            ld(7, bytes, &mut timed);
+            let mut frame = Vec::new();
+            ld(8, &timed, &mut frame);
+            let r = decode_frame(&frame, false, &mut f);
+            if ok {
+                r.unwrap();
+                assert_eq!(
+                    (f.start_offsets_ns.as_slice(), f.missing_offsets),
+                    (&[7, 1 << 40][..], 0)
+                );
+            } else {
+                let e = r.unwrap_err();
+                assert!(e.contains("start_offset_ns holds 8 bytes"), "{e}");
+            }
+        }
         // A length that disagrees with the data is an error.
         let mut bad = Vec::new();
         key(1, 0, &mut bad);
