@@ -73,6 +73,18 @@ fn recorder_export_reads_in_timestamp_order_stamped_mid_scan() {
         );
         let want = (t0 + k as u64 * 227_000_000 + 4_500_000) as f64 / 1e9;
         assert!((f.stamp_s - want).abs() < 1e-6, "{} vs {want}", f.stamp_s);
+        // Each point's TIMESTAMP from the stamp: rows 0..10 are 1 ms apart, 4.5 ms before the
+        // middle to 4.5 ms after it; row 3 (NaN) is gone with its time.
+        let times = f
+            .cloud
+            .times
+            .as_ref()
+            .expect("a TIMESTAMP column gives times");
+        assert_eq!(times.len(), 9);
+        for (&t, i) in times.iter().zip([0, 1, 2, 4, 5, 6, 7, 8, 9]) {
+            let want = (i as f64 - 4.5) * 1e-3;
+            assert!((f64::from(t) - want).abs() < 1e-9, "row {i}: {t} vs {want}");
+        }
     }
     // One file is one frame.
     let one = read(&dir.path().join("a.csv"));
@@ -114,6 +126,7 @@ fn other_columns_and_commas_read_by_name_order_and_rate() {
     let xs: Vec<f32> = frames.iter().map(|f| f.cloud.points[0][0]).collect();
     assert_eq!(xs, [1.0, 9.0, 10.0]);
     assert_eq!(frames[2].stamp_s, 0.5);
+    assert_eq!(frames[0].cloud.times, None, "no TIMESTAMP column, no times");
     assert_eq!(frames[0].cloud.points[1], [1.0, 2.5, 0.5]);
 }
 

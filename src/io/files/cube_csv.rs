@@ -8,8 +8,10 @@
 //! Order and stamps come from the TIMESTAMP column when the files have one (ordered by the first
 //! point's, stamped at the middle of each file's span, as a scan is stamped at its middle in
 //! docs/design.md), else from the file names (digit runs compared as numbers: `frame_9` before
-//! `frame_10`) and the frame index over the rate. Rows with a non-finite coordinate are dropped and
-//! counted; a row that does not parse is an error naming file, line and column.
+//! `frame_10`) and the frame index over the rate. With a TIMESTAMP column each point also gets its
+//! time, TIMESTAMP minus the frame's stamp (its file's mid-span), in seconds. Rows with a non-finite
+//! coordinate are dropped and counted; a row that does not parse is an error naming file, line and
+//! column.
 
 use std::io::{BufRead, Read};
 use std::path::{Path, PathBuf};
@@ -103,6 +105,7 @@ fn read_file(path: &Path) -> Result<FileFrame, ReadError> {
     let sep = c.separator as char;
     let names = ["x", "y", "z"];
     let mut points = Vec::new();
+    let mut point_ns = Vec::new();
     let mut dropped = 0;
     let mut span: Option<(i64, i64)> = None;
     for (i, line) in lines.enumerate() {
@@ -125,7 +128,7 @@ fn read_file(path: &Path) -> Result<FileFrame, ReadError> {
                 )
             })?;
         }
-        if let Some(t) = c.timestamp {
+        let ns = if let Some(t) = c.timestamp {
             let text = fields.get(t).map_or("", |s| s.trim());
             let ns = parse_stamp_ns(text).ok_or_else(|| {
                 ReadError::malformed(
@@ -138,18 +141,39 @@ fn read_file(path: &Path) -> Result<FileFrame, ReadError> {
                 )
             })?;
             span = Some(span.map_or((ns, ns), |(a, b)| (a.min(ns), b.max(ns))));
-        }
+            Some(ns)
+        } else {
+            None
+        };
         if p.iter().all(|v| v.is_finite()) {
             points.push([p[0] as f32, p[1] as f32, p[2] as f32]);
+            point_ns.extend(ns);
         } else {
             dropped += 1;
         }
     }
+    let mut cloud = PointCloud::from_points(points);
+    if let Some((a, b)) = span {
+        // From the stamp the reader gives the frame, mid-span (`mid_span_s`); in i128, as a
+        // hostile file's span may not fit an i64.
+        let half_ns = (i128::from(b) - i128::from(a)) as f64 / 2.0;
+        cloud.times = Some(
+            point_ns
+                .iter()
+                .map(|&ns| (((i128::from(ns) - i128::from(a)) as f64 - half_ns) * 1e-9) as f32)
+                .collect(),
+        );
+    }
     Ok(FileFrame {
-        cloud: PointCloud::from_points(points),
+        cloud,
         stamps_ns: span,
         dropped,
     })
+}
+
+/// The stamp of a file whose TIMESTAMPs span `a..=b` ns: the middle, in seconds.
+fn mid_span_s((a, b): (i64, i64)) -> f64 {
+    (a as f64 + (i128::from(b) - i128::from(a)) as f64 / 2.0) / 1e9
 }
 
 /// The name with its digit runs as numbers, for `frame_9` < `frame_10`.
@@ -272,7 +296,7 @@ impl Iterator for CubeCsv {
         };
         self.dropped += f.dropped;
         let stamp_s = match (self.by_timestamp, f.stamps_ns) {
-            (true, Some((a, b))) => (a as f64 + (b - a) as f64 / 2.0) / 1e9,
+            (true, Some(span)) => mid_span_s(span),
             (true, None) => {
                 return Some(Err(ReadError::Input {
                     path: file.clone(),
