@@ -51,6 +51,12 @@ fn simulate_track_and_evaluate_a_cube_run() {
 
     let info = ok(&["info", s]);
     assert!(info.contains(&format!("frames: {frames}")), "{info}");
+    // The Cube's pulse times are in the frames, a scan (0.23 s) around the stamp.
+    assert!(
+        info.contains("first frame fields: x F4, y F4, z F4, label U1, time F4")
+            && info.contains("first frame point times: -0.11"),
+        "{info}"
+    );
 
     let out = dir.path().join("out");
     let o = out.to_str().unwrap();
@@ -99,6 +105,15 @@ fn simulate_track_and_evaluate_a_cube_run() {
 
     // The MCAP holds the points, the track and its contour, readable with the mcap crate.
     let bytes = std::fs::read(&mcap).unwrap();
+    // Its points keep their times (moved into the floor frame, taken when they were).
+    let options = startrack::io::OpenOptions::default();
+    let simulated = startrack::io::open(&sim, &options).unwrap();
+    let recorded = startrack::io::open(&mcap, &options).unwrap();
+    for (a, b) in simulated.zip(recorded) {
+        let (a, b) = (a.unwrap(), b.unwrap());
+        assert!(a.cloud.times.is_some());
+        assert_eq!(a.cloud.times, b.cloud.times);
+    }
     let mut counts = std::collections::BTreeMap::new();
     for message in mcap::MessageStream::new(&bytes).unwrap() {
         let message = message.unwrap();
@@ -179,6 +194,20 @@ fn simulated_mcap_reads_back_the_same_points_as_the_pcd_frames() {
     assert_eq!(a.len(), b.len());
     for (fa, fb) in a.iter().zip(&b) {
         assert_eq!(fa.cloud.points, fb.cloud.points);
+        // Each pulse's time from the stamp, in both: the scan takes 67 lines / 295 lines/s, and
+        // the stamp is at its middle.
+        assert_eq!(fa.cloud.times, fb.cloud.times);
+        let times = fa.cloud.times.as_ref().expect("the Cube's frames have times");
+        assert_eq!(times.len(), fa.cloud.len());
+        let half = 67.0 / 295.0 / 2.0;
+        assert!(
+            times.iter().all(|&t| f64::from(t.abs()) <= half + 1e-6),
+            "a time beyond the scan"
+        );
+        let (lo, hi) = times
+            .iter()
+            .fold((f32::MAX, f32::MIN), |(lo, hi), &t| (lo.min(t), hi.max(t)));
+        assert!(lo < -0.1 && hi > 0.1, "times {lo} .. {hi}");
         assert!(
             (fa.stamp_s - fb.stamp_s).abs() < 1e-9,
             "{} vs {}",

@@ -2,7 +2,7 @@
 //!
 //! Takes the sensor preset, a trajectory (preset name or TOML file), an optional scene file, seed,
 //! duration and resolution; writes `DIR/frames/NNNNNN.pcd` (binary, fields x y z label, label 1 =
-//! robot), `DIR/timestamps.csv`, `DIR/truth.csv` (floor frame) and `DIR/scenario.toml`, which
+//! robot, and for the Cube `time`, each pulse's seconds after the stamp), `DIR/timestamps.csv`, `DIR/truth.csv` (floor frame) and `DIR/scenario.toml`, which
 //! `--scenario` reads back to rerun the same frames byte for byte. `--scene random --sensor S --seed N`
 //! draws the whole scenario (room, clutter, mount, path) from the seed and also writes
 //! `DIR/config.toml`, the configuration for that room and mount (`startrack track --config`).
