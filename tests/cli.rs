@@ -197,7 +197,11 @@ fn simulated_mcap_reads_back_the_same_points_as_the_pcd_frames() {
         // Each pulse's time from the stamp, in both: the scan takes 67 lines / 295 lines/s, and
         // the stamp is at its middle.
         assert_eq!(fa.cloud.times, fb.cloud.times);
-        let times = fa.cloud.times.as_ref().expect("the Cube's frames have times");
+        let times = fa
+            .cloud
+            .times
+            .as_ref()
+            .expect("the Cube's frames have times");
         assert_eq!(times.len(), fa.cloud.len());
         let half = 67.0 / 295.0 / 2.0;
         assert!(
