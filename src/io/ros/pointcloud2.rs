@@ -17,6 +17,9 @@
 use super::cdr::{DecodeError, Decoder, Encoder, Encoding};
 use crate::cloud::PointCloud;
 
+/// A field's checked offset in the point and its datatype.
+type FieldAt = (usize, u8);
+
 /// `sensor_msgs/PointField` datatypes.
 pub mod datatype {
     pub const INT8: u8 = 1;
@@ -315,7 +318,7 @@ impl<'a> PointCloud2<'a> {
             );
             cloud.labels = labels;
             cloud.times = times;
-            return self.check_times(cloud, dropped, (x, y, z, time));
+            return self.check_times(cloud, dropped, [x, y, z], time);
         }
         cloud.points.clear();
         let mut labels = match (label, cloud.labels.take()) {
@@ -365,7 +368,7 @@ impl<'a> PointCloud2<'a> {
         }
         cloud.labels = labels;
         cloud.times = times;
-        self.check_times(cloud, dropped, (x, y, z, time))
+        self.check_times(cloud, dropped, [x, y, z], time)
     }
 
     /// `dropped` when every kept point's time is finite, else an error naming the first such point
@@ -374,7 +377,8 @@ impl<'a> PointCloud2<'a> {
         &self,
         cloud: &PointCloud,
         dropped: DropCounts,
-        (x, y, z, time): ((usize, u8), (usize, u8), (usize, u8), Option<(usize, u8)>),
+        xyz: [FieldAt; 3],
+        time: Option<FieldAt>,
     ) -> Result<DropCounts, DecodeError> {
         let (Some(times), Some((off, ty))) = (&cloud.times, time) else {
             return Ok(dropped);
@@ -394,7 +398,7 @@ impl<'a> PointCloud2<'a> {
         for r in 0..self.height as usize {
             let row = &self.data[r * row_stride..r * row_stride + self.width as usize * step];
             for pt in row.chunks_exact(step) {
-                let p = [x, y, z].map(|(o, t)| value(pt, o, t, big) as f32);
+                let p = xyz.map(|(o, t)| value(pt, o, t, big) as f32);
                 let kept = p.iter().all(|c| c.is_finite()) && !(drop_zero && p == [0.0; 3]);
                 let t = time_value(pt, off, ty, big);
                 if kept && !t.is_finite() {

@@ -400,12 +400,12 @@ fn typed_fields(
     Ok((fields, point_size))
 }
 
+/// The indices in `fields` of x, y and z, and of `label` and `time` when present.
+type NamedFields = ([usize; 3], Option<usize>, Option<usize>);
+
 /// The indices of x, y and z (required) and of `label` and `time` (optional), each a single value
 /// given once.
-fn named_fields(
-    fields: &[PcdField],
-    path: &Path,
-) -> Result<([usize; 3], Option<usize>, Option<usize>), ReadError> {
+fn named_fields(fields: &[PcdField], path: &Path) -> Result<NamedFields, ReadError> {
     let bad = |what: String| ReadError::malformed(path, "header", what);
     let mut special = [None; 5];
     for (slot, required) in special.iter_mut().zip(["x", "y", "z", "label", "time"]) {
