@@ -1,5 +1,6 @@
-//! Recording readers: PointCloud2 decoding of a D435i-sized organized cloud (the fast path and the
-//! general path), and streaming frames out of an MCAP written by `McapRecorder`.
+//! Recording readers: PointCloud2 decoding of a D435i-sized organized cloud (the fast path without
+//! and with a per-point `time`, and the general path), and streaming frames out of an MCAP written by
+//! `McapRecorder`.
 //!
 //! Run: `cargo bench --bench bags`.
 
@@ -10,8 +11,9 @@ use startrack::internals::io::pointcloud2::PointCloud2;
 use startrack::io::OpenOptions;
 use startrack::io::{McapRecorder, Recorder};
 
-/// An organized 848×480 cloud, x y z float32 (point_step 16), a third of the pixels invalid (0,0,0).
-fn d435i_cloud(float64: bool) -> Vec<u8> {
+/// An organized 848×480 cloud, x y z float32 (point_step 16), a third of the pixels invalid (0,0,0);
+/// with `time`, a FLOAT32 `time` in the padding at offset 12 (float32 only).
+fn d435i_cloud(float64: bool, time: bool) -> Vec<u8> {
     let (w, h) = (848u32, 480u32);
     let (size, ty, step) = if float64 {
         (8, 8u8, 32u32)
@@ -22,11 +24,17 @@ fn d435i_cloud(float64: bool) -> Vec<u8> {
     e.header(1.0, "camera_depth_optical_frame");
     e.u32(h);
     e.u32(w);
-    e.sequence_len(3);
+    e.sequence_len(if time { 4 } else { 3 });
     for (k, name) in ["x", "y", "z"].iter().enumerate() {
         e.string(name);
         e.u32(k as u32 * size);
         e.u8(ty);
+        e.u32(1);
+    }
+    if time {
+        e.string("time");
+        e.u32(12);
+        e.u8(7);
         e.u32(1);
     }
     e.bool(false);
@@ -54,6 +62,9 @@ fn d435i_cloud(float64: bool) -> Vec<u8> {
                     b.extend_from_slice(&(c as f32).to_le_bytes());
                 }
             }
+            if time {
+                b.extend_from_slice(&((u as f32 - 424.0) * 1e-4).to_le_bytes());
+            }
             b.resize(step as usize, 0);
             e.raw(&b);
         }
@@ -63,11 +74,12 @@ fn d435i_cloud(float64: bool) -> Vec<u8> {
 }
 
 fn decode(c: &mut Criterion) {
-    for (name, float64) in [
-        ("pointcloud2_848x480_f32_fast_path", false),
-        ("pointcloud2_848x480_f64", true),
+    for (name, float64, time) in [
+        ("pointcloud2_848x480_f32_fast_path", false, false),
+        ("pointcloud2_848x480_f32_fast_path_with_time", false, true),
+        ("pointcloud2_848x480_f64", true, false),
     ] {
-        let bytes = d435i_cloud(float64);
+        let bytes = d435i_cloud(float64, time);
         let mut cloud = PointCloud::default();
         c.bench_function(name, |b| {
             b.iter(|| {
