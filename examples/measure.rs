@@ -18,8 +18,10 @@
 //! EPS_MODE (fixed|range: `cluster.eps`), BANDS (the detection rate by 0.5 m band of the robot's
 //! horizontal range, 1–5 m, over the runs), STAGES (for each frame whose robot shows ≥ 50 points but
 //! gives no candidate within 0.4 m, where its points went: `Detector::detect_traced`, on a
-//! detector-only pass), TRAJ=far (a straight path away from the sensor's line of sight, from 5.3 m to
-//! 1.1 m in the demo scene, with the operation area widened to 5.7 m ahead). The preset comments in src/config.rs cite its figures; run it with
+//! detector-only pass), HIDDEN (the robot's share in view: its points in each frame over its points
+//! in the same frame cast without the scene's objects and people; the detection rate by quarter of
+//! that share under the aggregate, and with VERBOSE the share of each missed frame), TRAJ=far (a
+//! straight path away from the sensor's line of sight, from 5.3 m to 1.1 m in the demo scene, with the operation area widened to 5.7 m ahead). The preset comments in src/config.rs cite its figures; run it with
 //! `cargo run --release --example measure` (add e.g. `PAPER=true` or `SEED=1` in front).
 use rayon::prelude::*;
 use startrack::Candidate;
@@ -175,6 +177,7 @@ fn main() {
     let verbose: bool = env("VERBOSE").unwrap_or(false);
     let bands: bool = env("BANDS").unwrap_or(false);
     let stages: bool = env("STAGES").unwrap_or(false);
+    let hidden: bool = env("HIDDEN").unwrap_or(false);
     let fills: bool = env("FILLS").unwrap_or(false);
     let seeds: Vec<u64> = match std::env::var("SEEDS").ok() {
         Some(s) => parse_seeds(&s),
@@ -239,7 +242,28 @@ fn main() {
             }
             let mut causes = std::collections::BTreeMap::new();
             let mut band_counts = [[0usize; 2]; BANDS];
+            let mut share_counts = [[0usize; 2]; SHARES];
+            // The same run without the objects and people that may hide the robot.
+            let unhidden = hidden.then(|| {
+                let mut bare = scenario.clone();
+                bare.scene.objects.clear();
+                bare.people.clear();
+                startrack::sim::Simulator::new(&bare).expect("the scenario runs without clutter")
+            });
             let run = run_simulated(&scenario, &config, &robot, |out, t| {
+                let share = unhidden.as_ref().map(|bare| {
+                    let all = bare.frame_all(t.frame).1[0].visible_points;
+                    t.visible_points as f64 / all.max(1) as f64
+                });
+                if t.visible_points >= 50
+                    && let Some(q) = share
+                {
+                    let b = ((q * SHARES as f64).floor() as usize).min(SHARES - 1);
+                    share_counts[b][0] += 1;
+                    share_counts[b][1] += usize::from(out.robot_candidate().is_some_and(|c| {
+                        (c.center_floor.x - t.x_m).hypot(c.center_floor.y - t.y_m) <= 0.25
+                    }));
+                }
                 if t.visible_points >= 50
                     && let Some(b) = band_of(t)
                 {
@@ -252,7 +276,12 @@ fn main() {
                     && let Some((line, cause)) =
                         missed_frame(out, t, *sensor, &traj.name, config.target.max_cost)
                 {
-                    log += &line;
+                    match share {
+                        Some(q) => {
+                            log += &format!("{} in view {:.0} %\n", line.trim_end(), 100.0 * q)
+                        }
+                        None => log += &line,
+                    }
                     *causes.entry(cause).or_insert(0) += 1;
                 }
                 if fills {
@@ -294,6 +323,7 @@ fn main() {
                 track_frames: m.track_frames,
                 causes,
                 bands: band_counts,
+                shares: share_counts,
             };
             let line = format!(
                 "{log}{sensor} {:8} seed {seed:2} frames {:3} det-rate {:5.1}% ({}/{}) false {:3} rmse {:.4} bias r {:+.4} ±{:.4} t {:+.4} ±{:.4} heading {:.3} ({}) iou {:.3} nees {:.2} shape {:.4} track {} plane d {:.3} tilt {:.2}° from the initial guess",
@@ -355,6 +385,9 @@ fn main() {
                 if bands {
                     println!("{}", band_line(*sensor, &traj.name, &sum));
                 }
+                if hidden {
+                    println!("{}", share_line(*sensor, &traj.name, &sum));
+                }
             }
         }
     }
@@ -374,6 +407,8 @@ struct Tally {
     track_frames: usize,
     /// Per range band ([`band_of`]): [visible frames, detected frames].
     bands: [[usize; 2]; BANDS],
+    /// Per quarter of the robot's share in view (`HIDDEN`): [visible frames, detected frames].
+    shares: [[usize; 2]; SHARES],
 }
 
 impl Tally {
@@ -388,6 +423,10 @@ impl Tally {
             *self.causes.entry(cause).or_insert(0) += n;
         }
         for (b, o) in self.bands.iter_mut().zip(&o.bands) {
+            b[0] += o[0];
+            b[1] += o[1];
+        }
+        for (b, o) in self.shares.iter_mut().zip(&o.shares) {
             b[0] += o[0];
             b[1] += o[1];
         }
@@ -670,6 +709,28 @@ fn band_line(sensor: Sensor, traj: &str, sum: &Tally) -> String {
             )
         };
         line += &format!(" | {lo:.1}-{:.1} m {rate}", lo + 0.5);
+    }
+    line
+}
+
+/// Bands of the robot's share in view (`HIDDEN`): quarters from 0 to 100 %.
+const SHARES: usize = 4;
+
+/// One line of the share table (`HIDDEN`): detection rate (detected/visible) per quarter of the
+/// robot's share in view, `-` without frames.
+fn share_line(sensor: Sensor, traj: &str, sum: &Tally) -> String {
+    let mut line = format!("HIDDEN {sensor} {traj} robot in view");
+    for (b, [visible, detected]) in sum.shares.iter().enumerate() {
+        let lo = 100 * b / SHARES;
+        let rate = if *visible == 0 {
+            "-".to_string()
+        } else {
+            format!(
+                "{:.1} % ({detected}/{visible})",
+                100.0 * *detected as f64 / *visible as f64
+            )
+        };
+        line += &format!(" | {lo}-{} % {rate}", lo + 100 / SHARES);
     }
     line
 }
