@@ -160,10 +160,12 @@ impl ContourExtractor {
         // One margin for the frame, from the mean of the band's points: a margin from each point's
         // own (noisy) distance would cut far-pushed points more often than near-pushed ones, a
         // bias towards the sensor (1.8 mm at 5 m for the D435i).
-        let motion = gate
-            .filter(|_| config.deskew)
-            .zip(times.filter(|t| t.len() == points.len()))
-            .map(|((estimate, _), times)| (Motion::of(estimate), times));
+        let motion =
+            gate.filter(|_| config.deskew)
+                .zip(times.filter(|t| {
+                    t.len() == points.len() && t.iter().all(|dt| dt.abs() <= MAX_SCAN_S)
+                }))
+                .map(|((estimate, _), times)| (Motion::of(estimate), times));
         let mut floor_points: Vec<(usize, Vector3<f64>)> = Vec::with_capacity(points.len());
         let mut sum = Vector3::zeros();
         for (i, p) in points.iter().enumerate() {
@@ -259,6 +261,10 @@ impl ContourExtractor {
         }
     }
 }
+
+/// Times farther than this from the stamp are not a scan's (no LiDAR takes a second per frame): a
+/// file holding absolute times in its `time` field, say. Such a cloud's points are not moved.
+const MAX_SCAN_S: f32 = 1.0;
 
 /// The robot's motion about the frame's stamp, to move a point taken `dt` after the stamp to where
 /// it was on the robot at the stamp (docs/tracker.md, "Points taken over a scan").
@@ -861,6 +867,29 @@ mod bias {
                 (q, dt as f32)
             })
             .collect()
+    }
+
+    #[test]
+    fn times_that_are_not_a_scans_move_nothing() {
+        let config = TrackerConfig::default();
+        let robot = RobotModel::turtlebot4();
+        let extractor = ContourExtractor::new(&config, &robot);
+        let model = Model::new(&config, &robot).unwrap();
+        let floor = floor(Sensor::Lidar.height_m());
+        let estimate = moving(2.5, Vector2::new(0.0, 0.3), 0.0);
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let points = Sensor::Lidar.frame(2.5, &mut rng);
+        let gate = Some((&estimate, &model));
+        let still = extractor.extract(&points, None, &floor, gate);
+        // Absolute epoch seconds in a `time` field: left as they are, not moved by v × 1.7e9 s.
+        let absolute = vec![1.7e9_f32; points.len()];
+        assert_eq!(
+            extractor.extract(&points, Some(&absolute), &floor, gate),
+            still
+        );
+        // A scan's times do move them.
+        let scan = vec![0.1_f32; points.len()];
+        assert_ne!(extractor.extract(&points, Some(&scan), &floor, gate), still);
     }
 
     #[test]
