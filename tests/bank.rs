@@ -98,10 +98,10 @@ fn false_detections_stay_under_one_percent_of_the_frames() {
 
 #[test]
 fn the_detection_rate_does_not_fall_below_where_it_stands() {
-    // Measured: Cube 1 92.2 % (1285 of 1394 visible frames), D435i 95.1 % (8487 of 8925); the bars
+    // Measured: Cube 1 92.5 % (1290 of 1394 visible frames), D435i 95.1 % (8487 of 8925); the bars
     // are 98 % and 97 % (`BankAggregate::detection_bar`), not met. The floor is 1.5 points under
     // the measured rate: a change that loses more has broken something the bank sees.
-    for (sensor, measured) in [(Sensor::Cube1, 0.922), (Sensor::D435i, 0.951)] {
+    for (sensor, measured) in [(Sensor::Cube1, 0.925), (Sensor::D435i, 0.951)] {
         let a = aggregate(sensor);
         let rate = a.detection_rate.expect("visible frames");
         assert!(

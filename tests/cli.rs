@@ -336,10 +336,10 @@ fn demo_writes_the_report_the_summary_and_the_figures() {
     }
     // The fused rows: per trajectory known and calibrated extrinsics, updating faster than the
     // camera alone; on `turn` the calibration within 1 cm and 0.3° of the simulator's pose. On
-    // `straight` it is within them only just, so not asserted: 8.9 mm / 0.24° with a robot exactly
-    // its URDF, 9.2 mm / 0.26° with seed 0's robot as built, whose few millimetres of lopsidedness
-    // each sensor sees from its own side, and a straight path leaves a shift along it unobservable
-    // (docs/fusion.md).
+    // `straight` it was within them only just, so it is not asserted: 5.3 mm / 0.15° with seed 0's
+    // robot as built and the Cube's pulses moved to the stamp (9.2 mm / 0.26° before), whose few
+    // millimetres of lopsidedness each sensor sees from its own side, and a straight path leaves a
+    // shift along it unobservable (docs/fusion.md).
     let fused = summary["fused"].as_array().unwrap();
     assert_eq!(fused.len(), 4);
     for f in fused {
@@ -353,10 +353,10 @@ fn demo_writes_the_report_the_summary_and_the_figures() {
         }
         assert!(f["updates_hz"].as_f64().unwrap() > 30.0, "{f}");
         assert_eq!(f["late_frames"], 0);
-        // Not the bar (fused ≤ the better single sensor, met on `straight` only: the as-built
-        // bumper's offset, common to both sensors, and the Cube's smeared flanks, docs/fusion.md):
-        // a guard that the fused track stays within 1 mm of the better sensor (seed 0: +0.15 mm,
-        // seeds 0–9 at most +0.66 mm).
+        // Not the bar (fused ≤ the better single sensor, not met: the as-built bumper's offset,
+        // common to both sensors, and the camera's points weighing too little against the Cube's,
+        // docs/fusion.md): a guard that the fused track stays within 1 mm of the better sensor
+        // (seed 0: +0.11 / +0.37 mm, seeds 0–9 at most +0.49 mm).
         if f["extrinsics"] == "known" {
             let best = runs
                 .iter()
