@@ -157,15 +157,16 @@ impl ContourExtractor {
         let (lo, hi) = self.band_m;
         let quarter = (hi - lo) / 4.0;
         let h = floor.sensor_height_m;
-        // One margin for the frame, from the mean of the band's points: a margin from each point's
-        // own (noisy) distance would cut far-pushed points more often than near-pushed ones, a
-        // bias towards the sensor (1.8 mm at 5 m for the D435i).
+        // A tracked cloud's points with times are first moved to where they were at the stamp.
         let motion =
             gate.filter(|_| config.deskew)
                 .zip(times.filter(|t| {
                     t.len() == points.len() && t.iter().all(|dt| dt.abs() <= MAX_SCAN_S)
                 }))
                 .map(|((estimate, _), times)| (Motion::of(estimate), times));
+        // One margin for the frame, from the mean of the band's points: a margin from each point's
+        // own (noisy) distance would cut far-pushed points more often than near-pushed ones, a
+        // bias towards the sensor (1.8 mm at 5 m for the D435i).
         let mut floor_points: Vec<(usize, Vector3<f64>)> = Vec::with_capacity(points.len());
         let mut sum = Vector3::zeros();
         for (i, p) in points.iter().enumerate() {
