@@ -703,17 +703,22 @@ fn band_line(sensor: Sensor, traj: &str, sum: &Tally) -> String {
     let mut line = format!("BANDS {sensor} {traj}");
     for (b, [visible, detected]) in sum.bands.iter().enumerate() {
         let lo = 1.0 + 0.5 * b as f64;
-        let rate = if *visible == 0 {
-            "-".to_string()
-        } else {
-            format!(
-                "{:.1} % ({detected}/{visible})",
-                100.0 * *detected as f64 / *visible as f64
-            )
-        };
+        let rate = rate_cell(*visible, *detected);
         line += &format!(" | {lo:.1}-{:.1} m {rate}", lo + 0.5);
     }
     line
+}
+
+/// A table cell: the detection rate with its counts, `-` without frames.
+fn rate_cell(visible: usize, detected: usize) -> String {
+    if visible == 0 {
+        "-".to_string()
+    } else {
+        format!(
+            "{:.1} % ({detected}/{visible})",
+            100.0 * detected as f64 / visible as f64
+        )
+    }
 }
 
 /// Bands of the robot's share in view (`HIDDEN`): quarters from 0 to 100 %.
@@ -725,14 +730,7 @@ fn share_line(sensor: Sensor, traj: &str, sum: &Tally) -> String {
     let mut line = format!("HIDDEN {sensor} {traj} robot in view");
     for (b, [visible, detected]) in sum.shares.iter().enumerate() {
         let lo = 100 * b / SHARES;
-        let rate = if *visible == 0 {
-            "-".to_string()
-        } else {
-            format!(
-                "{:.1} % ({detected}/{visible})",
-                100.0 * *detected as f64 / *visible as f64
-            )
-        };
+        let rate = rate_cell(*visible, *detected);
         line += &format!(" | {lo}-{} % {rate}", lo + 100 / SHARES);
     }
     line

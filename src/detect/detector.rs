@@ -412,16 +412,15 @@ impl Detector {
         self.cluster_times.clear();
         self.silhouette.new_frame();
         self.group_stacked(clusters);
+        let has_times = !self.kept_times.is_empty();
         for g in 0..self.stacker.len() {
             let start = self.cluster_points.len();
-            let kept = &self.kept;
-            let has_times = !self.kept_times.is_empty();
+            let (kept, times) = (&self.kept, &self.kept_times);
             for &k in self.stacker.members(g) {
                 let members = self.dbscan.members(k);
                 self.cluster_points
                     .extend(members.iter().map(|&i| kept[i as usize]));
                 if has_times {
-                    let times = &self.kept_times;
                     self.cluster_times
                         .extend(members.iter().map(|&i| times[i as usize]));
                 }

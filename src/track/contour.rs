@@ -899,6 +899,12 @@ mod bias {
         // where it was, not where it is at the stamp.
         let (rms_smeared, _) = scanned_residual_m(false);
         let (rms, mean) = scanned_residual_m(true);
+        eprintln!(
+            "radial residual RMS {:.1} mm with the times (mean {:+.2} mm), {:.1} mm without",
+            rms * 1e3,
+            mean * 1e3,
+            rms_smeared * 1e3
+        );
         assert!(mean.abs() < 0.001, "mean {:.2} mm", mean * 1e3);
         assert!(
             rms < 0.7 * rms_smeared,

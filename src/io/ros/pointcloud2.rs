@@ -321,22 +321,8 @@ impl<'a> PointCloud2<'a> {
             return self.check_times(cloud, dropped, [x, y, z], time);
         }
         cloud.points.clear();
-        let mut labels = match (label, cloud.labels.take()) {
-            (Some(_), Some(mut l)) => {
-                l.clear();
-                Some(l)
-            }
-            (Some(_), None) => Some(Vec::new()),
-            (None, _) => None,
-        };
-        let mut times = match (time, cloud.times.take()) {
-            (Some(_), Some(mut t)) => {
-                t.clear();
-                Some(t)
-            }
-            (Some(_), None) => Some(Vec::new()),
-            (None, _) => None,
-        };
+        let mut labels = label.map(|_| emptied(cloud.labels.take()));
+        let mut times = time.map(|_| emptied(cloud.times.take()));
         cloud.points.reserve(n);
         for row in rows {
             for pt in row.chunks_exact(step.max(1)).take(w as usize) {
@@ -615,6 +601,13 @@ pub fn encode_cdr(e: &mut Encoder, stamp_s: f64, frame_id: &str, cloud: &PointCl
         e.raw(&b[..step]);
     }
     e.bool(true);
+}
+
+/// A cloud's buffer for reuse, emptied (its allocation kept), or a new one.
+fn emptied<T>(buffer: Option<Vec<T>>) -> Vec<T> {
+    let mut buffer = buffer.unwrap_or_default();
+    buffer.clear();
+    buffer
 }
 
 #[cfg(test)]
